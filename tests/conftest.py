@@ -1,0 +1,32 @@
+"""Shared fixtures: the default model and seeded generators."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handik.hand.model import HandModel
+
+
+@pytest.fixture(scope="session")
+def model() -> HandModel:
+    return HandModel.default()
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def random_thetas(model, rng):
+    """``random_thetas(n)``: n poses (n, 26), angles uniform within the limits, random pose."""
+
+    def make(n: int) -> np.ndarray:
+        theta = np.empty((n, 26))
+        theta[:, 0:3] = rng.normal(size=(n, 3)) * 0.1 + [0.0, 0.0, 0.5]
+        theta[:, 3:6] = rng.normal(size=(n, 3))
+        theta[:, 6:] = rng.uniform(model.lower[6:], model.upper[6:], size=(n, 20))
+        return theta
+
+    return make
