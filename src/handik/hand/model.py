@@ -1,0 +1,534 @@
+"""The capsule hand model: topology, parameter layout, joint limits, capsule sizes, JSON.
+
+The model is constant configuration (pinocchio's *model*); per-frame state lives in the
+kinematics results. Geometry is stored in each joint's local frame, unscaled; ``scale``
+multiplies every length and radius.
+
+Frames
+------
+The *hand frame* has its origin at the wrist joint centre. For a right hand: ``x`` points
+distally (towards the middle finger's knuckle), ``y`` radially (towards the thumb), ``z``
+dorsally (out of the back of the hand), so the palm faces ``-z``. Every finger joint rotates
+about its local ``z`` for abduction (positive = towards the thumb side) and about its local
+``y`` for flexion (positive = towards the palm). A left hand is the mirror image across the
+hand's x-z plane: the same ``theta`` gives the mirrored posture, so flexion stays positive
+towards the palm.
+
+A joint ``j`` with parent ``p`` has ``parent_from_joint = Trans(offset_j) @ Rot(rest_j) @
+Rot(axis_1, theta_1) @ Rot(axis_2, theta_2)`` for its (up to two) degrees of freedom in order.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
+from handik.hand.layout import (
+    FINGERS,
+    JOINT_NAMES,
+    N_JOINTS,
+    N_PARAMS,
+    N_POSE,
+    PARAM_NAMES,
+    POSTURE_NAMES,
+)
+
+FORMAT_NAME = "handik-hand-model"
+FORMAT_VERSION = 1
+
+# ---------------------------------------------------------------------------------------------
+# Default anthropometry.
+#
+# Segment lengths are fractions of hand length (wrist crease to middle fingertip) from
+# Buchholz, Armstrong & Goldstein, "Anthropometric data for describing the kinematics of the
+# human hand", Ergonomics 35(3):261-273, 1992 (joint centre to joint centre; distal segments to
+# the fingertip). Hand length 0.185 m lies between the 50th percentile of adult men (about
+# 0.195 m) and of adult women (about 0.180 m) in the ANSUR II survey (Gordon et al. 2014).
+# Radii are half the mean of finger breadth and depth at each phalanx, rounded, after Garrett,
+# "The adult human hand: some anthropometric and biomechanical considerations", Human Factors
+# 13(2), 1971; palm and wrist radii follow the same survey's hand and wrist breadths. Knuckle
+# positions and rest fan angles are chosen so that the default hand's palm breadth (about
+# 0.083 m) matches ANSUR II hand breadth.
+# ---------------------------------------------------------------------------------------------
+HAND_LENGTH_M = 0.185
+
+_LENGTH_RATIO = {  # (proximal, middle, distal) phalanx; the thumb's are (metacarpal, proximal, distal)
+    "thumb": (0.251, 0.196, 0.158),
+    "index": (0.265, 0.143, 0.097),
+    "middle": (0.277, 0.170, 0.108),
+    "ring": (0.259, 0.165, 0.107),
+    "pinky": (0.206, 0.117, 0.093),
+}
+_RADIUS_M = {
+    "thumb": (0.0125, 0.0102, 0.0094),
+    "index": (0.0090, 0.0080, 0.0072),
+    "middle": (0.0092, 0.0082, 0.0073),
+    "ring": (0.0086, 0.0078, 0.0070),
+    "pinky": (0.0076, 0.0070, 0.0063),
+}
+# Base joint centres in the hand frame (m): the thumb's CMC joint, the fingers' MCP joints.
+# The ulnar knuckles sit lower (palmar) because the palm arches.
+_BASE_POSITION_M = {
+    "thumb": (0.028, 0.018, -0.010),
+    "index": (0.080, 0.024, 0.000),
+    "middle": (0.083, 0.003, 0.000),
+    "ring": (0.078, -0.016, -0.002),
+    "pinky": (0.069, -0.034, -0.005),
+}
+# Rest orientation of each digit's base frame in the hand frame, as rotations applied in order
+# (axis, degrees). Fingers fan slightly; the thumb points distally-radially, tilts palmar and is
+# pronated 60 degrees about its own axis, so that its flexion sweeps across the palm and its
+# positive abduction lifts it palmar (palmar abduction).
+_REST_ROTATIONS_DEG = {
+    "thumb": (("z", 35.0), ("y", 15.0), ("x", -60.0)),
+    "index": (("z", 4.0),),
+    "middle": (),
+    "ring": (("z", -4.0),),
+    "pinky": (("z", -9.0),),
+}
+# Joint limits (degrees), lower and upper, per posture parameter suffix.
+_LIMITS_DEG = {
+    "thumb_cmc_abd": (-20.0, 60.0),
+    "thumb_cmc_flex": (-25.0, 55.0),
+    "thumb_mcp_flex": (-10.0, 65.0),
+    "thumb_ip_flex": (-20.0, 85.0),
+    "index_mcp_abd": (-15.0, 25.0),
+    "middle_mcp_abd": (-20.0, 20.0),
+    "ring_mcp_abd": (-20.0, 15.0),
+    "pinky_mcp_abd": (-35.0, 15.0),
+}
+_FINGER_FLEX_LIMITS_DEG = {"mcp_flex": (-25.0, 90.0), "pip_flex": (-5.0, 110.0), "dip_flex": (-10.0, 90.0)}
+
+# Palm and forearm capsules, attached to the wrist joint: (name, start, end, radius), metres.
+_PALM_CAPSULES = (
+    ("palm_index", (0.020, 0.013, 0.000), _BASE_POSITION_M["index"], 0.0115),
+    ("palm_middle", (0.020, 0.002, 0.000), _BASE_POSITION_M["middle"], 0.0115),
+    ("palm_ring", (0.020, -0.009, -0.001), _BASE_POSITION_M["ring"], 0.0112),
+    ("palm_pinky", (0.022, -0.019, -0.002), _BASE_POSITION_M["pinky"], 0.0105),
+    ("palm_thenar", (0.018, 0.012, -0.006), (0.045, 0.028, -0.006), 0.0120),
+    ("forearm", (-0.005, 0.000, 0.000), (-0.085, 0.000, 0.000), 0.0210),
+)
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+# In every digit frame abduction turns about z and flexion about y (see the module docstring).
+_DOF_AXIS = {"abd": _AXES["z"], "flex": _AXES["y"]}
+MIRROR = np.diag([1.0, -1.0, 1.0])  # reflection across the hand's x-z plane
+
+
+class KinematicArrays(NamedTuple):
+    """The model flattened into arrays for the numba kernels (scaled, float64/int64).
+
+    Shapes: ``parents (16,)``, ``offsets (16, 3)``, ``rest_rotations (16, 3, 3)``,
+    ``joint_dofs (16, 2)`` (theta indices, -1 where absent), ``dof_axes (26, 3)`` (local axes,
+    rows of pose parameters unused), ``chain_dofs (16, 4)`` (theta indices of every posture DoF
+    on the path from the wrist to the joint, -1 padded), ``segment_joints (S,)``,
+    ``segment_starts, segment_ends (S, 3)`` in the joint frame, ``segment_radii (S,)``,
+    ``lower, upper (26,)``.
+    """
+
+    parents: np.ndarray
+    offsets: np.ndarray
+    rest_rotations: np.ndarray
+    joint_dofs: np.ndarray
+    dof_axes: np.ndarray
+    chain_dofs: np.ndarray
+    segment_joints: np.ndarray
+    segment_starts: np.ndarray
+    segment_ends: np.ndarray
+    segment_radii: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _rotation_from_sequence(sequence) -> np.ndarray:
+    R = np.eye(3)
+    for axis, degrees in sequence:
+        R = R @ rotvec_to_matrix(np.asarray(_AXES[axis]) * math.radians(degrees))
+    return R
+
+
+@dataclass(frozen=True, eq=False)
+class HandModel:
+    """A 16-joint, 26-parameter hand made of capsules.
+
+    Attributes
+    ----------
+    joint_names : tuple of 16 str
+        Parents come before children; joint 0 is the wrist/palm.
+    parents : ndarray, shape (16,)
+        Parent joint index, -1 for the wrist.
+    offsets : ndarray, shape (16, 3)
+        Joint origin in the parent frame (m, unscaled).
+    rest_rotations : ndarray, shape (16, 3, 3)
+        ``parent_from_joint`` rotation at zero angles.
+    joint_dofs : ndarray, shape (16, 2)
+        Theta indices of each joint's degrees of freedom in application order, -1 if absent.
+    dof_axes : ndarray, shape (26, 3)
+        Rotation axis of each posture parameter in its joint's frame (rows 0-5 are zero).
+    segment_names : tuple of str
+    segment_joints : ndarray, shape (S,)
+        Joint each capsule is rigidly attached to.
+    segment_starts, segment_ends : ndarray, shape (S, 3)
+        Capsule axis endpoints in the joint frame (m, unscaled).
+    segment_radii : ndarray, shape (S,)
+        Capsule radii (m, unscaled).
+    lower, upper : ndarray, shape (26,)
+        Joint limits (rad); +-inf for the six pose parameters.
+    scale : float
+        Global size factor applied to every length and radius.
+    handedness : str
+        ``"right"`` or ``"left"``.
+    """
+
+    joint_names: tuple[str, ...]
+    parents: np.ndarray
+    offsets: np.ndarray
+    rest_rotations: np.ndarray
+    joint_dofs: np.ndarray
+    dof_axes: np.ndarray
+    segment_names: tuple[str, ...]
+    segment_joints: np.ndarray
+    segment_starts: np.ndarray
+    segment_ends: np.ndarray
+    segment_radii: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    scale: float = 1.0
+    handedness: str = "right"
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "parents", "offsets", "rest_rotations", "joint_dofs", "dof_axes", "segment_joints",
+            "segment_starts", "segment_ends", "segment_radii", "lower", "upper",
+        ):  # fmt: skip
+            value = getattr(self, name)
+            dtype = np.int64 if name in ("parents", "joint_dofs", "segment_joints") else np.float64
+            array = np.array(value, dtype=dtype)
+            array.setflags(write=False)  # the model is constant; kernels read it only
+            object.__setattr__(self, name, array)
+        _validate(self)
+
+    # -- construction -------------------------------------------------------------------------
+
+    @classmethod
+    def default(cls, handedness: str = "right", scale: float = 1.0) -> HandModel:
+        """The default adult hand (hand length 0.185 m times ``scale``); see the module notes."""
+        model = _build_default_right_hand(scale)
+        if handedness == "left":
+            return model.mirrored()
+        if handedness != "right":
+            raise ValueError(f"handedness must be 'right' or 'left', got {handedness!r}")
+        return model
+
+    def mirrored(self) -> HandModel:
+        """The mirror-image hand (right <-> left) across the hand's x-z plane.
+
+        ``S @ parent_from_joint @ S`` with ``S = diag(1, -1, 1)`` is again a rigid transform
+        whose rotations turn about ``-S @ axis``, so the same angles give the mirrored posture.
+        """
+        S = MIRROR
+        return HandModel(
+            joint_names=self.joint_names,
+            parents=self.parents,
+            offsets=self.offsets @ S,
+            rest_rotations=S @ self.rest_rotations @ S,
+            joint_dofs=self.joint_dofs,
+            dof_axes=-(self.dof_axes @ S) + 0.0,  # + 0.0 turns -0.0 into 0.0
+            segment_names=self.segment_names,
+            segment_joints=self.segment_joints,
+            segment_starts=self.segment_starts @ S,
+            segment_ends=self.segment_ends @ S,
+            segment_radii=self.segment_radii,
+            lower=self.lower,
+            upper=self.upper,
+            scale=self.scale,
+            handedness="left" if self.handedness == "right" else "right",
+        )
+
+    def with_scale(self, scale: float) -> HandModel:
+        """The same hand with global size factor ``scale``."""
+        return HandModel(**{**self._fields(), "scale": float(scale)})
+
+    # -- derived ------------------------------------------------------------------------------
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.segment_names)
+
+    @cached_property
+    def arrays(self) -> KinematicArrays:
+        """Scaled, contiguous arrays for the kernels (computed once per model)."""
+        s = self.scale
+        chain = np.full((N_JOINTS, 4), -1, dtype=np.int64)
+        for j in range(N_JOINTS):
+            dofs: list[int] = []
+            k = j
+            while k >= 0:
+                dofs = [d for d in self.joint_dofs[k] if d >= 0] + dofs
+                k = int(self.parents[k])
+            chain[j, : len(dofs)] = dofs
+        return KinematicArrays(
+            parents=np.ascontiguousarray(self.parents),
+            offsets=np.ascontiguousarray(self.offsets * s),
+            rest_rotations=np.ascontiguousarray(self.rest_rotations),
+            joint_dofs=np.ascontiguousarray(self.joint_dofs),
+            dof_axes=np.ascontiguousarray(self.dof_axes),
+            chain_dofs=chain,
+            segment_joints=np.ascontiguousarray(self.segment_joints),
+            segment_starts=np.ascontiguousarray(self.segment_starts * s),
+            segment_ends=np.ascontiguousarray(self.segment_ends * s),
+            segment_radii=np.ascontiguousarray(self.segment_radii * s),
+            lower=np.ascontiguousarray(self.lower),
+            upper=np.ascontiguousarray(self.upper),
+        )
+
+    def clip_to_limits(self, theta: np.ndarray) -> np.ndarray:
+        """``theta`` (..., 26) with every posture angle clipped into its joint limits."""
+        return np.clip(theta, self.lower, self.upper)
+
+    def zero_pose(self, distance_m: float = 0.5) -> np.ndarray:
+        """A flat open hand ``distance_m`` in front of the camera, palm towards it, fingers up.
+
+        Returns
+        -------
+        ndarray, shape (26,)
+        """
+        theta = np.zeros(N_PARAMS)
+        theta[2] = distance_m
+        # hand x (distal) -> camera -y (up in the image), hand z (dorsal) -> camera +z (away),
+        # so the palm faces the camera.
+        # The same rotation serves a left hand: its mirrored thumb lands on the image's left.
+        camera_from_hand = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        theta[3:6] = matrix_to_rotvec(camera_from_hand)
+        return theta
+
+    # -- JSON ---------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description (lengths in metres, unscaled; angles in radians)."""
+        joints = []
+        for j, name in enumerate(self.joint_names):
+            joints.append(
+                {
+                    "name": name,
+                    "parent": None if self.parents[j] < 0 else self.joint_names[self.parents[j]],
+                    "offset": self.offsets[j].tolist(),
+                    "rest_rotvec": matrix_to_rotvec(self.rest_rotations[j]).tolist(),
+                    "dofs": [
+                        {"param": PARAM_NAMES[d], "axis": self.dof_axes[d].tolist()}
+                        for d in self.joint_dofs[j]
+                        if d >= 0
+                    ],
+                }
+            )
+        segments = [
+            {
+                "name": name,
+                "joint": self.joint_names[self.segment_joints[i]],
+                "start": self.segment_starts[i].tolist(),
+                "end": self.segment_ends[i].tolist(),
+                "radius": float(self.segment_radii[i]),
+            }
+            for i, name in enumerate(self.segment_names)
+        ]
+        limits = {PARAM_NAMES[d]: [float(self.lower[d]), float(self.upper[d])] for d in range(N_POSE, N_PARAMS)}
+        return {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "handedness": self.handedness,
+            "scale": self.scale,
+            "joints": joints,
+            "segments": segments,
+            "limits_rad": limits,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "hand model") -> HandModel:
+        """Inverse of :meth:`to_dict`; raises ``ValueError`` naming ``source`` and the problem."""
+        try:
+            if data.get("format") != FORMAT_NAME:
+                raise ValueError(f"'format' must be {FORMAT_NAME!r}, got {data.get('format')!r}")
+            if data.get("version") != FORMAT_VERSION:
+                raise ValueError(f"unsupported version {data.get('version')!r}")
+            joints = data["joints"]
+            names = tuple(j["name"] for j in joints)
+            if names != JOINT_NAMES:
+                raise ValueError(f"joints must be {list(JOINT_NAMES)} in this order, got {list(names)}")
+            parents = [-1 if j["parent"] is None else names.index(j["parent"]) for j in joints]
+            joint_dofs = np.full((N_JOINTS, 2), -1, dtype=np.int64)
+            dof_axes = np.zeros((N_PARAMS, 3))
+            for i, joint in enumerate(joints):
+                if len(joint["dofs"]) > 2:
+                    raise ValueError(f"joint {joint['name']!r} has more than two degrees of freedom")
+                for k, dof in enumerate(joint["dofs"]):
+                    if dof["param"] not in POSTURE_NAMES:
+                        raise ValueError(f"joint {joint['name']!r}: unknown parameter {dof['param']!r}")
+                    d = PARAM_NAMES.index(dof["param"])
+                    joint_dofs[i, k] = d
+                    dof_axes[d] = dof["axis"]
+            lower = np.full(N_PARAMS, -np.inf)
+            upper = np.full(N_PARAMS, np.inf)
+            for name, (lo, hi) in data["limits_rad"].items():
+                if name not in POSTURE_NAMES:
+                    raise ValueError(f"limits_rad: unknown parameter {name!r}")
+                lower[PARAM_NAMES.index(name)] = lo
+                upper[PARAM_NAMES.index(name)] = hi
+            segments = data["segments"]
+            return cls(
+                joint_names=names,
+                parents=np.array(parents),
+                offsets=np.array([j["offset"] for j in joints], dtype=float),
+                rest_rotations=rotvec_to_matrix(np.array([j["rest_rotvec"] for j in joints], dtype=float)),
+                joint_dofs=joint_dofs,
+                dof_axes=dof_axes,
+                segment_names=tuple(s["name"] for s in segments),
+                segment_joints=np.array([names.index(s["joint"]) for s in segments]),
+                segment_starts=np.array([s["start"] for s in segments], dtype=float).reshape(-1, 3),
+                segment_ends=np.array([s["end"] for s in segments], dtype=float).reshape(-1, 3),
+                segment_radii=np.array([s["radius"] for s in segments], dtype=float),
+                lower=lower,
+                upper=upper,
+                scale=float(data.get("scale", 1.0)),
+                handedness=data.get("handedness", "right"),
+            )
+        except (KeyError, TypeError, IndexError) as exc:
+            raise ValueError(f"{source}: malformed hand model ({type(exc).__name__}: {exc})") from exc
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from exc
+
+    def save_json(self, path: str | Path) -> None:
+        """Write the model as JSON (see :meth:`to_dict`)."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load_json(cls, path: str | Path) -> HandModel:
+        """Read a model written by :meth:`save_json`; ``ValueError`` names the file and problem."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read hand model JSON ({exc})") from exc
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: a hand model JSON must be an object")
+        return cls.from_dict(data, source=str(path))
+
+    def _fields(self) -> dict:
+        return {name: getattr(self, name) for name in self.__dataclass_fields__ if name != "_cache"}
+
+
+def _validate(model: HandModel) -> None:
+    if len(model.joint_names) != N_JOINTS:
+        raise ValueError(f"a hand model has {N_JOINTS} joints, got {len(model.joint_names)}")
+    if model.parents[0] != -1 or any(not (0 <= model.parents[j] < j) for j in range(1, N_JOINTS)):
+        raise ValueError("joint parents must come before their children, with the wrist as root")
+    shapes = {
+        "offsets": (N_JOINTS, 3), "rest_rotations": (N_JOINTS, 3, 3), "joint_dofs": (N_JOINTS, 2),
+        "dof_axes": (N_PARAMS, 3), "lower": (N_PARAMS,), "upper": (N_PARAMS,),
+    }  # fmt: skip
+    for name, shape in shapes.items():
+        if getattr(model, name).shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {getattr(model, name).shape}")
+    n = len(model.segment_names)
+    for name, shape in {"segment_joints": (n,), "segment_starts": (n, 3), "segment_ends": (n, 3),
+                        "segment_radii": (n,)}.items():  # fmt: skip
+        if getattr(model, name).shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {getattr(model, name).shape}")
+    used = sorted(int(d) for d in model.joint_dofs.ravel() if d >= 0)
+    if used != list(range(N_POSE, N_PARAMS)):
+        raise ValueError("every posture parameter must belong to exactly one joint")
+    norms = np.linalg.norm(model.dof_axes[N_POSE:], axis=1)
+    if not np.allclose(norms, 1.0, atol=1e-9):
+        raise ValueError("every degree-of-freedom axis must be a unit vector")
+    if not np.all(model.segment_radii > 0):
+        raise ValueError("capsule radii must be positive")
+    if np.any(model.segment_joints < 0) or np.any(model.segment_joints >= N_JOINTS):
+        raise ValueError("a capsule is attached to a joint that does not exist")
+    if not (np.all(model.lower[N_POSE:] <= model.upper[N_POSE:]) and np.all(np.isfinite(model.lower[N_POSE:]))):
+        raise ValueError("joint limits must be finite with lower <= upper")
+    if not (np.isfinite(model.scale) and model.scale > 0):
+        raise ValueError(f"scale must be a positive number, got {model.scale}")
+    if model.handedness not in ("right", "left"):
+        raise ValueError(f"handedness must be 'right' or 'left', got {model.handedness!r}")
+    R = model.rest_rotations
+    if not np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-9):
+        raise ValueError("rest rotations must be rotation matrices")
+
+
+def _build_default_right_hand(scale: float) -> HandModel:
+    offsets = np.zeros((N_JOINTS, 3))
+    rest = np.tile(np.eye(3), (N_JOINTS, 1, 1))
+    parents = np.zeros(N_JOINTS, dtype=np.int64)
+    parents[0] = -1
+    joint_dofs = np.full((N_JOINTS, 2), -1, dtype=np.int64)
+    dof_axes = np.zeros((N_PARAMS, 3))
+    seg_names, seg_joints, seg_a, seg_b, seg_r = [], [], [], [], []
+
+    for name, a, b, r in _PALM_CAPSULES:
+        seg_names.append(name)
+        seg_joints.append(0)
+        seg_a.append(a)
+        seg_b.append(b)
+        seg_r.append(r)
+
+    for f, finger in enumerate(FINGERS):
+        base = 1 + 3 * f
+        lengths = [HAND_LENGTH_M * ratio for ratio in _LENGTH_RATIO[finger]]
+        radii = _RADIUS_M[finger]
+        for k in range(3):
+            j = base + k
+            parents[j] = 0 if k == 0 else j - 1
+            if k == 0:
+                offsets[j] = _BASE_POSITION_M[finger]
+                rest[j] = _rotation_from_sequence(_REST_ROTATIONS_DEG[finger])
+            else:
+                offsets[j] = (lengths[k - 1], 0.0, 0.0)
+            # base joints carry (abduction, flexion); the others flexion only
+            params = [p for p in POSTURE_NAMES if p.startswith(finger + "_")]
+            mine = params[0:2] if k == 0 else [params[k + 1]]
+            for slot, param in enumerate(mine):
+                d = PARAM_NAMES.index(param)
+                joint_dofs[j, slot] = d
+                dof_axes[d] = _DOF_AXIS[param.rsplit("_", 1)[1]]
+            # capsule along the segment; the distal one stops a radius short of the fingertip
+            end = lengths[k] - (radii[k] if k == 2 else 0.0)
+            seg_names.append(
+                f"{finger}_{('mc' if finger == 'thumb' else 'pp', 'pp' if finger == 'thumb' else 'mp', 'dp')[k]}"
+            )
+            seg_joints.append(j)
+            seg_a.append((0.0, 0.0, 0.0))
+            seg_b.append((end, 0.0, 0.0))
+            seg_r.append(radii[k])
+
+    lower = np.full(N_PARAMS, -np.inf)
+    upper = np.full(N_PARAMS, np.inf)
+    for d in range(N_POSE, N_PARAMS):
+        name = PARAM_NAMES[d]
+        finger, suffix = name.split("_", 1)
+        lo, hi = _LIMITS_DEG.get(name) or _FINGER_FLEX_LIMITS_DEG[suffix]
+        lower[d], upper[d] = math.radians(lo), math.radians(hi)
+
+    return HandModel(
+        joint_names=JOINT_NAMES,
+        parents=parents,
+        offsets=offsets,
+        rest_rotations=rest,
+        joint_dofs=joint_dofs,
+        dof_axes=dof_axes,
+        segment_names=tuple(seg_names),
+        segment_joints=np.array(seg_joints),
+        segment_starts=np.array(seg_a, dtype=float),
+        segment_ends=np.array(seg_b, dtype=float),
+        segment_radii=np.array(seg_r, dtype=float),
+        lower=lower,
+        upper=upper,
+        scale=float(scale),
+        handedness="right",
+    )
