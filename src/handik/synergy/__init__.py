@@ -1,0 +1,1 @@
+"""Synergies: posture databases, the PCA anchor model, the online adaptive correctives."""
