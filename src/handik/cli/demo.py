@@ -10,6 +10,21 @@ import numpy as np
 from handik.solve.benchmark import FitTrial, fit_trials
 
 
+@click.command()
+@click.option("--trials", default=20, show_default=True, help="Random poses to fit.")
+@click.option("--points", default=1000, show_default=True, help="Surface points sampled per pose.")
+@click.option("--start-error-deg", default=15.0, show_default=True, help="Start offset of every joint angle.")
+@click.option("--start-offset-m", default=0.02, show_default=True, help="Start offset of the wrist position.")
+@click.option("--seed", default=0, show_default=True, help="Random seed.")
+def demo(trials: int, points: int, start_error_deg: float, start_offset_m: float, seed: int) -> None:
+    """Fit the hand to points sampled on random ground-truth poses and print the errors.
+
+    (The full demo, tracking synthetic depth sequences with every method of the paper, comes
+    with the tracker.)
+    """
+    run_fitting_demo(trials, points, start_error_deg, start_offset_m, seed)
+
+
 def run_fitting_demo(
     trials: int, points: int, start_error_deg: float, start_offset_m: float, seed: int
 ) -> list[FitTrial]:

@@ -1,11 +1,13 @@
 """The ``handik`` command: a thin layer over library functions.
 
-Subcommands import their heavy modules lazily, so ``handik --help`` stays quick. Known
-errors (bad input files or values) become one line on stderr and exit status 2.
+Each subcommand lives in its own module, imported only when it runs (or when ``--help`` lists
+it), so starting the CLI stays quick. Known errors (bad input files or values) become one line
+on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
@@ -14,32 +16,35 @@ from handik import __version__
 
 EXIT_BAD_INPUT = 2
 
+# name -> (module, attribute) of each subcommand
+COMMANDS = {
+    "demo": ("handik.cli.demo", "demo"),
+    "segment": ("handik.cli.segment", "segment"),
+    "synth": ("handik.cli.synth", "synth"),
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+
+class LazyGroup(click.Group):
+    """A click group whose subcommands are imported on first use."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        module, attribute = COMMANDS[name]
+        return getattr(importlib.import_module(module), attribute)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="handik")
 def cli() -> None:
     """Track a bare hand's full articulation from a depth camera, on a CPU.
 
-    handik fits a 26-DoF capsule hand model to depth data by inverse kinematics inside an
-    online-adaptive synergy subspace (Schröder & Botsch 2014).
+    handik fits a 26-DoF capsule hand model to depth data by inverse kinematics
+    inside an online-adaptive synergy subspace (Schröder & Botsch 2014).
     """
-
-
-@cli.command()
-@click.option("--trials", default=20, show_default=True, help="Random poses to fit.")
-@click.option("--points", default=1000, show_default=True, help="Surface points sampled per pose.")
-@click.option("--start-error-deg", default=15.0, show_default=True, help="Start offset of every joint angle.")
-@click.option("--start-offset-m", default=0.02, show_default=True, help="Start offset of the wrist position.")
-@click.option("--seed", default=0, show_default=True, help="Random seed.")
-def demo(trials: int, points: int, start_error_deg: float, start_offset_m: float, seed: int) -> None:
-    """Fit the hand to points sampled on random ground-truth poses and print the errors.
-
-    (The full demo, tracking synthetic depth sequences with every method of the paper, comes
-    with the tracker.)
-    """
-    from handik.cli.demo import run_fitting_demo
-
-    run_fitting_demo(trials, points, start_error_deg, start_offset_m, seed)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,42 @@
+"""``handik segment``: segment every frame of a recording and write overlay images."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command()
+@click.argument("recording", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), help="Folder for the overlay PNGs.")
+@click.option("--points", default=512, show_default=True, help="Target points per frame.")
+@click.option("--max-depth-m", default=1.5, show_default=True, help="Far end of the working volume.")
+@click.option("--hand-depth-m", default=0.15, show_default=True, help="Depth band kept behind the nearest surface.")
+def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, hand_depth_m: float) -> None:
+    """Segment the hand in each frame of RECORDING; print what was kept, write overlays to --out."""
+    import numpy as np
+
+    from handik.sensor.overlay import write_overlay
+    from handik.sensor.recording import Recording
+    from handik.sensor.segment import SegmentConfig, segment_hand
+
+    rec = Recording(recording)
+    config = SegmentConfig(max_depth_m=max_depth_m, hand_depth_m=hand_depth_m, n_points=points)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    click.echo(f"{'frame':<16} {'status':<8} {'hand px':>8} {'forearm px':>10} {'points':>6} {'span cm':>8}")
+    for i, path in enumerate(rec.depth_files):
+        depth = rec.depth(i)
+        result = segment_hand(depth, rec.camera, config, rec.color(i))
+        P = result.points
+        span = float(np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))) if len(P) > 1 else 0.0
+        status = result.status if result.status == "ok" else f"{result.status} ({result.reason})"
+        click.echo(
+            f"{path.name:<16} {status:<8} {int(result.mask.sum()):8d} {result.forearm_pixels:10d} "
+            f"{len(P):6d} {span * 100:8.1f}"
+        )
+        if out is not None:
+            write_overlay(out / f"{path.stem}_overlay.png", depth, result)
+    if out is not None:
+        click.echo(f"overlays written to {out}")

@@ -1,0 +1,67 @@
+"""``handik synth``: render a ground-truth CSV or a built-in scenario into a recording folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command()
+@click.argument("postures", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), help="Recording folder to write.")
+@click.option("--scenario", help="A built-in scenario instead of a CSV (see --list).")
+@click.option("--list", "list_only", is_flag=True, help="List the built-in scenarios and exit.")
+@click.option("--width", default=320, show_default=True, help="Image width (pixels).")
+@click.option("--height", default=240, show_default=True, help="Image height (pixels).")
+@click.option("--fx", type=float, help="Focal length x (pixels) [default: SR305-like for the width].")
+@click.option("--fy", type=float, help="Focal length y (pixels) [default: fx].")
+@click.option("--cx", type=float, help="Principal point x (pixels) [default: image centre].")
+@click.option("--cy", type=float, help="Principal point y (pixels) [default: image centre].")
+@click.option("--depth-unit-m", default=0.000125, show_default=True, help="Metres per depth count.")
+@click.option("--noise", type=click.Choice(["sensor", "none"]), default="sensor", show_default=True)
+@click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, help="Depth noise at 1 m (grows with z^2).")
+@click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
+@click.option("--hand-scale", default=1.0, show_default=True, help="Size of the rendered hand (1 = default adult).")
+@click.option("--seed", default=0, show_default=True, help="Noise seed.")
+def synth(postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
+          axial_sigma_m_at_1m, dropout, hand_scale, seed) -> None:  # fmt: skip
+    """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out."""
+    from handik.sensor.scenarios import DESCRIPTIONS
+
+    if list_only:
+        for name, text in DESCRIPTIONS.items():
+            click.echo(f"{name:<14} {text}")
+        return
+    if out is None:
+        raise click.UsageError("--out is required")
+    if (postures is None) == (scenario is None):
+        raise click.UsageError("give either POSTURES.csv or --scenario NAME")
+
+    import numpy as np
+
+    from handik.hand.model import HandModel
+    from handik.io.theta_csv import read_theta_csv
+    from handik.sensor.camera import CameraIntrinsics
+    from handik.sensor.render import SensorNoise
+    from handik.sensor.scenarios import scenario as make_scenario
+    from handik.sensor.synth import synthesize
+
+    model = HandModel.default(scale=hand_scale)
+    theta = make_scenario(scenario, model).theta if scenario else read_theta_csv(postures)[1]
+    base = CameraIntrinsics.default(width, height)
+    fx = base.fx if fx is None else fx
+    camera = CameraIntrinsics(
+        width, height, fx, fx if fy is None else fy, base.cx if cx is None else cx, base.cy if cy is None else cy,
+        depth_unit_m,
+    )  # fmt: skip
+    sensor = (
+        SensorNoise.none() if noise == "none" else SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
+    )
+    with click.progressbar(length=len(theta), label="rendering") as bar:
+        result = synthesize(theta, out, camera, model, sensor, seed, progress=bar.update)
+    empty = int((result.hand_pixels == 0).sum())
+    click.echo(
+        f"wrote {result.frames} frames ({width}x{height}) to {out}: median {int(np.median(result.hand_pixels))} hand "
+        f"pixels per frame{f', {empty} frames without the hand in view' if empty else ''}"
+    )

@@ -1,0 +1,1 @@
+"""File formats: pose CSVs, recordings' companions, outputs."""

@@ -1,0 +1,175 @@
+"""Pinhole depth camera: intrinsics, projection, back-projection, JSON.
+
+OpenCV convention: x right, y down, z forward; a pixel ``(u, v)`` (column, row) sees the ray
+through ``((u - cx) / fx, (v - cy) / fy, 1)``, and depth is the z coordinate (not the ray
+length). Raw depth images hold integers in units of ``depth_unit_m``, 0 meaning no measurement.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+_FIELDS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics of a depth camera.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size (pixels).
+    fx, fy : float
+        Focal lengths (pixels).
+    cx, cy : float
+        Principal point (pixels; the centre of the top-left pixel is (0, 0)).
+    depth_unit_m : float
+        Metres per raw depth count (0.001 for most RealSense D400 modes, 0.000125 for SR305).
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    depth_unit_m: float = 0.000125
+
+    def __post_init__(self) -> None:
+        for name in _FIELDS:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ValueError(f"intrinsics: {name} must be a finite number, got {value!r}")
+        if int(self.width) != self.width or int(self.height) != self.height or self.width < 1 or self.height < 1:
+            raise ValueError(f"intrinsics: width and height must be positive integers, got {self.width}x{self.height}")
+        if self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"intrinsics: fx and fy must be positive, got {self.fx}, {self.fy}")
+        if self.depth_unit_m <= 0:
+            raise ValueError(f"intrinsics: depth_unit_m must be positive, got {self.depth_unit_m}")
+        object.__setattr__(self, "width", int(self.width))
+        object.__setattr__(self, "height", int(self.height))
+
+    # -- construction -------------------------------------------------------------------------
+
+    @classmethod
+    def default(cls, width: int = 320, height: int = 240) -> CameraIntrinsics:
+        """A short-range structured-light camera like the RealSense SR305, at ``width x height``.
+
+        Its 640x480 mode has fx = fy = 476 px (about 68 degrees horizontal field of view);
+        smaller sizes scale the focal length and principal point with the width.
+        """
+        s = width / 640.0
+        return cls(width, height, 476.0 * s, 476.0 * s, (width - 1) / 2.0, (height - 1) / 2.0, 0.000125)
+
+    def scaled(self, width: int, height: int) -> CameraIntrinsics:
+        """The same camera resampled to ``width x height`` pixels."""
+        sx, sy = width / self.width, height / self.height
+        return CameraIntrinsics(
+            width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5,
+            self.depth_unit_m,
+        )  # fmt: skip
+
+    # -- geometry -----------------------------------------------------------------------------
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Pixel coordinates of camera-frame points.
+
+        Parameters
+        ----------
+        points : ndarray, shape (..., 3)
+            Metres; z must be positive for a meaningful result.
+
+        Returns
+        -------
+        ndarray, shape (..., 2)
+            ``(u, v)`` in pixels.
+        """
+        points = np.asarray(points, dtype=np.float64)
+        z = points[..., 2]
+        return np.stack([self.fx * points[..., 0] / z + self.cx, self.fy * points[..., 1] / z + self.cy], axis=-1)
+
+    def rays(self) -> np.ndarray:
+        """Per-pixel ray directions with unit z, shape (height, width, 3)."""
+        u = (np.arange(self.width) - self.cx) / self.fx
+        v = (np.arange(self.height) - self.cy) / self.fy
+        rays = np.empty((self.height, self.width, 3))
+        rays[..., 0] = u[None, :]
+        rays[..., 1] = v[:, None]
+        rays[..., 2] = 1.0
+        return rays
+
+    def backproject(self, depth_m: np.ndarray) -> np.ndarray:
+        """Camera-frame points of every pixel of a metric depth image.
+
+        Parameters
+        ----------
+        depth_m : ndarray, shape (height, width)
+            Depth in metres; 0 or NaN where there is no measurement.
+
+        Returns
+        -------
+        ndarray, shape (height, width, 3)
+            Points (m); NaN where there is no measurement.
+        """
+        depth_m = np.asarray(depth_m, dtype=np.float64)
+        if depth_m.shape != (self.height, self.width):
+            raise ValueError(f"depth image must have shape ({self.height}, {self.width}), got {depth_m.shape}")
+        z = np.where(depth_m > 0, depth_m, np.nan)
+        return self.rays() * z[..., None]
+
+    def backproject_pixels(self, u: np.ndarray, v: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        """Points (n, 3) of pixels ``(u, v)`` (n,) at depths ``depth_m`` (n,) in metres."""
+        depth_m = np.asarray(depth_m, dtype=np.float64)
+        return np.stack(
+            [(np.asarray(u) - self.cx) / self.fx * depth_m, (np.asarray(v) - self.cy) / self.fy * depth_m, depth_m],
+            axis=-1,
+        )
+
+    def to_metres(self, raw: np.ndarray) -> np.ndarray:
+        """Raw depth counts (H, W) -> metres (float64), 0 where there is no measurement."""
+        return np.asarray(raw, dtype=np.float64) * self.depth_unit_m
+
+    def to_raw(self, depth_m: np.ndarray) -> np.ndarray:
+        """Metric depth (H, W) -> uint16 counts, rounded; NaN, <= 0 and out-of-range become 0."""
+        counts = np.rint(np.nan_to_num(np.asarray(depth_m, dtype=np.float64), nan=0.0) / self.depth_unit_m)
+        counts[(counts <= 0) | (counts > np.iinfo(np.uint16).max)] = 0
+        return counts.astype(np.uint16)
+
+    # -- JSON ---------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "intrinsics") -> CameraIntrinsics:
+        """From a mapping with the keys ``width, height, fx, fy, cx, cy, depth_unit_m``."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: intrinsics must be a JSON object")
+        missing = [k for k in _FIELDS if k not in data]
+        if missing:
+            raise ValueError(f"{source}: intrinsics lack {', '.join(missing)}")
+        try:
+            return cls(**{k: data[k] for k in _FIELDS})
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from exc
+
+    def save_json(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load_json(cls, path: str | Path) -> CameraIntrinsics:
+        """Read ``intrinsics.json``; ``ValueError`` names the file and what is wrong."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ValueError(f"{path}: no intrinsics file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read intrinsics ({exc})") from exc
+        return cls.from_dict(data, source=str(path))

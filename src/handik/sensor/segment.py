@@ -1,0 +1,288 @@
+"""From a depth image to the tracker's target points (paper section 3's preprocessing).
+
+Steps, each of which can end the frame with a reason:
+
+1. **Working volume**: keep depths within ``[min_depth_m, max_depth_m]`` (and an optional box
+   in the camera frame). Nothing left: ``empty``.
+2. **Nearest blob**: keep the band ``hand_depth_m`` behind the nearest surface, split it into
+   connected components wherever neighbouring depths jump by more than ``jump_m``, and take the
+   component with the smallest median depth among those of hand size or more (the hand is
+   held in front of the body; the median ignores a few near pixels of the body's edge).
+   Nearest surface beyond ``max_hand_depth_m``: ``too far``; blob smaller than
+   ``min_blob_area_m2``: ``too small``.
+3. **Skin colour** (optional, with a colour image): keep pixels inside the YCrCb skin box of
+   Chai & Ngan (1999), ``Cr in [133, 173]``, ``Cb in [77, 127]``.
+4. **Forearm removal**: the palm centre is the blob pixel farthest from the blob's border (a
+   metric distance transform), searched within ``palm_search_m`` of the blob's far end when an
+   arm enters from the image border. The forearm is the widest piece of the blob outside the
+   palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
+   ``min_forearm_area_m2`` in area); points more than ``forearm_keep_m`` past the palm's edge
+   in its direction are dropped. The hand model has a forearm stub, so a little forearm is
+   kept on purpose.
+5. **Uniform subsampling** to ``n_points`` pixels (seeded), with a normal per point estimated
+   from the depth image's neighbours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.ndimage as ndi
+
+from handik.sensor.camera import CameraIntrinsics
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Settings of :func:`segment_hand` (metres unless named otherwise)."""
+
+    min_depth_m: float = 0.1
+    max_depth_m: float = 1.5
+    box_min_m: tuple[float, float, float] | None = None
+    box_max_m: tuple[float, float, float] | None = None
+    hand_depth_m: float = 0.15
+    jump_m: float = 0.02
+    max_hand_depth_m: float = 1.2
+    min_blob_area_m2: float = 0.002
+    use_skin: bool = True
+    remove_forearm: bool = True
+    forearm_keep_m: float = 0.03
+    palm_search_m: float = 0.14
+    min_forearm_area_m2: float = 0.0005
+    min_forearm_radius_m: float = 0.014
+    n_points: int = 512
+    seed: int = 0
+
+
+@dataclass
+class Segmentation:
+    """Result of :func:`segment_hand`.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or ``"no-hand"``.
+    reason : str
+        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``), or ``""``.
+    mask : ndarray of bool, shape (H, W)
+        The hand pixels kept (before subsampling).
+    points : ndarray, shape (k, 3)
+        Subsampled target points (camera frame, m).
+    normals : ndarray, shape (k, 3)
+        Unit normals facing the camera, zero where they could not be estimated.
+    pixels : ndarray of int, shape (k, 2)
+        ``(v, u)`` of each target point.
+    palm_centre_px : tuple of int or None
+        ``(v, u)`` of the palm centre.
+    forearm_pixels : int
+        Blob pixels dropped as forearm.
+    """
+
+    status: str
+    reason: str
+    mask: np.ndarray
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    palm_centre_px: tuple[int, int] | None = None
+    forearm_pixels: int = 0
+
+
+def skin_mask(rgb: np.ndarray) -> np.ndarray:
+    """Skin-coloured pixels of an RGB uint8 image (H, W, 3) by the YCrCb box of Chai & Ngan."""
+    rgb = np.asarray(rgb, dtype=np.float64)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    y = 0.299 * r + 0.587 * g + 0.114 * b
+    cr = (r - y) * 0.713 + 128.0
+    cb = (b - y) * 0.564 + 128.0
+    return (cr >= 133) & (cr <= 173) & (cb >= 77) & (cb <= 127)
+
+
+def _pixel_area_m2(camera: CameraIntrinsics, depth: np.ndarray) -> np.ndarray:
+    return depth**2 / (camera.fx * camera.fy)
+
+
+def segment_hand(
+    depth_m: np.ndarray, camera: CameraIntrinsics, config: SegmentConfig | None = None, rgb: np.ndarray | None = None
+) -> Segmentation:
+    """Segment the hand in a metric depth image (H, W) and subsample target points.
+
+    Parameters
+    ----------
+    depth_m : ndarray, shape (H, W)
+        Depth in metres, 0 or NaN where there is no measurement.
+    camera : CameraIntrinsics
+    config : SegmentConfig, optional
+    rgb : ndarray, shape (H, W, 3), optional
+        Registered colour image for the skin test.
+    """
+    cfg = config or SegmentConfig()
+    depth = np.nan_to_num(np.asarray(depth_m, dtype=np.float64), nan=0.0)
+    if depth.shape != (camera.height, camera.width):
+        raise ValueError(f"depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})")
+    valid = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
+    if cfg.box_min_m is not None or cfg.box_max_m is not None:
+        points = camera.backproject(np.where(valid, depth, 0.0))
+        lo = np.asarray(cfg.box_min_m if cfg.box_min_m is not None else (-np.inf,) * 3)
+        hi = np.asarray(cfg.box_max_m if cfg.box_max_m is not None else (np.inf,) * 3)
+        with np.errstate(invalid="ignore"):
+            valid &= np.all((points >= lo) & (points <= hi), axis=-1)
+    if not valid.any():
+        return Segmentation("no-hand", "empty", valid)
+    near = float(np.percentile(depth[valid], 0.5))  # robust to a few stray pixels
+    if near > cfg.max_hand_depth_m:
+        return Segmentation("no-hand", "too far", np.zeros_like(valid))
+    band = valid & (depth <= near + cfg.hand_depth_m)
+    area = _pixel_area_m2(camera, depth)
+    blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m)
+    if blob is None:
+        return Segmentation("no-hand", "too small", np.zeros_like(valid))
+    if rgb is not None and cfg.use_skin:
+        if rgb.shape[:2] != depth.shape:
+            raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {depth.shape}")
+        blob &= skin_mask(rgb)
+        if area[blob].sum() < cfg.min_blob_area_m2:
+            return Segmentation("no-hand", "too small", blob)
+    centre, forearm = (None, 0)
+    if cfg.remove_forearm:
+        blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg)
+    result = Segmentation("ok", "", blob, palm_centre_px=centre, forearm_pixels=forearm)
+    result.pixels, result.points, result.normals = subsample(depth, camera, blob, cfg.n_points, cfg.seed)
+    return result
+
+
+def _nearest_blob(depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float):
+    """The depth-continuous component of ``band`` nearest the camera (smallest median depth)
+    among those of at least ``min_area_m2``; None if there is none."""
+    # break connectivity where neighbouring depths jump (a hand in front of the body touches it
+    # in the image, not in space): drop the far pixel of every such pair
+    far = np.zeros_like(band)
+    measured = depth > 0  # a missing neighbour is no jump
+    jump_u = (np.abs(np.diff(depth, axis=1)) > jump_m) & measured[:, 1:] & measured[:, :-1]
+    right_far = depth[:, 1:] > depth[:, :-1]
+    far[:, 1:] |= jump_u & right_far
+    far[:, :-1] |= jump_u & ~right_far
+    jump_v = (np.abs(np.diff(depth, axis=0)) > jump_m) & measured[1:, :] & measured[:-1, :]
+    down_far = depth[1:, :] > depth[:-1, :]
+    far[1:, :] |= jump_v & down_far
+    far[:-1, :] |= jump_v & ~down_far
+    # a one-pixel erosion cuts the thin bridges that noisy edges make between objects; the
+    # chosen component gets its rim (and the pixels around dropouts) back afterwards
+    core = ndi.binary_erosion(band & ~far, structure=np.ones((3, 3)))
+    labels, n = ndi.label(core, structure=np.ones((3, 3)))
+    if n == 0:
+        return None
+    index = np.arange(1, n + 1)
+    areas = np.asarray(ndi.sum(area, labels, index=index))
+    big = np.flatnonzero(areas >= min_area_m2)
+    if len(big) == 0:
+        return None
+    medians = np.array([np.median(depth[labels == i + 1]) for i in big])
+    chosen = labels == big[np.argmin(medians)] + 1
+    return band & ~far & ndi.binary_dilation(chosen, structure=np.ones((3, 3)), iterations=2)
+
+
+def _remove_forearm(blob, depth, camera, area, cfg):
+    """Drop the forearm beyond ``forearm_keep_m`` past the palm; returns (mask, centre, dropped)."""
+    rows, cols = np.nonzero(blob)
+    v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    # missing pixels inside the hand (sensor dropouts) are not its border
+    crop = ndi.binary_fill_holes(np.pad(blob[v0:v1, u0:u1], 1))
+    edt = ndi.distance_transform_edt(crop)[1:-1, 1:-1]
+    # metres per pixel at each pixel's depth: the widest part in space is the palm, even if
+    # the forearm is closer to the camera
+    metric = edt * depth[v0:v1, u0:u1] / camera.fx
+    points = camera.backproject(np.where(blob, depth, 0.0))
+    search = _hand_end(blob, points, cfg.palm_search_m)
+    cv, cu = np.unravel_index(np.argmax(np.where(search[v0:v1, u0:u1], metric, -1.0)), metric.shape)
+    palm_radius = metric[cv, cu]
+    cv, cu = cv + v0, cu + u0
+    centre = points[cv, cu]
+    distance = np.linalg.norm(points - centre, axis=-1)
+    outside = blob & (distance > 1.6 * palm_radius)
+    labels, n = ndi.label(outside, structure=np.ones((3, 3)))
+    if n == 0:
+        return blob, (int(cv), int(cu)), 0
+    index = np.arange(1, n + 1)
+    piece_area = np.asarray(ndi.sum(area, labels, index=index))
+    # a piece's width is the blob's largest inscribed radius within it (metric): the forearm is
+    # wider than a finger (about 2.5 cm against 1 cm), however short the piece of it in view
+    full = np.zeros(blob.shape)
+    full[v0:v1, u0:u1] = metric
+    width = np.asarray(ndi.maximum(full, labels, index=index))
+    score = np.where(piece_area >= cfg.min_forearm_area_m2, width, 0.0)
+    arm = int(np.argmax(score)) + 1
+    if score[arm - 1] < cfg.min_forearm_radius_m:  # only fingers stick out: no forearm seen
+        return blob, (int(cv), int(cu)), 0
+    direction = points[labels == arm].mean(axis=0) - centre
+    direction /= np.linalg.norm(direction)
+    along = np.einsum("hwi,i->hw", np.nan_to_num(points - centre), direction)
+    keep = blob & ~(along > palm_radius + cfg.forearm_keep_m)
+    # what is cut off must not come back as a separate island: keep the palm's component
+    labels, _ = ndi.label(keep, structure=np.ones((3, 3)))
+    keep = labels == labels[cv, cu]
+    return keep, (int(cv), int(cu)), int(blob.sum() - keep.sum())
+
+
+def _hand_end(blob: np.ndarray, points: np.ndarray, reach_m: float) -> np.ndarray:
+    """Where to look for the palm: all of the blob, unless the blob runs out of the image (an
+    arm entering from the border), then only within ``reach_m`` of the point farthest from
+    where it leaves the image (the fingertips' end; an upper arm can be wider than a palm)."""
+    contact = np.zeros_like(blob)
+    contact[[0, -1], :] = blob[[0, -1], :]
+    contact[:, [0, -1]] |= blob[:, [0, -1]]
+    if not contact.any():
+        return blob
+    inside = points[blob]
+    exits = points[contact]
+    exits = exits[:: max(1, len(exits) // 200)]
+    distance = np.min(np.linalg.norm(inside[:, None, :] - exits[None, :, :], axis=-1), axis=1)
+    tip = inside[np.argmax(distance)]
+    search = np.zeros_like(blob)
+    search[blob] = np.linalg.norm(inside - tip, axis=-1) <= reach_m
+    return search
+
+
+def subsample(depth: np.ndarray, camera: CameraIntrinsics, mask: np.ndarray, n_points: int, seed: int = 0):
+    """``n_points`` pixels of ``mask`` drawn uniformly without replacement (all if fewer).
+
+    Returns
+    -------
+    pixels : ndarray, shape (k, 2) of ``(v, u)``
+    points : ndarray, shape (k, 3)
+    normals : ndarray, shape (k, 3)
+        From the cross product of the central differences of neighbouring points, facing the
+        camera; zero where a neighbour is missing or on the other side of a depth jump.
+    """
+    rows, cols = np.nonzero(mask)
+    if len(rows) > n_points:
+        pick = np.sort(np.random.default_rng(seed).choice(len(rows), size=n_points, replace=False))
+        rows, cols = rows[pick], cols[pick]
+    points = camera.backproject_pixels(cols, rows, depth[rows, cols])
+    normals = estimate_normals(depth, camera, rows, cols)
+    return np.stack([rows, cols], axis=1), points, normals
+
+
+def estimate_normals(
+    depth: np.ndarray, camera: CameraIntrinsics, rows: np.ndarray, cols: np.ndarray, jump_m: float = 0.01
+):
+    """Camera-facing unit normals (n, 3) at pixels ``(rows, cols)``; zero where undefined."""
+    H, W = depth.shape
+    up, down = np.clip(rows - 1, 0, H - 1), np.clip(rows + 1, 0, H - 1)
+    left, right = np.clip(cols - 1, 0, W - 1), np.clip(cols + 1, 0, W - 1)
+    z = depth[rows, cols]
+    neighbours = [depth[rows, left], depth[rows, right], depth[up, cols], depth[down, cols]]
+    ok = np.all([(d > 0) & (np.abs(d - z) < jump_m) for d in neighbours], axis=0)
+    pl = camera.backproject_pixels(left, rows, neighbours[0])
+    pr = camera.backproject_pixels(right, rows, neighbours[1])
+    pu = camera.backproject_pixels(cols, up, neighbours[2])
+    pd = camera.backproject_pixels(cols, down, neighbours[3])
+    n = np.cross(pr - pl, pd - pu)
+    norm = np.linalg.norm(n, axis=1)
+    ok &= norm > 0
+    n = np.where(ok[:, None], n / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
+    centre = camera.backproject_pixels(cols, rows, z)
+    flip = np.einsum("ki,ki->k", n, centre) > 0  # face the camera
+    n[flip] *= -1
+    return n

@@ -1,0 +1,63 @@
+"""Render a ground-truth motion into a recording folder (the paper's synthetic input)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from handik.hand.model import HandModel
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.recording import write_recording
+from handik.sensor.render import SensorNoise, render_hand
+
+
+@dataclass(frozen=True)
+class SynthResult:
+    """What :func:`synthesize` wrote: the folder, the frame count and the hand pixels per frame."""
+
+    path: Path
+    frames: int
+    hand_pixels: np.ndarray
+
+
+def render_sequence(
+    theta: np.ndarray,
+    camera: CameraIntrinsics,
+    model: HandModel | None = None,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+):
+    """Yield the noisy metric depth image (H, W) of each pose of ``theta`` (n, 26)."""
+    model = model or HandModel.default()
+    noise = SensorNoise() if noise is None else noise
+    rng = np.random.default_rng(seed)
+    for pose in np.atleast_2d(theta):
+        yield noise.apply(render_hand(model, pose, camera), camera, rng)
+
+
+def synthesize(
+    theta: np.ndarray,
+    out: str | Path,
+    camera: CameraIntrinsics | None = None,
+    model: HandModel | None = None,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+    progress=None,
+) -> SynthResult:
+    """Render ``theta`` (n, 26) and write 16-bit depth PNGs, ``intrinsics.json`` and
+    ``ground_truth.csv`` into ``out``; ``progress(1)`` is called after each frame if given."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=np.float64))
+    camera = camera or CameraIntrinsics.default()
+    pixels = []
+
+    def frames():
+        for depth in render_sequence(theta, camera, model, noise, seed):
+            pixels.append(int((depth > 0).sum()))
+            yield depth
+            if progress is not None:
+                progress(1)
+
+    files = write_recording(out, camera, frames(), ground_truth=theta)
+    return SynthResult(Path(out), len(files), np.asarray(pixels))

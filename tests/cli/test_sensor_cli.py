@@ -1,0 +1,40 @@
+import numpy as np
+
+from handik.cli.main import main
+from handik.io.theta_csv import write_theta_csv
+from handik.sensor.recording import Recording
+from handik.sensor.scenarios import scenario
+
+
+def test_synth_scenario_and_csv(tmp_path, capsys, model):
+    assert main(["synth", "--list"]) == 0
+    assert "benchmark" in capsys.readouterr().out
+    theta = scenario("fast", model).theta[:5]
+    write_theta_csv(tmp_path / "gt.csv", theta)
+    assert (
+        main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec"), "--width", "160", "--height", "120"])
+        == 0
+    )
+    assert "wrote 5 frames (160x120)" in capsys.readouterr().out
+    rec = Recording(tmp_path / "rec")
+    np.testing.assert_array_equal(rec.ground_truth, theta)
+    assert rec.camera.fx == 119.0
+
+
+def test_synth_errors(tmp_path, capsys):
+    assert main(["synth", "--out", str(tmp_path / "x")]) == 2
+    assert "give either POSTURES.csv or --scenario NAME" in capsys.readouterr().err
+    (tmp_path / "bad.csv").write_text("frame,tx\n")
+    assert main(["synth", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("handik: error:") and "bad.csv: missing columns" in err and "\n" not in err
+    assert main(["synth", "--scenario", "nope", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_segment_writes_overlays(tmp_path, capsys):
+    assert main(["synth", "--scenario", "fast", "--out", str(tmp_path / "rec"), "--noise", "none"]) == 0
+    capsys.readouterr()
+    assert main(["segment", str(tmp_path / "rec"), "--out", str(tmp_path / "ov")]) == 0
+    out = capsys.readouterr().out
+    assert "000000.png" in out and "overlays written" in out
+    assert len(list((tmp_path / "ov").glob("*_overlay.png"))) == len(Recording(tmp_path / "rec"))

@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+from handik.hand.kinematics import capsules
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.recording import Recording
+from handik.sensor.render import SensorNoise, render_capsules, render_hand
+from handik.sensor.segment import SegmentConfig, estimate_normals, segment_hand, skin_mask
+
+
+@pytest.fixture
+def camera():
+    return CameraIntrinsics.default()
+
+
+def hand_in_front_of_a_body(model, camera, rng):
+    """A rendered hand at 0.45 m with a wall-like torso at 0.75 m behind it and an arm to it."""
+    theta = model.zero_pose(0.45)
+    hand = render_hand(model, theta, camera)
+    starts, _, _ = capsules(model, theta)
+    # a long forearm from the wrist, down in the image and back towards the body
+    wrist = starts[model.segment_names.index("forearm")]
+    arm = render_capsules(camera, np.array([wrist]), np.array([wrist + [0.0, 0.22, 0.1]]), np.array([0.025]))
+    depth = np.full((camera.height, camera.width), 0.75)
+    for layer in (arm.depth_m, hand.depth_m):
+        depth = np.where((layer > 0) & (layer < depth), layer, depth)
+    return SensorNoise().apply(hand._replace(depth_m=depth), camera, rng), theta, hand
+
+
+def test_keeps_the_hand_and_drops_body_and_forearm(model, camera):
+    rng = np.random.default_rng(0)
+    depth, _, hand = hand_in_front_of_a_body(model, camera, rng)
+    result = segment_hand(depth, camera, SegmentConfig(n_points=400))
+    assert result.status == "ok"
+    assert len(result.points) == 400
+    assert result.forearm_pixels > 0
+    # nothing of the body, and most of the rendered hand (palm, fingers) is kept
+    assert np.all(depth[result.mask] < 0.6)
+    on_hand = (depth > 0) & (hand.depth_m > 0) & (hand.segment != model.segment_names.index("forearm"))
+    assert (result.mask & on_hand).sum() > 0.85 * on_hand.sum()
+    span = np.max(np.linalg.norm(result.points[:, None] - result.points[None], axis=-1))
+    assert span < 0.25
+    # normals face the camera
+    facing = np.einsum("ki,ki->k", result.normals, result.points) < 0
+    assert facing[np.linalg.norm(result.normals, axis=1) > 0].all()
+
+
+def test_subsampling_is_seeded_and_uniform(model, camera):
+    depth, _, _ = hand_in_front_of_a_body(model, camera, np.random.default_rng(1))
+    a = segment_hand(depth, camera, SegmentConfig(n_points=300, seed=5))
+    b = segment_hand(depth, camera, SegmentConfig(n_points=300, seed=5))
+    np.testing.assert_array_equal(a.points, b.points)
+    c = segment_hand(depth, camera, SegmentConfig(n_points=10**6))
+    assert len(c.points) == c.mask.sum()
+
+
+@pytest.mark.parametrize(
+    ("scene", "reason"),
+    [("nothing", "empty"), ("far", "too far"), ("speck", "too small")],
+)
+def test_no_hand_reasons(camera, scene, reason):
+    depth = np.zeros((camera.height, camera.width))
+    if scene == "far":
+        depth[100:140, 100:140] = 1.3
+    if scene == "speck":
+        depth[100:103, 100:103] = 0.5
+    result = segment_hand(depth, camera)
+    assert (result.status, result.reason) == ("no-hand", reason)
+    assert len(result.points) == 0
+
+
+def test_skin_mask_literal_colours():
+    rgb = np.array([[[224, 172, 105], [40, 90, 200], [255, 255, 255], [198, 134, 66]]], dtype=np.uint8)
+    np.testing.assert_array_equal(skin_mask(rgb)[0], [True, False, False, True])
+
+
+def test_skin_mask_is_used_with_colour(model, camera):
+    depth, _, _ = hand_in_front_of_a_body(model, camera, np.random.default_rng(2))
+    rgb = np.zeros((camera.height, camera.width, 3), dtype=np.uint8)
+    assert segment_hand(depth, camera, rgb=rgb).reason == "too small"
+    rgb[:] = (224, 172, 105)
+    assert segment_hand(depth, camera, rgb=rgb).status == "ok"
+
+
+def test_normals_of_a_plane(camera):
+    depth = np.full((camera.height, camera.width), 0.5)
+    rows, cols = np.array([100, 120]), np.array([100, 200])
+    np.testing.assert_allclose(estimate_normals(depth, camera, rows, cols), [[0, 0, -1], [0, 0, -1]], atol=1e-12)
+
+
+def test_real_frames_keep_the_hand_and_drop_the_body(shared_data):
+    """Body and face are behind the hand: the kept points span less than 25 cm in every frame."""
+    for name in ("sr305-open-hand", "sr305-spread-fingers"):
+        rec = Recording(shared_data / "depth" / name)
+        for i in range(len(rec)):
+            depth = rec.depth(i)
+            result = segment_hand(depth, rec.camera)
+            assert result.status == "ok", (name, i, result.reason)
+            P = result.points
+            span = np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))
+            assert span < 0.25, (name, rec.depth_files[i].name, span)
