@@ -40,6 +40,7 @@ from handik.hand.kinematics import fk_into
 from handik.hand.layout import N_JOINTS, N_PARAMS, N_POSE
 from handik.hand.model import HandModel
 from handik.hand.surface import surface_samples
+from handik.solve.subspace import Subspace
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,10 @@ class IKConfig:
         that distal joints are not fitted to correspondences that a proximal error spoiled.
     max_step_rad : float
         Trust region: a step whose largest angle change exceeds this is scaled down to it.
+    limit_weight : float
+        In a subspace, weight of the penalty ``0.5 w (theta - clip(theta))^2`` that keeps the
+        angles in their limits (m^2 per rad^2: 0.1 makes a 1 degree violation cost as much as
+        a mean point error of about 5 mm).
     model_to_data_rounds : int
         Rounds that pull every model sample to its nearest target; later rounds pull only
         samples in a gap of the data, because a sample's nearest target lies up to about half
@@ -116,6 +121,7 @@ class IKConfig:
     min_normal_cos: float = 0.0
     model_gap_spacings: float = 4.0
     max_step_rad: float = 0.05
+    limit_weight: float = 0.1
 
 
 @dataclass
@@ -285,21 +291,31 @@ class IKSolver:
         self._weights[k:] = keep * (cfg.model_to_data_weight / candidates)
 
     def energy(self, theta: np.ndarray) -> float:
-        """Energy of the current attached correspondences at ``theta``."""
+        """Energy of the current attached correspondences at ``theta`` (plus the limit penalty)."""
         self._fk(theta)
-        return attached_energy(self._frames, self._joints, self._local, self._targets, self._weights,
-                               self._local_normals, self.config.plane_weight)  # fmt: skip
+        return self._limit_energy(theta) + attached_energy(
+            self._frames, self._joints, self._local, self._targets, self._weights, self._local_normals,
+            self.config.plane_weight,
+        )  # fmt: skip
 
-    def step(self, theta: np.ndarray, lam: float, frozen: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    def step(
+        self, theta: np.ndarray, lam: float, frozen: np.ndarray | None = None, subspace: Subspace | None = None
+    ) -> tuple[np.ndarray, float]:
         """One damped Gauss-Newton step from ``theta``: ``(theta_new, energy at theta)``.
 
-        ``theta_new`` is projected into the joint limits; the caller decides acceptance.
+        In the full space ``theta_new`` is projected into the joint limits. In a subspace
+        (``theta = M alpha + mu``) the step is ``M delta_alpha`` from the reduced system
+        ``M^T H M``, and the limits act as penalty terms (clipping would leave the subspace).
+        ``frozen`` (26,) holds parameters still (in a subspace only all-or-nothing: the rigid
+        rounds hold every posture coefficient). The caller decides acceptance.
         """
         self._fk(theta)
         H, g = self._JtJ, self._Jtr
         energy = normal_equations_into(self._frames, self._axes, self._origins, self._arrays.chain_dofs,
                                        self._joints, self._local, self._targets, self._weights,
                                        self._local_normals, self.config.plane_weight, H, g)  # fmt: skip
+        if subspace is not None and not subspace.is_full:
+            return self._subspace_step(theta, lam, frozen, subspace, H, g, energy)
         A = H + np.diag(self.config.damping + lam * np.diag(H))
         lower, upper = self.model.lower, self.model.upper
         # active set: angles at a limit whose descent direction (g = -gradient) leaves the range
@@ -319,9 +335,46 @@ class IKSolver:
             delta *= self.config.max_step_rad / largest
         return np.clip(apply_step(theta, delta), lower, upper), energy
 
+    def _subspace_step(self, theta, lam, frozen, subspace, H, g, energy):
+        cfg = self.config
+        lower, upper = self.model.lower, self.model.upper
+        # limit penalty 0.5 w |theta - clip(theta)|^2: Gauss-Newton terms on the violated angles
+        violation = theta - np.clip(theta, lower, upper)
+        active = violation != 0
+        H = H.copy()
+        g = g.copy()
+        H[active, active] += cfg.limit_weight
+        g[active] -= cfg.limit_weight * violation[active]
+        energy += 0.5 * cfg.limit_weight * float(violation @ violation)
+        M = subspace.basis
+        Hs = M.T @ H @ M
+        gs = M.T @ g
+        A = Hs + np.diag(cfg.damping + lam * np.diag(Hs))
+        m = subspace.dim
+        if frozen is not None and frozen[N_POSE:].all():  # the rigid rounds; the others move all of alpha
+            delta_alpha = np.zeros(m)
+            delta_alpha[:N_POSE] = scipy.linalg.solve(A[:N_POSE, :N_POSE], gs[:N_POSE], assume_a="pos")
+        else:
+            delta_alpha = scipy.linalg.solve(A, gs, assume_a="pos")
+        delta = M @ delta_alpha
+        largest = np.max(np.abs(delta[3:]))
+        if largest > cfg.max_step_rad:
+            delta *= cfg.max_step_rad / largest
+        return apply_step(theta, delta), energy
+
+    def _limit_energy(self, theta: np.ndarray) -> float:
+        violation = theta - np.clip(theta, self.model.lower, self.model.upper)
+        return 0.5 * self.config.limit_weight * float(violation @ violation)
+
     # -- the loop -------------------------------------------------------------------------------
 
-    def solve(self, targets: np.ndarray, theta0: np.ndarray, target_normals: np.ndarray | None = None) -> IKResult:
+    def solve(
+        self,
+        targets: np.ndarray,
+        theta0: np.ndarray,
+        target_normals: np.ndarray | None = None,
+        subspace: Subspace | None = None,
+    ) -> IKResult:
         """Fit the hand to ``targets``.
 
         Parameters
@@ -334,6 +387,10 @@ class IKSolver:
             Unit outward surface normals at the targets (for example estimated from a depth
             image); a target is then matched only to model points whose normal agrees within
             ``min_normal_cos``, which keeps it off the back of a neighbouring finger.
+        subspace : Subspace, optional
+            Optimise ``theta = M alpha + mu`` (default: the full space). ``theta0`` is first
+            moved to the nearest point of the subspace, which is also how an estimate made in
+            one basis is carried into another.
         """
         targets = np.ascontiguousarray(targets, dtype=np.float64)
         if targets.ndim != 2 or targets.shape[1] != 3:
@@ -349,7 +406,9 @@ class IKSolver:
                 raise ValueError(f"target_normals must have shape {targets.shape}, got {target_normals.shape}")
         self._target_normals = target_normals
         cfg = self.config
-        theta = self.model.clip_to_limits(theta0.copy())
+        if subspace is not None and subspace.is_full:
+            subspace = None
+        theta = self.model.clip_to_limits(theta0.copy()) if subspace is None else subspace.project(theta0)
         if len(targets) == 0:
             return IKResult(theta, False, 0, 0.0, "no_points")
         self._allocate(len(targets))
@@ -382,7 +441,7 @@ class IKSolver:
             stalled = False
             for _ in range(cfg.iterations_per_round):
                 iterations += 1
-                candidate, energy = self.step(theta, lam, frozen=self._frozen(rounds))
+                candidate, energy = self.step(theta, lam, frozen=self._frozen(rounds), subspace=subspace)
                 new_energy = self.energy(candidate)
                 if new_energy < energy:
                     largest_step = max(largest_step, _step_size(theta, candidate))
