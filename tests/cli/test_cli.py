@@ -14,16 +14,16 @@ def test_help_and_version(capsys):
 
 
 def test_demo_runs(capsys):
-    assert main(["demo", "--trials", "2", "--points", "300"]) == 0
+    assert main(["fit-demo", "--trials", "2", "--points", "300"]) == 0
     out = capsys.readouterr().out
     assert "Recovered" in out and "of 2 poses" in out
 
 
 def test_bad_values_give_one_line_and_exit_2(capsys):
-    assert main(["demo", "--trials", "0"]) == 2
+    assert main(["fit-demo", "--trials", "0"]) == 2
     err = capsys.readouterr().err
     assert err.strip() == "handik: error: --trials must be at least 1 and --points at least 10"
-    assert main(["demo", "--trials", "many"]) == 2
+    assert main(["fit-demo", "--trials", "many"]) == 2
     assert "Invalid value for '--trials'" in capsys.readouterr().err
 
 

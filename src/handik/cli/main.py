@@ -18,9 +18,14 @@ EXIT_BAD_INPUT = 2
 
 # name -> (module, attribute) of each subcommand
 COMMANDS = {
-    "demo": ("handik.cli.demo", "demo"),
+    "bench": ("handik.cli.bench", "bench"),
+    "demo": ("handik.cli.evaluate", "demo"),
+    "evaluate": ("handik.cli.evaluate", "evaluate"),
+    "fit-demo": ("handik.cli.demo", "demo"),
+    "postures": ("handik.cli.postures", "postures"),
     "segment": ("handik.cli.segment", "segment"),
     "synth": ("handik.cli.synth", "synth"),
+    "track": ("handik.cli.track", "track"),
 }
 
 

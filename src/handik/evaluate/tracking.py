@@ -1,0 +1,84 @@
+"""Track a recording folder frame by frame (the library side of ``handik track``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handik.evaluate.metrics import summarise
+from handik.hand.model import HandModel
+from handik.io.results import FrameCSVWriter
+from handik.sensor.recording import Recording
+from handik.tracker import FrameResult, Tracker, TrackerConfig
+
+
+@dataclass
+class RecordingRun:
+    """Results of :func:`track_recording`."""
+
+    recording: Recording
+    model: HandModel
+    config: TrackerConfig
+    results: list[FrameResult] = field(default_factory=list)
+    tracking_seconds: float = 0.0
+
+    def summary(self) -> dict:
+        """Frames, fps, mean errors (joint errors too when the recording has ground truth)."""
+        ok = [i for i, r in enumerate(self.results) if r.status == "ok"]
+        info = {
+            "recording": str(self.recording.path),
+            "method": self.config.method,
+            "frames": len(self.results),
+            "frames_ok": len(ok),
+            "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
+            "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
+        }
+        truth = self.recording.ground_truth
+        if truth is not None and ok:
+            theta = np.array([self.results[i].theta for i in ok])
+            errors = summarise(
+                self.model, theta, truth[ok], np.array([self.results[i].constraint_error_mm for i in ok])
+            )
+            info.update(errors.to_dict())
+        return info
+
+
+def track_recording(
+    path: str | Path,
+    out_csv: str | Path,
+    method: str = "adaptive",
+    components: int | None = None,
+    correctives: int = 3,
+    points: int = 256,
+    init: str = "auto",
+    progress=None,
+    model: HandModel | None = None,
+) -> RecordingRun:
+    """Track every frame of a recording, writing each row of ``out_csv`` as it is done."""
+    import time
+
+    recording = Recording(path)
+    model = model or HandModel.default()
+    if components is None:
+        components = 6 if method in ("pca", "pca-refine") else 3
+    config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points)
+    initial = None
+    if init == "ground-truth" or (init == "auto" and recording.ground_truth is not None):
+        if recording.ground_truth is None:
+            raise ValueError(f"{recording.path}: --init ground-truth but the recording has no ground_truth.csv")
+        initial = recording.ground_truth[0]
+    tracker = Tracker(model, recording.camera, config=config, initial_theta=initial)
+    run = RecordingRun(recording, model, config)
+    with FrameCSVWriter(out_csv) as writer:
+        for i in range(len(recording)):
+            depth = recording.depth(i)
+            t0 = time.perf_counter()
+            result = tracker.process(depth, recording.color(i))
+            run.tracking_seconds += time.perf_counter() - t0
+            run.results.append(result)
+            writer.write(i, result.theta, result.status, result.reason, result.constraint_error_mm)
+            if progress is not None:
+                progress(i + 1, len(recording))
+    return run

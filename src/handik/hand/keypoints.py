@@ -1,0 +1,38 @@
+"""The 21 standard hand keypoints: the wrist, then four per digit from base to tip, thumb first.
+
+Per digit: its three joint centres (thumb CMC, MCP, IP; finger MCP, PIP, DIP) and the tip,
+the far end of the distal capsule's surface along its axis. Camera frame, metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from handik.hand.kinematics import capsules, forward_kinematics
+from handik.hand.layout import FINGERS, JOINT_NAMES
+from handik.hand.model import HandModel
+
+KEYPOINT_NAMES: tuple[str, ...] = ("wrist",) + tuple(
+    name for finger in FINGERS for name in (*(j for j in JOINT_NAMES if j.startswith(finger + "_")), f"{finger}_tip")
+)
+N_KEYPOINTS = 21
+
+
+def keypoints(model: HandModel, theta: np.ndarray) -> np.ndarray:
+    """Keypoints of :data:`KEYPOINT_NAMES`; ``theta`` (..., 26) -> (..., 21, 3)."""
+    theta = np.asarray(theta, dtype=np.float64)
+    frames = forward_kinematics(model, theta)
+    starts, ends, radii = capsules(model, theta, frames)
+    out = np.empty(theta.shape[:-1] + (N_KEYPOINTS, 3))
+    out[..., 0, :] = frames[..., 0, :3, 3]
+    for f, finger in enumerate(FINGERS):
+        joints = [JOINT_NAMES.index(j) for j in JOINT_NAMES if j.startswith(finger + "_")]
+        out[..., 1 + 4 * f : 4 + 4 * f, :] = frames[..., joints, :, :][..., :3, 3]
+        s = model.segment_names.index(f"{finger}_dp")
+        axis = ends[..., s, :] - starts[..., s, :]
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+        out[..., 4 + 4 * f, :] = ends[..., s, :] + radii[s] * axis
+    return out
+
+
+assert len(KEYPOINT_NAMES) == N_KEYPOINTS

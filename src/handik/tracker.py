@@ -1,0 +1,275 @@
+"""The per-frame tracker of the paper (figures 2 and 3).
+
+Per frame: preprocess (segment, subsample) -> rigid ICP from the previous posture -> non-rigid
+ICP in the current subspace -> adaptation (full-DoF refinement from the subspace estimate, then
+the adaptive model's update) -> :class:`FrameResult`.
+
+Methods (``TrackerConfig.method``):
+
+- ``full``: IK over all 26 parameters (section 3);
+- ``pca``: IK in the fixed PCA space ``theta = M alpha + mu`` of ``n_components`` (section 4);
+- ``pca-refine``: the fixed PCA estimate, then a full-DoF refinement that is reported but not
+  learned from (section 6.2's comparison);
+- ``adaptive``: IK in ``M_A = [[I, 0, 0], [0, P, C]]`` with ``C`` learned online from the
+  refined estimates (section 5); the subspace estimate is reported.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from handik.hand.layout import N_PARAMS, N_POSE
+from handik.hand.model import HandModel
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.segment import SegmentConfig, segment_hand
+from handik.solve.ik import IKConfig, IKSolver
+from handik.solve.subspace import Subspace
+from handik.synergy.adaptive import AdaptiveSynergy
+from handik.synergy.corpus import default_postures
+from handik.synergy.pca import SynergyModel
+
+METHODS = ("full", "pca", "pca-refine", "adaptive")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker settings; the defaults are the paper's where it gives them.
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    n_components : int
+        l, principal components of the anchor (the paper: 3 for the adaptive model; its fixed
+        PCA baseline uses 6).
+    n_correctives : int
+        d, corrective directions of the adaptive model (the paper: 3).
+    buffer_size : int
+        N, residual samples in the adaptive model's ring buffer (the paper: 250).
+    s_min, s_max : float
+        Validity bounds on the anchor-space residual norm (radians; the paper: 0.1 and 3).
+    pca_backend : str
+        Corrective-matrix backend (see :mod:`handik.synergy.eigen`).
+    centered : bool
+        Centred covariance (the paper) or uncentred second moment of the residuals.
+    adapt_before_full : bool
+        Adapt while the buffer is filling (the paper waits for N valid samples).
+    n_points : int
+        Target points per frame after subsampling.
+    rigid_rounds, rounds, iterations_per_round : int
+        Rigid ICP rounds, then non-rigid ICP rounds (correspondences recomputed at each) of
+        damped Gauss-Newton iterations.
+    refine_rounds : int
+        Rounds of the full-DoF refinement (``pca-refine`` and ``adaptive``).
+    segment : SegmentConfig
+    """
+
+    method: str = "adaptive"
+    n_components: int = 3
+    n_correctives: int = 3
+    buffer_size: int = 250
+    s_min: float = 0.1
+    s_max: float = 3.0
+    pca_backend: str = "incremental"
+    centered: bool = True
+    adapt_before_full: bool = False
+    n_points: int = 256
+    rigid_rounds: int = 2
+    rounds: int = 8
+    iterations_per_round: int = 2
+    refine_rounds: int = 4
+    segment: SegmentConfig = field(default_factory=SegmentConfig)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if not 1 <= self.n_components <= 20:
+            raise ValueError(f"n_components must be in 1..20, got {self.n_components}")
+        if self.method == "adaptive" and not 1 <= self.n_correctives <= 20 - self.n_components:
+            raise ValueError(f"n_correctives must be in 1..{20 - self.n_components}, got {self.n_correctives}")
+
+    def ik_config(self) -> IKConfig:
+        return IKConfig(
+            max_rounds=self.rigid_rounds + self.rounds,
+            iterations_per_round=self.iterations_per_round,
+            rigid_rounds=self.rigid_rounds,
+            base_rounds=0,
+            step_tolerance=1e-6,
+            energy_tolerance=1e-6,
+            max_distance_m=0.05,
+        )
+
+    def refine_config(self) -> IKConfig:
+        return IKConfig(
+            max_rounds=self.refine_rounds,
+            iterations_per_round=self.iterations_per_round,
+            rigid_rounds=0,
+            base_rounds=0,
+            step_tolerance=1e-6,
+            energy_tolerance=1e-6,
+            max_distance_m=0.05,
+        )
+
+
+@dataclass
+class FrameResult:
+    """What the tracker made of one frame.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (26,)
+        The estimate (the previous one again when there is no hand).
+    status : str
+        ``"ok"`` or ``"no-hand"`` (issue 7 adds ``lost``, ``reinitialised``, ``skipped``).
+    reason : str
+        Why a frame is not ``ok``.
+    constraint_error_mm : float
+        Mean distance from the target points to the fitted model surface (NaN without a hand).
+    iterations : int
+        Gauss-Newton iterations of the frame (tracking and refinement).
+    timings_ms : dict
+        Milliseconds per stage: ``segment``, ``track``, ``refine``, ``adapt``.
+    n_points : int
+    refined_theta : ndarray, shape (26,), or None
+        The full-DoF refinement (``pca-refine``, ``adaptive``).
+    adapted : bool
+        Whether the refined posture entered the adaptive model's buffer.
+    """
+
+    theta: np.ndarray
+    status: str
+    reason: str = ""
+    constraint_error_mm: float = float("nan")
+    iterations: int = 0
+    timings_ms: dict = field(default_factory=dict)
+    n_points: int = 0
+    refined_theta: np.ndarray | None = None
+    adapted: bool = False
+
+
+class Tracker:
+    """Tracks a hand through a sequence of frames.
+
+    Parameters
+    ----------
+    model : HandModel
+    camera : CameraIntrinsics
+    anchor : ndarray, shape (20, L), and posture_mean : ndarray, shape (20,)
+        Principal components (columns, by decreasing variance) and mean of a posture database;
+        the first ``n_components`` columns are used. Default: :func:`default_synergy`.
+    config : TrackerConfig
+    initial_theta : ndarray, shape (26,), optional
+        Pose of the first frame (else a front-facing flat hand at the points' centroid).
+    """
+
+    def __init__(
+        self,
+        model: HandModel,
+        camera: CameraIntrinsics,
+        anchor: np.ndarray | None = None,
+        posture_mean: np.ndarray | None = None,
+        config: TrackerConfig | None = None,
+        initial_theta: np.ndarray | None = None,
+    ) -> None:
+        self.model = model
+        self.camera = camera
+        self.config = cfg = config or TrackerConfig()
+        self.solver = IKSolver(model, cfg.ik_config())
+        self.refiner = IKSolver(model, cfg.refine_config())
+        self.adaptive: AdaptiveSynergy | None = None
+        self._fixed: Subspace | None = None
+        if cfg.method != "full":
+            if anchor is None or posture_mean is None:
+                synergy = default_synergy()
+                anchor, posture_mean = synergy.basis, synergy.mean
+            if np.shape(anchor)[1] < cfg.n_components:
+                raise ValueError(f"the anchor has {np.shape(anchor)[1]} components, {cfg.n_components} asked for")
+            P = np.asarray(anchor, dtype=np.float64)[:, : cfg.n_components]
+            mu = np.asarray(posture_mean, dtype=np.float64)
+            self._fixed = Subspace.from_posture_basis(P, mu)
+            if cfg.method == "adaptive":
+                self.adaptive = AdaptiveSynergy(
+                    P, mu, cfg.n_correctives, cfg.buffer_size, cfg.s_min, cfg.s_max, cfg.pca_backend, cfg.centered,
+                    cfg.adapt_before_full,
+                ).reset()  # fmt: skip
+        self.theta = None if initial_theta is None else np.asarray(initial_theta, dtype=np.float64).copy()
+
+    def subspace(self) -> Subspace:
+        """The subspace the next frame is fitted in."""
+        if self.config.method == "full":
+            return Subspace.full()
+        if self.adaptive is None:
+            return self._fixed
+        C = self.adaptive.correctives_[:, : self.adaptive.n_active_]
+        return Subspace.from_posture_basis(np.hstack([self.adaptive.anchor_, C]), self.adaptive.posture_mean_)
+
+    def _initial_guess(self, points: np.ndarray) -> np.ndarray:
+        theta = self.model.zero_pose()
+        if self._fixed is not None:
+            theta[N_POSE:] = self._fixed.mean[N_POSE:]
+        # put the palm (about 4 cm distal of the wrist) at the centroid of the points
+        theta[0:3] = points.mean(axis=0) - np.array([0.0, -0.045, 0.0]) * self.model.scale
+        return theta
+
+    def process(self, depth_m: np.ndarray, rgb: np.ndarray | None = None) -> FrameResult:
+        """Segment a metric depth frame (H, W) and track the hand in it."""
+        t0 = time.perf_counter()
+        seg = segment_hand(depth_m, self.camera, _with_points(self.config.segment, self.config.n_points), rgb)
+        segment_ms = (time.perf_counter() - t0) * 1e3
+        if seg.status != "ok":
+            theta = self.theta if self.theta is not None else np.full(N_PARAMS, np.nan)
+            return FrameResult(theta.copy(), "no-hand", seg.reason, timings_ms={"segment": segment_ms})
+        result = self.track_points(seg.points, seg.normals)
+        result.timings_ms = {"segment": segment_ms, **result.timings_ms}
+        return result
+
+    def track_points(self, points: np.ndarray, normals: np.ndarray | None = None) -> FrameResult:
+        """Track from already segmented target points (k, 3) with optional normals (k, 3)."""
+        cfg = self.config
+        start = self.theta if self.theta is not None else self._initial_guess(points)
+        t0 = time.perf_counter()
+        fit = self.solver.solve(points, start, normals, subspace=self.subspace())
+        t1 = time.perf_counter()
+        theta, iterations, refined, adapted = fit.theta, fit.iterations, None, False
+        error_m = fit.mean_distance_m
+        if cfg.method in ("pca-refine", "adaptive"):
+            refinement = self.refiner.solve(points, theta, normals)
+            refined = refinement.theta
+            iterations += refinement.iterations
+            if cfg.method == "pca-refine":
+                theta, error_m = refined, refinement.mean_distance_m
+        t2 = time.perf_counter()
+        if self.adaptive is not None:
+            rejected = self.adaptive.n_rejected_
+            self.adaptive.partial_fit(refined[N_POSE:])
+            adapted = self.adaptive.n_rejected_ == rejected
+        t3 = time.perf_counter()
+        self.theta = theta.copy()
+        return FrameResult(
+            theta=theta,
+            status="ok",
+            constraint_error_mm=error_m * 1e3,
+            iterations=iterations,
+            timings_ms={"track": (t1 - t0) * 1e3, "refine": (t2 - t1) * 1e3, "adapt": (t3 - t2) * 1e3},
+            n_points=len(points),
+            refined_theta=refined,
+            adapted=adapted,
+        )
+
+
+@lru_cache(maxsize=1)
+def default_synergy() -> SynergyModel:
+    """PCA (all 20 components) of the default posture corpus that ships with the package."""
+    return SynergyModel.fit(default_postures(), source="default")
+
+
+def _with_points(config: SegmentConfig, n_points: int) -> SegmentConfig:
+    if config.n_points == n_points:
+        return config
+    from dataclasses import replace
+
+    return replace(config, n_points=n_points)

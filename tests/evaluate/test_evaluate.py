@@ -1,0 +1,89 @@
+import json
+
+import numpy as np
+import pytest
+
+from handik.cli.main import main
+from handik.evaluate.experiments import PAPER_METHODS, prepare_synthetic, run_experiment
+from handik.evaluate.metrics import joint_angle_error_deg, keypoint_errors_mm, summarise
+from handik.evaluate.report import write_report
+from handik.hand.keypoints import KEYPOINT_NAMES, keypoints
+from handik.io.results import FRAME_COLUMNS
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.scenarios import scenario
+
+
+def test_keypoints_follow_the_joints(model):
+    theta = model.zero_pose()
+    kp = keypoints(model, theta)
+    assert kp.shape == (21, 3) and KEYPOINT_NAMES[4] == "thumb_tip" and KEYPOINT_NAMES[8] == "index_tip"
+    from handik.hand.kinematics import joint_positions
+
+    joints = joint_positions(model, theta)
+    np.testing.assert_allclose(kp[[0, 1, 2, 3, 5, 6, 7]], joints[[0, 1, 2, 3, 4, 5, 6]], atol=1e-15)
+    # the middle fingertip is one hand length from the wrist in the flat hand (0.185 m)
+    assert np.linalg.norm(kp[12] - kp[0]) == pytest.approx(0.185, abs=0.01)
+    assert keypoints(model, np.stack([theta, theta])).shape == (2, 21, 3)
+
+
+def test_metrics_literal_values(model):
+    truth = model.zero_pose()
+    theta = truth.copy()
+    theta[6:] += np.deg2rad(2.0)
+    assert joint_angle_error_deg(theta, truth) == pytest.approx(2.0)
+    shifted = truth.copy()
+    shifted[0] += 0.01
+    np.testing.assert_allclose(keypoint_errors_mm(model, shifted, truth), 10.0)
+    s = summarise(model, np.stack([shifted, truth]), np.stack([truth, truth]), np.array([1.0, 3.0]))
+    assert (s.frames, s.joint_error_deg, s.constraint_error_mm) == (2, 0.0, 2.0)
+    assert s.joint_position_error_mm == pytest.approx(5.0)
+    assert s.within_20mm == 1.0
+
+
+@pytest.fixture(scope="module")
+def small_runs(model):
+    truth = scenario("fast", model).theta[::4]
+    frames = prepare_synthetic(truth, model, CameraIntrinsics.default(), seed=0)
+    return frames, run_experiment(frames, model, None, None)
+
+
+def test_every_paper_method_runs_and_reports(model, small_runs, tmp_path):
+    frames, runs = small_runs
+    assert list(runs) == list(PAPER_METHODS)
+    for run in runs.values():
+        assert run.summary.frames == len(frames.truth)
+        assert np.isfinite(run.summary.joint_error_deg) and run.fps > 0
+    path = write_report(tmp_path / "report", runs, frames, model, "test", {"scenario": "fast"})
+    text = path.read_text()
+    assert "| adaptive-3+3 |" in text and "hard_frame.png" in text
+    for figure in ("error_curves.png", "error_bars.png", "hard_frame.png"):
+        assert (tmp_path / "report" / figure).stat().st_size > 10_000
+    data = json.loads((tmp_path / "report" / "results.json").read_text())
+    assert set(data["methods"]) == set(PAPER_METHODS)
+
+
+def test_track_cli_matches_the_in_memory_evaluation(model, small_runs, tmp_path, capsys):
+    """A recording written by handik synth and tracked by handik track gives the same errors."""
+    frames, runs = small_runs
+    from handik.io.theta_csv import write_theta_csv
+
+    write_theta_csv(tmp_path / "gt.csv", frames.truth)
+    assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
+    for method, label in (("full", "full"), ("adaptive", "adaptive-3+3")):
+        out = tmp_path / f"{method}.csv"
+        assert main(["track", str(tmp_path / "rec"), "--method", method, "--out", str(out),
+                     "--summary", str(tmp_path / f"{method}.json")]) == 0  # fmt: skip
+        summary = json.loads((tmp_path / f"{method}.json").read_text())
+        assert summary["frames"] == len(frames.truth)
+        assert summary["joint_error_deg"] == pytest.approx(runs[label].summary.joint_error_deg, rel=1e-9)
+        assert summary["constraint_error_mm"] == pytest.approx(runs[label].summary.constraint_error_mm, rel=1e-9)
+        header = out.read_text().splitlines()[0].split(",")
+        assert tuple(header) == FRAME_COLUMNS
+
+
+def test_evaluate_json(capsys):
+    assert main(["evaluate", "--scenario", "fast", "--step", "6", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"full", "pca-6", "pca-refine", "adaptive-3+3", "adaptive-3+6"}
+    for value in data.values():
+        assert {"joint_error_deg", "constraint_error_mm", "joint_position_error_mm", "fps"} <= set(value)
