@@ -87,8 +87,9 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
-        if not 1 <= self.n_components <= 20:
-            raise ValueError(f"n_components must be in 1..20, got {self.n_components}")
+        lowest = 0 if self.method == "adaptive" else 1  # an empty anchor: learning from scratch (section 5.3)
+        if not lowest <= self.n_components <= 20:
+            raise ValueError(f"n_components must be in {lowest}..20, got {self.n_components}")
         if self.method == "adaptive" and not 1 <= self.n_correctives <= 20 - self.n_components:
             raise ValueError(f"n_correctives must be in 1..{20 - self.n_components}, got {self.n_correctives}")
 

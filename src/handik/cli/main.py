@@ -22,6 +22,7 @@ COMMANDS = {
     "demo": ("handik.cli.evaluate", "demo"),
     "evaluate": ("handik.cli.evaluate", "evaluate"),
     "fit-demo": ("handik.cli.demo", "demo"),
+    "learn": ("handik.cli.learn", "learn"),
     "postures": ("handik.cli.postures", "postures"),
     "segment": ("handik.cli.segment", "segment"),
     "synth": ("handik.cli.synth", "synth"),
