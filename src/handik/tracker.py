@@ -79,7 +79,7 @@ class TrackerConfig:
     adapt_before_full: bool = False
     n_points: int = 256
     rigid_rounds: int = 2
-    rounds: int = 8
+    rounds: int = 16
     iterations_per_round: int = 2
     refine_rounds: int = 4
     segment: SegmentConfig = field(default_factory=SegmentConfig)
