@@ -9,6 +9,8 @@ alignment always has work. They contain what makes tracking hard:
   radial) and from above (the back of the hand facing the camera, as in the paper's top-down
   set-up);
 - fast and slow motion (``fast`` reaches each gesture in a quarter of a second at 30 fps);
+- natural postures (``natural``): a held-out draw of the default posture corpus, the paper's
+  protocol of animating the hand with database postures, under occluding views;
 - articulations that a database of natural postures does not contain, which are what the
   adaptive model exists for: single fingers bending on their own, unusual spreads (index and
   middle together, ring and pinky apart), the thumb touching each fingertip in turn.
@@ -31,6 +33,7 @@ from handik.hand.layout import FINGERS, N_PARAMS, N_POSE, POSTURE_NAMES
 from handik.hand.model import HandModel
 
 FPS = 30.0
+NATURAL_KEYS = 26
 DISTANCE_M = 0.45  # wrist distance from the camera
 
 
@@ -177,6 +180,27 @@ def keyframe_sequence(model: HandModel, keyframes, seed: int = 0) -> np.ndarray:
     return theta
 
 
+def _natural_path(model: HandModel, pool: np.ndarray, start: np.ndarray) -> list[np.ndarray]:
+    """``NATURAL_KEYS`` postures of ``pool`` in pool order, each reachable from the previous one
+    by a straight blend on which no capsules interpenetrate by more than 1 mm."""
+    from handik.hand.collision import self_penetration
+
+    theta = np.tile(model.zero_pose(), (10, 1))
+    path, current, used = [], start, np.zeros(len(pool), dtype=bool)
+    while len(path) < NATURAL_KEYS:
+        for j in np.flatnonzero(~used):
+            blend = current + np.linspace(0.0, 1.0, 10)[:, None] * (pool[j] - current)
+            theta[:, N_POSE:] = blend
+            if self_penetration(model, theta).max() <= 1e-3:
+                used[j] = True
+                path.append(pool[j])
+                current = pool[j]
+                break
+        else:
+            raise RuntimeError("no collision-free continuation in the posture pool")
+    return path
+
+
 def _keys(model: HandModel, name: str):
     P = POSTURES
     if name == "single-finger":
@@ -203,6 +227,17 @@ def _keys(model: HandModel, name: str):
             (P["half-fist"], "top", 40, 8), (P["fist"], "top", 25, 8), (P["point"], "top", 25, 8),
             (P["flat"], "radial", 40, 6), (P["fist"], "radial", 30, 8), (P["flat"], "front", 35, 6),
         ]  # fmt: skip
+    if name == "natural":
+        # the paper's protocol: postures of a posture database (here a held-out draw of the
+        # default corpus, so from the distribution the PCA space was learned on), animated and
+        # seen from occluding views
+        from handik.synergy.corpus import DEFAULT_SEED, default_postures
+
+        views = ("front", "ulnar", "top", "radial", "tilted")
+        keys = [(P["relaxed"], "front", 0, 6)]
+        for i, q in enumerate(_natural_path(model, default_postures(n=300, seed=DEFAULT_SEED + 1), P["relaxed"])):
+            keys.append((q, views[(i // 4) % len(views)], 18, 6))
+        return keys
     if name == "fast":
         gestures = ["point", "two", "three", "four", "flat", "fist", "flat", "spread", "point", "flat"]
         return [(P["flat"], "front", 0, 6)] + [(P[g], "front", 8, 3) for g in gestures]
@@ -215,6 +250,7 @@ DESCRIPTIONS = {
     "thumb-touch": "the thumb touches each fingertip in turn, then seen from the thumb side",
     "occlusion": "fists and pointing seen from the pinky side, from above (back of the hand) and the thumb side",
     "fast": "counting gestures reached in a quarter of a second each",
+    "natural": "postures of the posture database's distribution (held out), seen from occluding views",
     "benchmark": "all of the above in one sequence (the default evaluation; over 600 frames)",
 }
 SCENARIO_NAMES = tuple(DESCRIPTIONS)
