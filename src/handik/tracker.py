@@ -65,6 +65,11 @@ class TrackerConfig:
         damped Gauss-Newton iterations.
     refine_rounds : int
         Rounds of the full-DoF refinement (``pca-refine`` and ``adaptive``).
+    use_normals : bool
+        Match targets only to model points with a compatible normal, using normals estimated
+        from the depth image. Off by default: with normals estimated from noisy, quantised
+        depth it made every method worse on the benchmark (full 9.75 against 7.86 degrees,
+        pca-6 19.1 against 13.4, adaptive 3+3 22.2 against 13.6).
     segment : SegmentConfig
     """
 
@@ -82,6 +87,7 @@ class TrackerConfig:
     rounds: int = 16
     iterations_per_round: int = 2
     refine_rounds: int = 4
+    use_normals: bool = False
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
@@ -231,6 +237,8 @@ class Tracker:
     def track_points(self, points: np.ndarray, normals: np.ndarray | None = None) -> FrameResult:
         """Track from already segmented target points (k, 3) with optional normals (k, 3)."""
         cfg = self.config
+        if not cfg.use_normals:
+            normals = None
         start = self.theta if self.theta is not None else self._initial_guess(points)
         t0 = time.perf_counter()
         fit = self.solver.solve(points, start, normals, subspace=self.subspace())
