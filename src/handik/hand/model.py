@@ -20,7 +20,6 @@ Rot(axis_1, theta_1) @ Rot(axis_2, theta_2)`` for its (up to two) degrees of fre
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -39,6 +38,7 @@ from handik.hand.layout import (
     PARAM_NAMES,
     POSTURE_NAMES,
 )
+from handik.io.jsonfile import read_json, write_json
 
 FORMAT_NAME = "handik-hand-model"
 FORMAT_VERSION = 1
@@ -406,16 +406,13 @@ class HandModel:
 
     def save_json(self, path: str | Path) -> None:
         """Write the model as JSON (see :meth:`to_dict`)."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        write_json(path, self.to_dict())
 
     @classmethod
     def load_json(cls, path: str | Path) -> HandModel:
         """Read a model written by :meth:`save_json`; ``ValueError`` names the file and problem."""
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: cannot read hand model JSON ({exc})") from exc
+        data = read_json(path, "hand model JSON")
         if not isinstance(data, dict):
             raise ValueError(f"{path}: a hand model JSON must be an object")
         return cls.from_dict(data, source=str(path))

@@ -7,12 +7,13 @@ length). Raw depth images hold integers in units of ``depth_unit_m``, 0 meaning 
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from handik.io.jsonfile import read_json, write_json
 
 _FIELDS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
 
@@ -160,16 +161,9 @@ class CameraIntrinsics:
             raise ValueError(f"{source}: {exc}") from exc
 
     def save_json(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        write_json(path, self.to_dict())
 
     @classmethod
     def load_json(cls, path: str | Path) -> CameraIntrinsics:
         """Read ``intrinsics.json``; ``ValueError`` names the file and what is wrong."""
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no intrinsics file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: cannot read intrinsics ({exc})") from exc
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_json(path, "intrinsics"), source=str(path))
