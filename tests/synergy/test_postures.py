@@ -9,10 +9,10 @@ from handik.hand.collision import self_penetration
 from handik.hand.kinematics import forward_kinematics
 from handik.hand.layout import FINGERS, POSTURE_NAMES
 from handik.hand.model import HandModel
+from handik.synergy.bvh import read_bvh
 from handik.synergy.corpus import default_postures
 from handik.synergy.postures import (
     load_postures,
-    read_bvh,
     read_csv,
     read_glove,
     read_text26,
