@@ -27,6 +27,7 @@ from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.segment import SegmentConfig, segment_hand
 from handik.solve.ik import IKConfig, IKSolver
+from handik.solve.initialise import initialise
 from handik.solve.subspace import Subspace
 from handik.synergy.adaptive import AdaptiveSynergy
 from handik.synergy.corpus import default_postures
@@ -70,6 +71,11 @@ class TrackerConfig:
         from the depth image. Off by default: with normals estimated from noisy, quantised
         depth it made every method worse on the benchmark (full 9.75 against 7.86 degrees,
         pca-6 19.1 against 13.4, adaptive 3+3 22.2 against 13.6).
+    reinitialise : bool
+        When a frame's fit looks lost (mean point distance above ``lost_distance_m``, or more
+        than ``lost_unexplained_fraction`` of the points farther than
+        ``unexplained_distance_m``), fit that frame again from scratch and keep the better fit
+        (status ``reinitialised``, else ``lost``). Off in the paper's experiments.
     segment : SegmentConfig
     """
 
@@ -88,6 +94,10 @@ class TrackerConfig:
     iterations_per_round: int = 2
     refine_rounds: int = 4
     use_normals: bool = False
+    reinitialise: bool = False
+    lost_distance_m: float = 0.008
+    unexplained_distance_m: float = 0.015
+    lost_unexplained_fraction: float = 0.2
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
@@ -110,6 +120,9 @@ class TrackerConfig:
             max_distance_m=0.05,
         )
 
+    def initialise_config(self) -> IKConfig:
+        return IKConfig(max_rounds=40, iterations_per_round=2, rigid_rounds=6, base_rounds=4, max_distance_m=0.05)
+
     def refine_config(self) -> IKConfig:
         return IKConfig(
             max_rounds=self.refine_rounds,
@@ -131,7 +144,8 @@ class FrameResult:
     theta : ndarray, shape (26,)
         The estimate (the previous one again when there is no hand).
     status : str
-        ``"ok"`` or ``"no-hand"`` (issue 7 adds ``lost``, ``reinitialised``, ``skipped``).
+        ``"ok"``, ``"initialised"`` (fitted from scratch: the first frame without a given
+        pose), ``"reinitialised"``, ``"lost"`` or ``"no-hand"``.
     reason : str
         Why a frame is not ``ok``.
     constraint_error_mm : float
@@ -157,6 +171,11 @@ class FrameResult:
     refined_theta: np.ndarray | None = None
     adapted: bool = False
 
+    @property
+    def has_hand(self) -> bool:
+        """Whether the frame was fitted (``ok``, ``initialised``, ``reinitialised`` or ``lost``)."""
+        return self.status in ("ok", "initialised", "reinitialised", "lost")
+
 
 class Tracker:
     """Tracks a hand through a sequence of frames.
@@ -170,7 +189,7 @@ class Tracker:
         the first ``n_components`` columns are used. Default: :func:`default_synergy`.
     config : TrackerConfig
     initial_theta : ndarray, shape (26,), optional
-        Pose of the first frame (else a front-facing flat hand at the points' centroid).
+        Pose of the first frame (else it is found automatically).
     """
 
     def __init__(
@@ -187,6 +206,7 @@ class Tracker:
         self.config = cfg = config or TrackerConfig()
         self.solver = IKSolver(model, cfg.ik_config())
         self.refiner = IKSolver(model, cfg.refine_config())
+        self.initialiser = IKSolver(model, cfg.initialise_config())
         self.adaptive: AdaptiveSynergy | None = None
         self._fixed: Subspace | None = None
         if cfg.method != "full":
@@ -214,13 +234,12 @@ class Tracker:
         C = self.adaptive.correctives_[:, : self.adaptive.n_active_]
         return Subspace.from_posture_basis(np.hstack([self.adaptive.anchor_, C]), self.adaptive.posture_mean_)
 
-    def _initial_guess(self, points: np.ndarray) -> np.ndarray:
-        theta = self.model.zero_pose()
-        if self._fixed is not None:
-            theta[N_POSE:] = self._fixed.mean[N_POSE:]
-        # put the palm (about 4 cm distal of the wrist) at the centroid of the points
-        theta[0:3] = points.mean(axis=0) - np.array([0.0, -0.045, 0.0]) * self.model.scale
-        return theta
+    def _posture_guess(self) -> np.ndarray:
+        return self._fixed.mean[N_POSE:].copy() if self._fixed is not None else default_synergy().mean.copy()
+
+    def _initialise(self, points: np.ndarray, normals: np.ndarray | None):
+        """A fit from scratch (no previous frame): see :mod:`handik.solve.initialise`."""
+        return initialise(self.initialiser, points, self._posture_guess(), normals, self.subspace()).fit
 
     def process(self, depth_m: np.ndarray, rgb: np.ndarray | None = None) -> FrameResult:
         """Segment a metric depth frame (H, W) and track the hand in it."""
@@ -239,9 +258,19 @@ class Tracker:
         cfg = self.config
         if not cfg.use_normals:
             normals = None
-        start = self.theta if self.theta is not None else self._initial_guess(points)
         t0 = time.perf_counter()
-        fit = self.solver.solve(points, start, normals, subspace=self.subspace())
+        status = "ok"
+        if self.theta is None:
+            fit = self._initialise(points, normals)
+            status = "initialised"
+        else:
+            fit = self.solver.solve(points, self.theta, normals, subspace=self.subspace())
+            if cfg.reinitialise and self._lost(fit, points):
+                again = self._initialise(points, normals)
+                if again.mean_distance_m < fit.mean_distance_m:
+                    fit, status = again, "reinitialised"
+                else:
+                    status = "lost"
         t1 = time.perf_counter()
         theta, iterations, refined, adapted = fit.theta, fit.iterations, None, False
         error_m = fit.mean_distance_m
@@ -252,7 +281,7 @@ class Tracker:
             if cfg.method == "pca-refine":
                 theta, error_m = refined, refinement.mean_distance_m
         t2 = time.perf_counter()
-        if self.adaptive is not None:
+        if self.adaptive is not None and status == "ok":  # lost frames must not teach the model
             rejected = self.adaptive.n_rejected_
             self.adaptive.partial_fit(refined[N_POSE:])
             adapted = self.adaptive.n_rejected_ == rejected
@@ -260,7 +289,7 @@ class Tracker:
         self.theta = theta.copy()
         return FrameResult(
             theta=theta,
-            status="ok",
+            status=status,
             constraint_error_mm=error_m * 1e3,
             iterations=iterations,
             timings_ms={"track": (t1 - t0) * 1e3, "refine": (t2 - t1) * 1e3, "adapt": (t3 - t2) * 1e3},
@@ -274,6 +303,15 @@ class Tracker:
 def default_synergy() -> SynergyModel:
     """PCA (all 20 components) of the default posture corpus that ships with the package."""
     return SynergyModel.fit(default_postures(), source="default")
+
+    def _lost(self, fit, points: np.ndarray) -> bool:
+        """Whether a fit has lost the hand: too far from the points on average, or leaving too
+        many of them unexplained (thresholds in metres, the same for every sensor)."""
+        cfg = self.config
+        if fit.mean_distance_m > cfg.lost_distance_m:
+            return True
+        far = np.abs(self.solver.distances(fit.theta, points)) > cfg.unexplained_distance_m
+        return bool(far.mean() > cfg.lost_unexplained_fraction)
 
 
 def _with_points(config: SegmentConfig, n_points: int) -> SegmentConfig:

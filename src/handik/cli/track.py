@@ -20,12 +20,14 @@ METHOD_CHOICES = ("full", "pca", "pca-refine", "adaptive")
 @click.option("--points", default=256, show_default=True, help="Target points per frame.")
 @click.option(
     "--init",
-    type=click.Choice(["auto", "ground-truth", "guess"]),
+    type=click.Choice(["auto", "ground-truth", "automatic"]),
     default="auto",
     show_default=True,
-    help="First-frame pose: the recording's ground truth (auto: if it has one) or a guess.",
+    help="First-frame pose: the recording's ground truth (auto: if it has one), or found automatically.",
 )
-def track(recording, method, out, summary, components, correctives, points, init) -> None:
+@click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
+              help="Refit from scratch when a frame's fit looks lost.")  # fmt: skip
+def track(recording, method, out, summary, components, correctives, points, init, reinitialise) -> None:
     """Track the hand through RECORDING (depth PNGs + intrinsics.json) and write --out."""
     from handik.evaluate.tracking import track_recording
     from handik.io.results import write_json_atomic
@@ -37,7 +39,9 @@ def track(recording, method, out, summary, components, correctives, points, init
             bar.length = total
             bar.update(1)
 
-        result = track_recording(recording, out, method, components, correctives, points, init, progress)
+        result = track_recording(
+            recording, out, method, components, correctives, points, init, progress, reinitialise=reinitialise
+        )
     info = result.summary()
     info["seconds"] = time.perf_counter() - started
     if summary is not None:

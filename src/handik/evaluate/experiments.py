@@ -110,7 +110,7 @@ def run_method(
     seconds = time.perf_counter() - t0
     theta = np.array([r.theta for r in results])
     constraint = np.array([r.constraint_error_mm for r in results])
-    ok = np.array([r.status == "ok" for r in results])
+    ok = np.array([r.has_hand for r in results])
     summary = summarise(model, theta[ok], frames.truth[ok], constraint[ok])
     return MethodRun(label, config, results, seconds, summary, joint_angle_error_deg(theta, frames.truth))
 

@@ -26,12 +26,15 @@ class RecordingRun:
 
     def summary(self) -> dict:
         """Frames, fps, mean errors (joint errors too when the recording has ground truth)."""
-        ok = [i for i, r in enumerate(self.results) if r.status == "ok"]
+        ok = [i for i, r in enumerate(self.results) if r.has_hand]
         info = {
             "recording": str(self.recording.path),
             "method": self.config.method,
             "frames": len(self.results),
-            "frames_ok": len(ok),
+            "frames_with_hand": len(ok),
+            "frames_by_status": {
+                s: sum(r.status == s for r in self.results) for s in sorted({r.status for r in self.results})
+            },
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
@@ -55,6 +58,7 @@ def track_recording(
     init: str = "auto",
     progress=None,
     model: HandModel | None = None,
+    reinitialise: bool = True,
 ) -> RecordingRun:
     """Track every frame of a recording, writing each row of ``out_csv`` as it is done."""
     import time
@@ -63,7 +67,9 @@ def track_recording(
     model = model or HandModel.default()
     if components is None:
         components = 6 if method in ("pca", "pca-refine") else 3
-    config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points)
+    config = TrackerConfig(
+        method=method, n_components=components, n_correctives=correctives, n_points=points, reinitialise=reinitialise
+    )
     initial = None
     if init == "ground-truth" or (init == "auto" and recording.ground_truth is not None):
         if recording.ground_truth is None:

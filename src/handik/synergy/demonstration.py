@@ -101,7 +101,7 @@ def learn_from_recordings(
         refined = []
         for i in range(len(rec)):
             result = tracker.process(rec.depth(i), rec.color(i))
-            if result.status == "ok":
+            if result.has_hand:
                 refined.append(result.refined_theta[N_POSE:])
             if progress is not None:
                 progress()
