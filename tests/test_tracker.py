@@ -65,3 +65,18 @@ def test_default_synergy_and_config_checks(model):
         TrackerConfig(method="magic")
     with pytest.raises(ValueError, match=r"n_correctives must be in 1\.\.17"):
         TrackerConfig(method="adaptive", n_correctives=18)
+
+
+def test_hand_leaving_the_view_and_coming_back(model, sequence):
+    """No-hand frames keep the estimate; the return is fitted again (re-initialised when the fit
+    looks lost). Accuracy after the return is not asserted yet: see the issue-7 notes."""
+    camera, truth, depth = sequence
+    frames = list(depth[:10]) + [np.zeros_like(depth[0])] * 5 + list(depth[10:20])
+    for reinitialise in (False, True):
+        config = TrackerConfig(method="full", reinitialise=reinitialise, lost_distance_m=0.0)
+        tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+        statuses = [tracker.process(d).status for d in frames]
+        assert statuses[10:15] == ["no-hand"] * 5
+        assert all(s in ("ok", "reinitialised", "lost") for s in statuses[15:])
+        if reinitialise:  # lost_distance_m = 0 declares every fit lost, so each one is refitted
+            assert set(statuses[15:]) <= {"reinitialised", "lost"}

@@ -298,12 +298,6 @@ class Tracker:
             adapted=adapted,
         )
 
-
-@lru_cache(maxsize=1)
-def default_synergy() -> SynergyModel:
-    """PCA (all 20 components) of the default posture corpus that ships with the package."""
-    return SynergyModel.fit(default_postures(), source="default")
-
     def _lost(self, fit, points: np.ndarray) -> bool:
         """Whether a fit has lost the hand: too far from the points on average, or leaving too
         many of them unexplained (thresholds in metres, the same for every sensor)."""
@@ -312,6 +306,12 @@ def default_synergy() -> SynergyModel:
             return True
         far = np.abs(self.solver.distances(fit.theta, points)) > cfg.unexplained_distance_m
         return bool(far.mean() > cfg.lost_unexplained_fraction)
+
+
+@lru_cache(maxsize=1)
+def default_synergy() -> SynergyModel:
+    """PCA (all 20 components) of the default posture corpus that ships with the package."""
+    return SynergyModel.fit(default_postures(), source="default")
 
 
 def _with_points(config: SegmentConfig, n_points: int) -> SegmentConfig:
