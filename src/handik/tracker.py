@@ -145,7 +145,8 @@ class FrameResult:
         The estimate (the previous one again when there is no hand).
     status : str
         ``"ok"``, ``"initialised"`` (fitted from scratch: the first frame without a given
-        pose), ``"reinitialised"``, ``"lost"`` or ``"no-hand"``.
+        pose), ``"reinitialised"``, ``"lost"``, ``"no-hand"``, or ``"skipped"`` (an unreadable
+        frame in a recording; the reason names the file).
     reason : str
         Why a frame is not ``ok``.
     constraint_error_mm : float

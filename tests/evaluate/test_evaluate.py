@@ -87,3 +87,25 @@ def test_evaluate_json(capsys):
     assert set(data) == {"full", "pca-6", "pca-refine", "adaptive-3+3", "adaptive-3+6"}
     for value in data.values():
         assert {"joint_error_deg", "constraint_error_mm", "joint_position_error_mm", "fps"} <= set(value)
+
+
+def test_track_skips_a_broken_frame_and_keeps_the_others(model, tmp_path, capsys):
+    truth = scenario("fast", model).theta[:6]
+    from handik.io.theta_csv import write_theta_csv
+
+    write_theta_csv(tmp_path / "gt.csv", truth)
+    assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
+    (tmp_path / "rec" / "000003.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
+    capsys.readouterr()
+    out = tmp_path / "r.csv"
+    assert main(["track", str(tmp_path / "rec"), "--method", "full", "--out", str(out), "--summary",
+                 str(tmp_path / "s.json")]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "skipped frame 3:" in err and "000003.png: cannot read PNG" in err
+    rows = out.read_text().splitlines()[1:]
+    assert len(rows) == 6
+    statuses = [row.split(",")[27] for row in rows]
+    assert statuses[3] == "skipped" and statuses.count("ok") == 5
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["frames_by_status"] == {"ok": 5, "skipped": 1}
+    assert summary["skipped"][0]["frame"] == 3

@@ -52,4 +52,6 @@ def track(recording, method, out, summary, components, correctives, points, init
     if "joint_error_deg" in info:
         line += f", joint-angle error {info['joint_error_deg']:.2f} deg against the ground truth"
     click.echo(line)
+    for frame, why in result.skipped:
+        click.echo(f"skipped frame {frame}: {why}", err=True)
     click.echo(f"per-frame results in {out}" + (f", summary in {summary}" if summary else ""))

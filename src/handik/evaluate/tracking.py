@@ -23,6 +23,7 @@ class RecordingRun:
     config: TrackerConfig
     results: list[FrameResult] = field(default_factory=list)
     tracking_seconds: float = 0.0
+    skipped: list[tuple[int, str]] = field(default_factory=list)  # (frame, why)
 
     def summary(self) -> dict:
         """Frames, fps, mean errors (joint errors too when the recording has ground truth)."""
@@ -38,6 +39,8 @@ class RecordingRun:
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
+        if self.skipped:
+            info["skipped"] = [{"frame": i, "reason": why} for i, why in self.skipped]
         truth = self.recording.ground_truth
         if truth is not None and ok:
             theta = np.array([self.results[i].theta for i in ok])
@@ -79,10 +82,18 @@ def track_recording(
     run = RecordingRun(recording, model, config)
     with FrameCSVWriter(out_csv) as writer:
         for i in range(len(recording)):
-            depth = recording.depth(i)
-            t0 = time.perf_counter()
-            result = tracker.process(depth, recording.color(i))
-            run.tracking_seconds += time.perf_counter() - t0
+            try:
+                depth, colour = recording.depth(i), recording.color(i)
+                if not np.all(np.isfinite(depth)):
+                    raise ValueError(f"{recording.depth_files[i]}: depth contains NaN or infinite values")
+            except ValueError as exc:  # a broken frame is skipped and reported, the run goes on
+                previous = tracker.theta if tracker.theta is not None else np.full(26, np.nan)
+                result = FrameResult(previous.copy(), "skipped", str(exc))
+                run.skipped.append((i, str(exc)))
+            else:
+                t0 = time.perf_counter()
+                result = tracker.process(depth, colour)
+                run.tracking_seconds += time.perf_counter() - t0
             run.results.append(result)
             writer.write(i, result.theta, result.status, result.reason, result.constraint_error_mm)
             if progress is not None:
