@@ -109,3 +109,33 @@ def test_track_skips_a_broken_frame_and_keeps_the_others(model, tmp_path, capsys
     summary = json.loads((tmp_path / "s.json").read_text())
     assert summary["frames_by_status"] == {"ok": 5, "skipped": 1}
     assert summary["skipped"][0]["frame"] == 3
+
+
+def test_track_writes_keypoints_and_streams_udp(model, tmp_path, capsys):
+    import socket
+
+    from handik.io.theta_csv import write_theta_csv
+
+    truth = scenario("fast", model).theta[:4]
+    write_theta_csv(tmp_path / "gt.csv", truth)
+    assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
+    receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    receiver.bind(("127.0.0.1", 0))
+    receiver.settimeout(5.0)
+    port = receiver.getsockname()[1]
+    out, kp = tmp_path / "r.csv", tmp_path / "kp.csv"
+    assert main(["track", str(tmp_path / "rec"), "--method", "full", "--out", str(out), "--keypoints", str(kp),
+                 "--stream", f"udp://127.0.0.1:{port}"]) == 0  # fmt: skip
+    messages = [json.loads(receiver.recv(65536)) for _ in range(4)]
+    receiver.close()
+    assert [m["frame"] for m in messages] == [0, 1, 2, 3]
+    from handik.io.theta_csv import read_theta_csv
+
+    _, theta = read_theta_csv(out)
+    rows = [line.split(",") for line in kp.read_text().splitlines()]
+    assert rows[0][:5] == ["frame", "status", "wrist_x", "wrist_y", "wrist_z"] and len(rows[0]) == 2 + 63
+    for i, row in enumerate(rows[1:]):
+        expected = keypoints(model, theta[i])
+        np.testing.assert_allclose(np.array(row[2:], dtype=float).reshape(21, 3), expected, atol=1e-6)
+        np.testing.assert_allclose(np.array(messages[i]["keypoints"]), expected, atol=1e-12)
+        np.testing.assert_allclose(messages[i]["theta"], theta[i], atol=1e-12)

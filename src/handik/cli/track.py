@@ -25,9 +25,13 @@ METHOD_CHOICES = ("full", "pca", "pca-refine", "adaptive")
     show_default=True,
     help="First-frame pose: the recording's ground truth (auto: if it has one), or found automatically.",
 )
+@click.option("--keypoints", "keypoints_csv", type=click.Path(dir_okay=False, path_type=Path),
+              help="CSV of the 21 keypoints per frame (metres, camera frame).")  # fmt: skip
+@click.option("--stream", help="Send one JSON message per frame to udp://HOST:PORT.")
 @click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
               help="Refit from scratch when a frame's fit looks lost.")  # fmt: skip
-def track(recording, method, out, summary, components, correctives, points, init, reinitialise) -> None:
+def track(recording, method, out, summary, components, correctives, points, init, keypoints_csv, stream,
+          reinitialise) -> None:  # fmt: skip
     """Track the hand through RECORDING (depth PNGs + intrinsics.json) and write --out."""
     from handik.evaluate.tracking import track_recording
     from handik.io.results import write_json_atomic
@@ -40,8 +44,9 @@ def track(recording, method, out, summary, components, correctives, points, init
             bar.update(1)
 
         result = track_recording(
-            recording, out, method, components, correctives, points, init, progress, reinitialise=reinitialise
-        )
+            recording, out, method, components, correctives, points, init, progress, reinitialise=reinitialise,
+            keypoints_csv=keypoints_csv, stream=stream,
+        )  # fmt: skip
     info = result.summary()
     info["seconds"] = time.perf_counter() - started
     if summary is not None:

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from handik.evaluate.metrics import summarise
+from handik.hand.keypoints import keypoints
 from handik.hand.model import HandModel
-from handik.io.results import FrameCSVWriter
+from handik.io.results import FrameCSVWriter, KeypointCSVWriter, UDPStream
 from handik.sensor.recording import Recording
 from handik.tracker import FrameResult, Tracker, TrackerConfig
 
@@ -62,8 +63,12 @@ def track_recording(
     progress=None,
     model: HandModel | None = None,
     reinitialise: bool = True,
+    keypoints_csv: str | Path | None = None,
+    stream: str | None = None,
 ) -> RecordingRun:
-    """Track every frame of a recording, writing each row of ``out_csv`` as it is done."""
+    """Track every frame of a recording, writing each row of ``out_csv`` as it is done, and
+    optionally the 21 keypoints per frame (``keypoints_csv``) and one JSON message per frame
+    to ``stream`` (``udp://HOST:PORT``)."""
     import time
 
     recording = Recording(path)
@@ -80,6 +85,8 @@ def track_recording(
         initial = recording.ground_truth[0]
     tracker = Tracker(model, recording.camera, config=config, initial_theta=initial)
     run = RecordingRun(recording, model, config)
+    kp_writer = KeypointCSVWriter(keypoints_csv) if keypoints_csv is not None else None
+    udp = UDPStream(stream) if stream is not None else None
     with FrameCSVWriter(out_csv) as writer:
         for i in range(len(recording)):
             try:
@@ -96,6 +103,15 @@ def track_recording(
                 run.tracking_seconds += time.perf_counter() - t0
             run.results.append(result)
             writer.write(i, result.theta, result.status, result.reason, result.constraint_error_mm)
+            if kp_writer is not None or udp is not None:
+                kp = keypoints(model, result.theta) if np.all(np.isfinite(result.theta)) else np.full((21, 3), np.nan)
+                if kp_writer is not None:
+                    kp_writer.write(i, result.status, kp)
+                if udp is not None:
+                    udp.send(i, result.status, result.theta, kp, result.constraint_error_mm)
             if progress is not None:
                 progress(i + 1, len(recording))
+    for sink in (kp_writer, udp):
+        if sink is not None:
+            sink.close()
     return run

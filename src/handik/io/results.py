@@ -63,3 +63,63 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+class KeypointCSVWriter:
+    """Per-frame 3D keypoints (metres, camera frame): ``frame, status``, then ``<name>_x,
+    <name>_y, <name>_z`` for the 21 keypoints of :data:`handik.hand.keypoints.KEYPOINT_NAMES`;
+    flushed after every row."""
+
+    def __init__(self, path: str | Path) -> None:
+        from handik.hand.keypoints import KEYPOINT_NAMES
+
+        self._file = open(path, "w", newline="")  # closed in close()
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(["frame", "status", *(f"{n}_{a}" for n in KEYPOINT_NAMES for a in "xyz")])
+        self._file.flush()
+
+    def write(self, frame: int, status: str, keypoints: np.ndarray) -> None:
+        values = ["" if not np.isfinite(x) else f"{float(x):.6f}" for x in np.asarray(keypoints, dtype=float).ravel()]
+        self._writer.writerow([frame, status, *values])
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> KeypointCSVWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class UDPStream:
+    """One JSON message per frame to ``udp://HOST:PORT``: ``frame``, ``status``, ``theta``
+    (26 values in the CSV column order), ``keypoints`` (21 x 3, metres), ``constraint_error_mm``."""
+
+    def __init__(self, url: str) -> None:
+        import socket
+        from urllib.parse import urlparse
+
+        parsed = urlparse(url)
+        if parsed.scheme != "udp" or not parsed.hostname or not parsed.port:
+            raise ValueError(f"stream must look like udp://HOST:PORT, got {url!r}")
+        self.address = (parsed.hostname, parsed.port)
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    def send(self, frame: int, status: str, theta: np.ndarray, keypoints: np.ndarray, error_mm: float) -> None:
+        def clean(a):
+            return [None if not np.isfinite(x) else float(x) for x in np.asarray(a, dtype=float).ravel()]
+
+        kp = clean(keypoints)
+        message = {
+            "frame": frame,
+            "status": status,
+            "theta": clean(theta),
+            "keypoints": [kp[i : i + 3] for i in range(0, len(kp), 3)],
+            "constraint_error_mm": None if not np.isfinite(error_mm) else float(error_mm),
+        }
+        self._socket.sendto(json.dumps(message).encode(), self.address)
+
+    def close(self) -> None:
+        self._socket.close()
