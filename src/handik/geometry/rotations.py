@@ -104,6 +104,16 @@ def matrix_to_rotvec_into(R: np.ndarray, out: np.ndarray) -> None:
     out[2] = qz * scale
 
 
+@numba.njit(cache=True)
+def compose_rotvec_into(increment: np.ndarray, rotvec: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector of ``exp([increment]_x) @ exp([rotvec]_x)`` (each (3,)) into ``out`` (3,)."""
+    A = np.empty((3, 3))
+    B = np.empty((3, 3))
+    rotvec_to_matrix_into(increment, A)
+    rotvec_to_matrix_into(rotvec, B)
+    matrix_to_rotvec_into(A @ B, out)
+
+
 def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:
     """Rotation matrices of rotation vectors.
 
@@ -153,7 +163,11 @@ def compose_rotvec(increment: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     ----------
     increment, rotvec : ndarray, shape (3,)
     """
-    return matrix_to_rotvec(rotvec_to_matrix(increment) @ rotvec_to_matrix(rotvec))
+    out = np.empty(3)
+    compose_rotvec_into(
+        np.ascontiguousarray(increment, dtype=np.float64), np.ascontiguousarray(rotvec, dtype=np.float64), out
+    )
+    return out
 
 
 def skew(v: np.ndarray) -> np.ndarray:

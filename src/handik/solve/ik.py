@@ -30,11 +30,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 import scipy.spatial
 
 from handik.geometry.capsules import closest_points_into, signed_distances
-from handik.geometry.rotations import compose_rotvec
+from handik.geometry.rotations import compose_rotvec_into
 from handik.hand.jacobian import attached_energy, normal_equations_into
 from handik.hand.kinematics import fk_into
 from handik.hand.layout import N_JOINTS, N_PARAMS, N_POSE
@@ -164,7 +163,7 @@ def apply_step(theta: np.ndarray, delta: np.ndarray) -> np.ndarray:
         ``delta[3:6]`` is a rotation increment applied on the left (camera frame).
     """
     out = theta + delta
-    out[3:6] = compose_rotvec(delta[3:6], theta[3:6])
+    compose_rotvec_into(delta[3:6], theta[3:6], out[3:6])
     return out
 
 
@@ -326,9 +325,9 @@ class IKSolver:
         if held.any():
             free = ~held
             delta = np.zeros(N_PARAMS)
-            delta[free] = scipy.linalg.solve(A[np.ix_(free, free)], g[free], assume_a="pos")
+            delta[free] = np.linalg.solve(A[np.ix_(free, free)], g[free])
         else:
-            delta = scipy.linalg.solve(A, g, assume_a="pos")
+            delta = np.linalg.solve(A, g)
         # trust region: no angle moves more than max_step_rad in one iteration
         largest = np.max(np.abs(delta[3:]))
         if largest > self.config.max_step_rad:
@@ -353,9 +352,9 @@ class IKSolver:
         m = subspace.dim
         if frozen is not None and frozen[N_POSE:].all():  # the rigid rounds; the others move all of alpha
             delta_alpha = np.zeros(m)
-            delta_alpha[:N_POSE] = scipy.linalg.solve(A[:N_POSE, :N_POSE], gs[:N_POSE], assume_a="pos")
+            delta_alpha[:N_POSE] = np.linalg.solve(A[:N_POSE, :N_POSE], gs[:N_POSE])
         else:
-            delta_alpha = scipy.linalg.solve(A, gs, assume_a="pos")
+            delta_alpha = np.linalg.solve(A, gs)
         delta = M @ delta_alpha
         largest = np.max(np.abs(delta[3:]))
         if largest > cfg.max_step_rad:
