@@ -118,7 +118,7 @@ def segment_hand(
         Registered colour image for the skin test.
     """
     cfg = config or SegmentConfig()
-    depth = np.nan_to_num(np.asarray(depth_m, dtype=np.float64), nan=0.0)
+    depth = np.nan_to_num(np.asarray(depth_m, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     if depth.shape != (camera.height, camera.width):
         raise ValueError(f"depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})")
     valid = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
