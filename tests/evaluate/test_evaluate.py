@@ -139,3 +139,43 @@ def test_track_writes_keypoints_and_streams_udp(model, tmp_path, capsys):
         np.testing.assert_allclose(np.array(row[2:], dtype=float).reshape(21, 3), expected, atol=1e-6)
         np.testing.assert_allclose(np.array(messages[i]["keypoints"]), expected, atol=1e-12)
         np.testing.assert_allclose(messages[i]["theta"], theta[i], atol=1e-12)
+
+
+def test_a_killed_run_leaves_a_valid_csv_of_every_finished_frame(model, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from handik.io.theta_csv import read_theta_csv, write_theta_csv
+
+    write_theta_csv(tmp_path / "gt.csv", scenario("benchmark", model).theta[:200])
+    assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
+    out = tmp_path / "r.csv"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "handik.cli.main",
+            "track",
+            str(tmp_path / "rec"),
+            "--method",
+            "full",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not out.exists() or len(out.read_text().splitlines()) < 11):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    lines = out.read_text().splitlines()
+    assert 11 <= len(lines) < 201  # killed halfway
+    assert all(len(line.split(",")) == len(FRAME_COLUMNS) for line in lines)
+    frames, theta = read_theta_csv(out)
+    np.testing.assert_array_equal(frames, np.arange(len(lines) - 1))
+    assert np.all(np.isfinite(theta))
