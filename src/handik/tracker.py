@@ -109,30 +109,26 @@ class TrackerConfig:
         if self.method == "adaptive" and not 1 <= self.n_correctives <= 20 - self.n_components:
             raise ValueError(f"n_correctives must be in 1..{20 - self.n_components}, got {self.n_correctives}")
 
-    def ik_config(self) -> IKConfig:
+    def _per_frame(self, rounds: int, rigid_rounds: int) -> IKConfig:
+        # frame-to-frame fits start close: looser tolerances, correspondences gated at 5 cm
         return IKConfig(
-            max_rounds=self.rigid_rounds + self.rounds,
+            max_rounds=rigid_rounds + rounds,
             iterations_per_round=self.iterations_per_round,
-            rigid_rounds=self.rigid_rounds,
+            rigid_rounds=rigid_rounds,
             base_rounds=0,
             step_tolerance=1e-6,
             energy_tolerance=1e-6,
             max_distance_m=0.05,
         )
+
+    def ik_config(self) -> IKConfig:
+        return self._per_frame(self.rounds, self.rigid_rounds)
+
+    def refine_config(self) -> IKConfig:
+        return self._per_frame(self.refine_rounds, 0)
 
     def initialise_config(self) -> IKConfig:
         return IKConfig(max_rounds=40, iterations_per_round=2, rigid_rounds=6, base_rounds=4, max_distance_m=0.05)
-
-    def refine_config(self) -> IKConfig:
-        return IKConfig(
-            max_rounds=self.refine_rounds,
-            iterations_per_round=self.iterations_per_round,
-            rigid_rounds=0,
-            base_rounds=0,
-            step_tolerance=1e-6,
-            energy_tolerance=1e-6,
-            max_distance_m=0.05,
-        )
 
 
 @dataclass

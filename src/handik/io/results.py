@@ -21,34 +21,44 @@ from handik.hand.layout import PARAM_NAMES
 FRAME_COLUMNS = ("frame", *PARAM_NAMES, "status", "reason", "constraint_error_mm")
 
 
-class FrameCSVWriter:
-    """Appends one row per frame and flushes it; use as a context manager."""
+class _FlushedCSV:
+    """A CSV file that is flushed after every row; use as a context manager."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, header) -> None:
         self.path = Path(path)
         self._file = open(self.path, "w", newline="")  # closed in close()
         self._writer = csv.writer(self._file)
-        self._writer.writerow(FRAME_COLUMNS)
-        self._file.flush()
         self.rows = 0
+        self._writer.writerow(header)
+        self._file.flush()
 
-    def write(
-        self, frame: int, theta: np.ndarray, status: str, reason: str = "", constraint_error_mm: float = math.nan
-    ):
-        values = ["" if not np.isfinite(x) else repr(float(x)) for x in np.asarray(theta, dtype=float)]
-        error = "" if not np.isfinite(constraint_error_mm) else f"{constraint_error_mm:.4f}"
-        self._writer.writerow([frame, *values, status, reason, error])
+    def _row(self, values) -> None:
+        self._writer.writerow(values)
         self._file.flush()
         self.rows += 1
 
     def close(self) -> None:
         self._file.close()
 
-    def __enter__(self) -> FrameCSVWriter:
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class FrameCSVWriter(_FlushedCSV):
+    """Appends one row per frame (:data:`FRAME_COLUMNS`) and flushes it."""
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__(path, FRAME_COLUMNS)
+
+    def write(
+        self, frame: int, theta: np.ndarray, status: str, reason: str = "", constraint_error_mm: float = math.nan
+    ):
+        values = ["" if not np.isfinite(x) else repr(float(x)) for x in np.asarray(theta, dtype=float)]
+        error = "" if not np.isfinite(constraint_error_mm) else f"{constraint_error_mm:.4f}"
+        self._row([frame, *values, status, reason, error])
 
 
 def write_json_atomic(path: str | Path, data: dict) -> None:
@@ -65,7 +75,7 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
         raise
 
 
-class KeypointCSVWriter:
+class KeypointCSVWriter(_FlushedCSV):
     """Per-frame 3D keypoints (metres, camera frame): ``frame, status``, then ``<name>_x,
     <name>_y, <name>_z`` for the 21 keypoints of :data:`handik.hand.keypoints.KEYPOINT_NAMES`;
     flushed after every row."""
@@ -73,24 +83,11 @@ class KeypointCSVWriter:
     def __init__(self, path: str | Path) -> None:
         from handik.hand.keypoints import KEYPOINT_NAMES
 
-        self._file = open(path, "w", newline="")  # closed in close()
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(["frame", "status", *(f"{n}_{a}" for n in KEYPOINT_NAMES for a in "xyz")])
-        self._file.flush()
+        super().__init__(path, ["frame", "status", *(f"{n}_{a}" for n in KEYPOINT_NAMES for a in "xyz")])
 
     def write(self, frame: int, status: str, keypoints: np.ndarray) -> None:
         values = ["" if not np.isfinite(x) else f"{float(x):.6f}" for x in np.asarray(keypoints, dtype=float).ravel()]
-        self._writer.writerow([frame, status, *values])
-        self._file.flush()
-
-    def close(self) -> None:
-        self._file.close()
-
-    def __enter__(self) -> KeypointCSVWriter:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        self._row([frame, status, *values])
 
 
 class UDPStream:
