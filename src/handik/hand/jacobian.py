@@ -209,6 +209,43 @@ def attached_energy(frames, point_joints, local_points, targets, weights, local_
     return energy
 
 
+def normal_equations_reference(
+    frames, dof_axes_w, dof_origins, chain_dofs, point_joints, local_points, targets, weights,
+    local_normals, plane_weight,
+):  # fmt: skip
+    """Plain NumPy :func:`normal_equations_into` (the same arguments, less the outputs), from
+    the dense Jacobian; returns ``(JtJ (26, 26), Jtr (26,), energy)``. The reference path."""
+    R = frames[point_joints, :3, :3]
+    p = np.einsum("kij,kj->ki", R, local_points) + frames[point_joints, :3, 3]
+    n = np.einsum("kij,kj->ki", R, local_normals)
+    r = targets - p
+    k = len(p)
+    J = np.zeros((k, 3, N_PARAMS))
+    J[:, :, 0:3] = np.eye(3)
+    rel = p - frames[0, :3, 3]
+    for axis in range(3):
+        J[:, :, 3 + axis] = np.cross(np.eye(3)[axis], rel)
+    rows = np.arange(k)
+    for slot in range(chain_dofs.shape[1]):
+        d = chain_dofs[point_joints, slot]
+        on = d >= 0
+        J[rows[on], :, d[on]] = np.cross(dof_axes_w[d[on]], p[on] - dof_origins[d[on]])
+    nJ = np.einsum("ki,kic->kc", n, J)  # the point-to-plane rows
+    rn = np.einsum("ki,ki->k", n, r)
+    JtJ = np.einsum("k,kic,kid->cd", weights, J, J) + plane_weight * np.einsum("k,kc,kd->cd", weights, nJ, nJ)
+    Jtr = np.einsum("k,kic,ki->c", weights, J, r) + plane_weight * np.einsum("k,kc,k->c", weights, nJ, rn)
+    energy = 0.5 * float(np.sum(weights * (np.einsum("ki,ki->k", r, r) + plane_weight * rn * rn)))
+    return JtJ, Jtr, energy
+
+
+def attached_energy_reference(frames, point_joints, local_points, targets, weights, local_normals, plane_weight):
+    """Plain NumPy :func:`attached_energy`."""
+    R = frames[point_joints, :3, :3]
+    r = targets - (np.einsum("kij,kj->ki", R, local_points) + frames[point_joints, :3, 3])
+    rn = np.einsum("ki,ki->k", np.einsum("kij,kj->ki", R, local_normals), r)
+    return 0.5 * float(np.sum(weights * (np.einsum("ki,ki->k", r, r) + plane_weight * rn * rn)))
+
+
 def normal_equations(
     model: HandModel,
     theta: np.ndarray,

@@ -211,3 +211,35 @@ def forward_kinematics_reference(model: HandModel, theta: np.ndarray) -> np.ndar
                 T = T @ homogeneous(R, np.zeros(3))
         frames[..., j, :, :] = T
     return frames
+
+
+def kinematics_reference(model: HandModel, theta: np.ndarray) -> Kinematics:
+    """Plain NumPy :func:`kinematics` of one pose (26,): frames, world DoF axes and origins.
+
+    The reference path of the solvers (``IKSolver(path="reference")``); composes the same
+    matrices as :func:`forward_kinematics_reference` and reads each DoF's axis off the frame
+    it rotates in.
+    """
+    theta = _as_theta(theta)
+    if theta.shape != (N_PARAMS,):
+        raise ValueError(f"theta must have shape ({N_PARAMS},), got {theta.shape}")
+    a = model.arrays
+    frames = np.empty((N_JOINTS, 4, 4))
+    axes = np.zeros((N_PARAMS, 3))
+    origins = np.zeros((N_PARAMS, 3))
+    frames[0] = np.eye(4)
+    frames[0, :3, :3] = rotvec_to_matrix(theta[3:6])
+    frames[0, :3, 3] = theta[0:3]
+    for j in range(1, N_JOINTS):
+        P = frames[a.parents[j]]
+        R = P[:3, :3] @ a.rest_rotations[j]
+        origin = P[:3, :3] @ a.offsets[j] + P[:3, 3]
+        for d in a.joint_dofs[j]:
+            if d >= 0:
+                axes[d] = R @ a.dof_axes[d]
+                origins[d] = origin
+                R = R @ rotvec_to_matrix(a.dof_axes[d] * theta[d])
+        frames[j] = np.eye(4)
+        frames[j, :3, :3] = R
+        frames[j, :3, 3] = origin
+    return Kinematics(frames, axes, origins)

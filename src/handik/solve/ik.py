@@ -29,17 +29,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import scipy.spatial
 
-from handik.geometry.capsules import closest_points_into, signed_distances
+from handik.geometry.capsules import closest_points_into, closest_points_reference, signed_distances
 from handik.geometry.rotations import compose_rotvec_into
-from handik.hand.jacobian import attached_energy, normal_equations_into
-from handik.hand.kinematics import fk_into
+from handik.hand.jacobian import (
+    attached_energy,
+    attached_energy_reference,
+    normal_equations_into,
+    normal_equations_reference,
+)
+from handik.hand.kinematics import fk_into, kinematics_reference
 from handik.hand.layout import N_JOINTS, N_PARAMS, N_POSE
 from handik.hand.model import HandModel
 from handik.hand.surface import surface_samples
+from handik.solve.ik_kernel import REASONS, STAGES, solve_kernel
 from handik.solve.subspace import Subspace
+
+PATHS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -173,10 +182,20 @@ class IKSolver:
     Holds the model, the configuration and per-solve workspace (allocated once per size of the
     target set, not per iteration). The attached points are the ``k`` data-to-model
     correspondences followed by the ``m`` model-to-data ones.
+
+    ``path`` picks the implementation: ``"fast"`` runs a whole solve in one numba kernel
+    (:mod:`handik.solve.ik_kernel`; with ``model_to_data`` on, this loop on numba kernels);
+    ``"reference"`` runs this loop on plain NumPy kernels (no target normals). Both take the
+    same decisions and agree to rounding (the tests: 1e-9 in theta).
     """
 
-    def __init__(self, model: HandModel, config: IKConfig | None = None) -> None:
+    def __init__(self, model: HandModel, config: IKConfig | None = None, path: str = "fast") -> None:
+        if path not in PATHS:
+            raise ValueError(f"path must be one of {', '.join(PATHS)}, got {path!r}")
         self.model = model
+        self.path = path
+        self.profile: np.ndarray | None = None  # set to zeros(4) to add seconds per STAGES (fast path)
+        self._compiled = path == "fast"  # False: the Python loop on numba kernels (tests)
         self.config = config or IKConfig()
         self._arrays = model.arrays
         self._frames = np.empty((N_JOINTS, 4, 4))
@@ -200,8 +219,23 @@ class IKSolver:
 
     def _fk(self, theta: np.ndarray) -> None:
         a = self._arrays
+        if self.path == "reference":
+            self._frames[:], self._axes[:], self._origins[:] = kinematics_reference(self.model, theta)
+            return
         fk_into(theta, a.parents, a.offsets, a.rest_rotations, a.joint_dofs, a.dof_axes,
                 self._frames, self._axes, self._origins)  # fmt: skip
+
+    def _closest(self, targets, capsules, query_normals, min_cos) -> None:
+        """Closest points of ``targets`` at the current capsules into the workspace."""
+        if self.path == "reference":
+            if min_cos > -1.0:
+                raise ValueError("the reference path does not match with target normals")
+            self._seg[:], self._surface[:], self._dist[:], self._normals[:] = closest_points_reference(
+                targets, *capsules
+            )
+            return
+        closest_points_into(targets, *capsules, self._seg, self._surface, self._dist, self._normals, query_normals,
+                            min_cos)  # fmt: skip
 
     def _allocate(self, k: int) -> None:
         if k != self._k:
@@ -232,8 +266,7 @@ class IKSolver:
         """Signed distances (m) from ``targets`` (k, 3) to the model surface at ``theta``."""
         self._allocate(len(targets))
         self._fk(theta)
-        closest_points_into(targets, *self._world_capsules(), self._seg, self._surface, self._dist,
-                            self._normals, self._normals, -2.0)  # fmt: skip
+        self._closest(targets, self._world_capsules(), self._normals, -2.0)
         return self._dist.copy()
 
     def correspond(self, theta: np.ndarray, targets: np.ndarray, tree=None, model_gap_m: float | None = 0.0) -> None:
@@ -250,8 +283,7 @@ class IKSolver:
         self._fk(theta)
         capsules = self._world_capsules()
         normals = self._target_normals if self._target_normals is not None else self._normals
-        closest_points_into(targets, *capsules, self._seg, self._surface, self._dist, self._normals,
-                            normals, -2.0 if self._target_normals is None else cfg.min_normal_cos)  # fmt: skip
+        self._closest(targets, capsules, normals, -2.0 if self._target_normals is None else cfg.min_normal_cos)
         joints = self._joints[:k]
         np.take(self._arrays.segment_joints, self._seg, out=joints)
         Fj = self._frames[joints]
@@ -292,7 +324,8 @@ class IKSolver:
     def energy(self, theta: np.ndarray) -> float:
         """Energy of the current attached correspondences at ``theta`` (plus the limit penalty)."""
         self._fk(theta)
-        return self._limit_energy(theta) + attached_energy(
+        kernel = attached_energy_reference if self.path == "reference" else attached_energy
+        return self._limit_energy(theta) + kernel(
             self._frames, self._joints, self._local, self._targets, self._weights, self._local_normals,
             self.config.plane_weight,
         )  # fmt: skip
@@ -310,9 +343,12 @@ class IKSolver:
         """
         self._fk(theta)
         H, g = self._JtJ, self._Jtr
-        energy = normal_equations_into(self._frames, self._axes, self._origins, self._arrays.chain_dofs,
-                                       self._joints, self._local, self._targets, self._weights,
-                                       self._local_normals, self.config.plane_weight, H, g)  # fmt: skip
+        args = (self._frames, self._axes, self._origins, self._arrays.chain_dofs, self._joints, self._local,
+                self._targets, self._weights, self._local_normals, self.config.plane_weight)  # fmt: skip
+        if self.path == "reference":
+            H[:], g[:], energy = normal_equations_reference(*args)
+        else:
+            energy = normal_equations_into(*args, H, g)
         if subspace is not None and not subspace.is_full:
             return self._subspace_step(theta, lam, frozen, subspace, H, g, energy)
         A = H + np.diag(self.config.damping + lam * np.diag(H))
@@ -410,6 +446,8 @@ class IKSolver:
         theta = self.model.clip_to_limits(theta0.copy()) if subspace is None else subspace.project(theta0)
         if len(targets) == 0:
             return IKResult(theta, False, 0, 0.0, "no_points")
+        if self._compiled and not self._m:
+            return self._solve_compiled(targets, theta, target_normals, subspace)
         self._allocate(len(targets))
         tree = scipy.spatial.cKDTree(targets) if self._m else None
         lam = cfg.initial_lambda
@@ -480,6 +518,34 @@ class IKSolver:
             history=history,
         )
 
+    def _solve_compiled(self, targets, theta, target_normals, subspace) -> IKResult:
+        """The loop above in one numba call (data-to-model energy only)."""
+        cfg, a = self.config, self._arrays
+        normals = target_normals if target_normals is not None else targets
+        min_cos = cfg.min_normal_cos if target_normals is not None else -2.0
+        basis = _IDENTITY if subspace is None else subspace.basis
+        out = np.empty(N_PARAMS)
+        iterations, energy, reason, rounds, distance = solve_kernel(
+            targets, normals, float(min_cos), theta,
+            a.parents, a.offsets, a.rest_rotations, a.joint_dofs, a.dof_axes, a.chain_dofs,
+            a.segment_joints, a.segment_starts, a.segment_ends, a.segment_radii, a.lower, a.upper, self._distal_mask,
+            np.ascontiguousarray(basis), subspace is not None,
+            cfg.max_rounds, cfg.iterations_per_round, cfg.damping, cfg.initial_lambda, cfg.min_lambda, cfg.max_lambda,
+            cfg.step_tolerance, cfg.energy_tolerance, cfg.min_energy,
+            np.inf if cfg.max_distance_m is None else float(cfg.max_distance_m), cfg.plane_weight,
+            cfg.rigid_rounds, cfg.base_rounds, cfg.max_step_rad, cfg.limit_weight, numba.get_num_threads(), out,
+            self.profile is not None, self.profile if self.profile is not None else _NO_TIMINGS,
+        )  # fmt: skip
+        return IKResult(
+            theta=out,
+            converged=reason == 0,
+            iterations=int(iterations),
+            energy=float(energy),
+            reason=REASONS[reason],
+            rounds=int(rounds),
+            mean_distance_m=float(distance),
+        )
+
     def _frozen(self, round_number: int) -> np.ndarray | None:
         """Parameters held still in a round: coarse to fine along the kinematic tree."""
         cfg = self.config
@@ -495,6 +561,8 @@ class IKSolver:
 
 
 _POSTURE_MASK = np.arange(N_PARAMS) >= N_POSE
+_IDENTITY = np.eye(N_PARAMS)
+_NO_TIMINGS = np.zeros(len(STAGES))
 
 
 def _step_size(theta: np.ndarray, new: np.ndarray) -> float:
