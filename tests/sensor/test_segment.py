@@ -99,3 +99,50 @@ def test_real_frames_keep_the_hand_and_drop_the_body(shared_data):
             P = result.points
             span = np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))
             assert span < 0.25, (name, rec.depth_files[i].name, span)
+
+
+def _same_segmentation(a, b):
+    assert a.status == b.status and a.reason == b.reason
+    np.testing.assert_array_equal(a.mask, b.mask)
+    np.testing.assert_array_equal(a.pixels, b.pixels)
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_array_equal(a.normals, b.normals)
+    assert a.palm_centre_px == b.palm_centre_px and a.forearm_pixels == b.forearm_pixels
+
+
+def test_fast_path_equals_the_reference_on_rendered_frames(model, camera):
+    """The cropped segmentation gives the whole image's result pixel for pixel (a hand with a
+    body and an arm behind it, and the benchmark's views)."""
+    from handik.sensor.scenarios import scenario
+
+    rng = np.random.default_rng(2)
+    frames = [hand_in_front_of_a_body(model, camera, rng)[0]]
+    for pose in scenario("benchmark", model).theta[::150]:
+        frames.append(SensorNoise().apply(render_hand(model, pose, camera), camera, rng))
+    for depth in frames:
+        for config in (SegmentConfig(n_points=300), SegmentConfig(n_points=100, remove_forearm=False)):
+            fast = segment_hand(depth, camera, config)
+            reference = segment_hand(depth, camera, SegmentConfig(**{**config.__dict__, "path": "reference"}))
+            _same_segmentation(fast, reference)
+
+
+def test_fast_path_equals_the_reference_on_real_frames(shared_data):
+    for folder in sorted((shared_data / "depth").iterdir()):
+        if not (folder / "intrinsics.json").exists():
+            continue
+        recording = Recording(folder)
+        for i in range(0, len(recording), 3):
+            depth, colour = recording.depth(i), recording.color(i)
+            fast = segment_hand(depth, recording.camera, SegmentConfig(), colour)
+            reference = segment_hand(depth, recording.camera, SegmentConfig(path="reference"), colour)
+            _same_segmentation(fast, reference)
+
+
+def test_normals_can_be_skipped(model, camera):
+    depth = render_hand(model, model.zero_pose(0.45), camera).depth_m
+    with_normals = segment_hand(depth, camera, SegmentConfig(n_points=200))
+    without = segment_hand(depth, camera, SegmentConfig(n_points=200, normals=False))
+    np.testing.assert_array_equal(with_normals.points, without.points)
+    assert np.abs(with_normals.normals).sum() > 0 and not without.normals.any()
+    with pytest.raises(ValueError, match="path must be"):
+        SegmentConfig(path="gpu")

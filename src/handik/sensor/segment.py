@@ -31,11 +31,20 @@ import numpy as np
 import scipy.ndimage as ndi
 
 from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.morphology import distance_transform, fill_holes
 
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    """Settings of :func:`segment_hand` (metres unless named otherwise)."""
+    """Settings of :func:`segment_hand` (metres unless named otherwise).
+
+    ``path``: ``"fast"`` works, once the depth band is found, on its bounding box (plus a
+    margin) instead of the whole image, with the hole filling and distance transform of
+    :mod:`handik.sensor.morphology`; ``"reference"`` runs on the whole image with SciPy's. The
+    results are the same pixel for pixel (tested); the fast path is several times faster when
+    the hand covers a small part of the image. ``normals``: estimate a normal per target point
+    (the tracker skips it unless it matches with normals).
+    """
 
     min_depth_m: float = 0.1
     max_depth_m: float = 1.5
@@ -53,6 +62,12 @@ class SegmentConfig:
     min_forearm_radius_m: float = 0.014
     n_points: int = 512
     seed: int = 0
+    path: str = "fast"
+    normals: bool = True
+
+    def __post_init__(self) -> None:
+        if self.path not in ("fast", "reference"):
+            raise ValueError(f"path must be 'fast' or 'reference', got {self.path!r}")
 
 
 @dataclass
@@ -134,22 +149,59 @@ def segment_hand(
     if near > cfg.max_hand_depth_m:
         return Segmentation("no-hand", "too far", np.zeros_like(valid))
     band = valid & (depth <= near + cfg.hand_depth_m)
+    origin = (0, 0)
+    full_shape = depth.shape
+    if cfg.path == "fast":
+        # every later step is local (3x3 neighbourhoods, components of the band), so a margin
+        # of two pixels around the band's bounding box gives the same result as the whole image
+        rows, cols = np.nonzero(band.any(axis=1))[0], np.nonzero(band.any(axis=0))[0]
+        v0, v1 = max(rows[0] - 2, 0), min(rows[-1] + 3, depth.shape[0])
+        u0, u1 = max(cols[0] - 2, 0), min(cols[-1] + 3, depth.shape[1])
+        origin = (int(v0), int(u0))
+        depth, band = depth[v0:v1, u0:u1], band[v0:v1, u0:u1]
+        if rgb is not None:
+            if rgb.shape[:2] != full_shape:
+                raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {full_shape}")
+            rgb = rgb[v0:v1, u0:u1]
     area = _pixel_area_m2(camera, depth)
     blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m)
     if blob is None:
-        return Segmentation("no-hand", "too small", np.zeros_like(valid))
+        return Segmentation("no-hand", "too small", np.zeros(full_shape, dtype=bool))
     if rgb is not None and cfg.use_skin:
         if rgb.shape[:2] != depth.shape:
             raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {depth.shape}")
         blob &= skin_mask(rgb)
         if area[blob].sum() < cfg.min_blob_area_m2:
-            return Segmentation("no-hand", "too small", blob)
+            return Segmentation("no-hand", "too small", _uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
     if cfg.remove_forearm:
-        blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg)
-    result = Segmentation("ok", "", blob, palm_centre_px=centre, forearm_pixels=forearm)
-    result.pixels, result.points, result.normals = subsample(depth, camera, blob, cfg.n_points, cfg.seed)
+        blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg, origin)
+        centre = (centre[0] + origin[0], centre[1] + origin[1])
+    result = Segmentation("ok", "", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm)
+    result.pixels, result.points, result.normals = subsample(
+        depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
+    )
     return result
+
+
+def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -> np.ndarray:
+    """``mask`` of a crop at ``origin`` ``(v, u)`` pasted into an all-False image of ``shape``."""
+    if mask.shape == shape:
+        return mask
+    out = np.zeros(shape, dtype=bool)
+    out[origin[0] : origin[0] + mask.shape[0], origin[1] : origin[1] + mask.shape[1]] = mask
+    return out
+
+
+def _backproject(camera: CameraIntrinsics, depth: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
+    """:meth:`CameraIntrinsics.backproject` of a crop (h, w) at ``origin``: points (h, w, 3), NaN
+    where there is no measurement."""
+    h, w = depth.shape
+    rays = np.empty((h, w, 3))
+    rays[..., 0] = ((np.arange(origin[1], origin[1] + w) - camera.cx) / camera.fx)[None, :]
+    rays[..., 1] = ((np.arange(origin[0], origin[0] + h) - camera.cy) / camera.fy)[:, None]
+    rays[..., 2] = 1.0
+    return rays * np.where(depth > 0, depth, np.nan)[..., None]
 
 
 def _nearest_blob(depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float):
@@ -183,24 +235,30 @@ def _nearest_blob(depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_are
     return band & ~far & ndi.binary_dilation(chosen, structure=np.ones((3, 3)), iterations=2)
 
 
-def _remove_forearm(blob, depth, camera, area, cfg):
-    """Drop the forearm beyond ``forearm_keep_m`` past the palm; returns (mask, centre, dropped)."""
+def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
+    """Drop the forearm beyond ``forearm_keep_m`` past the palm; returns (mask, centre, dropped).
+
+    ``blob, depth, area`` are a crop at ``origin`` ``(v, u)`` of the image (the centre is in
+    crop pixels)."""
     rows, cols = np.nonzero(blob)
     v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     # missing pixels inside the hand (sensor dropouts) are not its border
-    crop = ndi.binary_fill_holes(np.pad(blob[v0:v1, u0:u1], 1))
-    edt = ndi.distance_transform_edt(crop)[1:-1, 1:-1]
+    crop = np.pad(blob[v0:v1, u0:u1], 1)
+    if cfg.path == "fast":
+        edt = distance_transform(fill_holes(crop))[1:-1, 1:-1]
+    else:
+        edt = ndi.distance_transform_edt(ndi.binary_fill_holes(crop))[1:-1, 1:-1]
     # metres per pixel at each pixel's depth: the widest part in space is the palm, even if
     # the forearm is closer to the camera
     metric = edt * depth[v0:v1, u0:u1] / camera.fx
-    points = camera.backproject(np.where(blob, depth, 0.0))
+    points = _backproject(camera, np.where(blob, depth, 0.0), origin)
     search = _hand_end(blob, points, cfg.palm_search_m)
     cv, cu = np.unravel_index(np.argmax(np.where(search[v0:v1, u0:u1], metric, -1.0)), metric.shape)
     palm_radius = metric[cv, cu]
     cv, cu = cv + v0, cu + u0
     centre = points[cv, cu]
-    distance = np.linalg.norm(points - centre, axis=-1)
-    outside = blob & (distance > 1.6 * palm_radius)
+    outside = np.zeros_like(blob)
+    outside[rows, cols] = np.linalg.norm(points[rows, cols] - centre, axis=-1) > 1.6 * palm_radius
     labels, n = ndi.label(outside, structure=np.ones((3, 3)))
     if n == 0:
         return blob, (int(cv), int(cu)), 0
@@ -210,15 +268,17 @@ def _remove_forearm(blob, depth, camera, area, cfg):
     # wider than a finger (about 2.5 cm against 1 cm), however short the piece of it in view
     full = np.zeros(blob.shape)
     full[v0:v1, u0:u1] = metric
-    width = np.asarray(ndi.maximum(full, labels, index=index))
+    width = np.zeros(n + 1)
+    np.maximum.at(width, labels.ravel(), full.ravel())  # ndi.maximum sorts the whole image
+    width = width[1:]
     score = np.where(piece_area >= cfg.min_forearm_area_m2, width, 0.0)
     arm = int(np.argmax(score)) + 1
     if score[arm - 1] < cfg.min_forearm_radius_m:  # only fingers stick out: no forearm seen
         return blob, (int(cv), int(cu)), 0
     direction = points[labels == arm].mean(axis=0) - centre
     direction /= np.linalg.norm(direction)
-    along = np.einsum("hwi,i->hw", np.nan_to_num(points - centre), direction)
-    keep = blob & ~(along > palm_radius + cfg.forearm_keep_m)
+    keep = np.zeros_like(blob)
+    keep[rows, cols] = (points[rows, cols] - centre) @ direction <= palm_radius + cfg.forearm_keep_m
     # what is cut off must not come back as a separate island: keep the palm's component
     labels, _ = ndi.label(keep, structure=np.ones((3, 3)))
     keep = labels == labels[cv, cu]
@@ -244,8 +304,19 @@ def _hand_end(blob: np.ndarray, points: np.ndarray, reach_m: float) -> np.ndarra
     return search
 
 
-def subsample(depth: np.ndarray, camera: CameraIntrinsics, mask: np.ndarray, n_points: int, seed: int = 0):
+def subsample(
+    depth: np.ndarray,
+    camera: CameraIntrinsics,
+    mask: np.ndarray,
+    n_points: int,
+    seed: int = 0,
+    origin: tuple[int, int] = (0, 0),
+    with_normals: bool = True,
+):
     """``n_points`` pixels of ``mask`` drawn uniformly without replacement (all if fewer).
+
+    ``depth`` and ``mask`` may be a crop whose top-left pixel is ``origin`` ``(v, u)`` of the
+    image; the pixels returned are the image's.
 
     Returns
     -------
@@ -253,36 +324,46 @@ def subsample(depth: np.ndarray, camera: CameraIntrinsics, mask: np.ndarray, n_p
     points : ndarray, shape (k, 3)
     normals : ndarray, shape (k, 3)
         From the cross product of the central differences of neighbouring points, facing the
-        camera; zero where a neighbour is missing or on the other side of a depth jump.
+        camera; zero where a neighbour is missing or on the other side of a depth jump (or
+        everywhere without ``with_normals``).
     """
     rows, cols = np.nonzero(mask)
     if len(rows) > n_points:
         pick = np.sort(np.random.default_rng(seed).choice(len(rows), size=n_points, replace=False))
         rows, cols = rows[pick], cols[pick]
-    points = camera.backproject_pixels(cols, rows, depth[rows, cols])
-    normals = estimate_normals(depth, camera, rows, cols)
+    z = depth[rows, cols]
+    normals = estimate_normals(depth, camera, rows, cols, origin=origin) if with_normals else np.zeros((len(z), 3))
+    rows, cols = rows + origin[0], cols + origin[1]
+    points = camera.backproject_pixels(cols, rows, z)
     return np.stack([rows, cols], axis=1), points, normals
 
 
 def estimate_normals(
-    depth: np.ndarray, camera: CameraIntrinsics, rows: np.ndarray, cols: np.ndarray, jump_m: float = 0.01
+    depth: np.ndarray,
+    camera: CameraIntrinsics,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    jump_m: float = 0.01,
+    origin: tuple[int, int] = (0, 0),
 ):
-    """Camera-facing unit normals (n, 3) at pixels ``(rows, cols)``; zero where undefined."""
+    """Camera-facing unit normals (n, 3) at pixels ``(rows, cols)`` of ``depth``; zero where
+    undefined. ``depth`` may be a crop at ``origin`` ``(v, u)`` of the image."""
     H, W = depth.shape
     up, down = np.clip(rows - 1, 0, H - 1), np.clip(rows + 1, 0, H - 1)
     left, right = np.clip(cols - 1, 0, W - 1), np.clip(cols + 1, 0, W - 1)
     z = depth[rows, cols]
     neighbours = [depth[rows, left], depth[rows, right], depth[up, cols], depth[down, cols]]
     ok = np.all([(d > 0) & (np.abs(d - z) < jump_m) for d in neighbours], axis=0)
-    pl = camera.backproject_pixels(left, rows, neighbours[0])
-    pr = camera.backproject_pixels(right, rows, neighbours[1])
-    pu = camera.backproject_pixels(cols, up, neighbours[2])
-    pd = camera.backproject_pixels(cols, down, neighbours[3])
+    v0, u0 = origin
+    pl = camera.backproject_pixels(left + u0, rows + v0, neighbours[0])
+    pr = camera.backproject_pixels(right + u0, rows + v0, neighbours[1])
+    pu = camera.backproject_pixels(cols + u0, up + v0, neighbours[2])
+    pd = camera.backproject_pixels(cols + u0, down + v0, neighbours[3])
     n = np.cross(pr - pl, pd - pu)
     norm = np.linalg.norm(n, axis=1)
     ok &= norm > 0
     n = np.where(ok[:, None], n / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
-    centre = camera.backproject_pixels(cols, rows, z)
+    centre = camera.backproject_pixels(cols + u0, rows + v0, z)
     flip = np.einsum("ki,ki->k", n, centre) > 0  # face the camera
     n[flip] *= -1
     return n

@@ -1,0 +1,99 @@
+"""Binary-image helpers of the segmentation, faster than their SciPy equivalents and equal to them.
+
+- :func:`distance_transform` equals ``scipy.ndimage.distance_transform_edt`` (exact Euclidean
+  distance to the nearest False pixel) bit for bit: the squared distances are integers, found
+  by the two-pass lower-envelope algorithm of Felzenszwalb & Huttenlocher (2012) in a numba
+  kernel, then square-rooted as SciPy does.
+- :func:`fill_holes` equals ``scipy.ndimage.binary_fill_holes``: SciPy grows the background
+  in from the border by repeated dilation; labelling the background once and keeping what
+  touches the border is the same set, in one pass.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import scipy.ndimage as ndi
+
+_FAR = 1e20  # "infinite" squared distance; any real one (at most h^2 + w^2) is far smaller
+
+
+@numba.njit(cache=True)
+def _envelope_1d(f, n, d, v, z):
+    """Squared-distance transform of the sampled function ``f`` (n,) into ``d`` (n,)."""
+    k = 0
+    v[0] = 0
+    z[0] = -np.inf
+    z[1] = np.inf
+    for q in range(1, n):
+        while True:
+            p = v[k]
+            s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * q - 2.0 * p)
+            if s <= z[k] and k > 0:
+                k -= 1
+                continue
+            if s <= z[k]:  # k == 0: the new parabola replaces the first
+                v[0] = q
+                z[1] = np.inf
+                break
+            k += 1
+            v[k] = q
+            z[k] = s
+            z[k + 1] = np.inf
+            break
+    k = 0
+    for q in range(n):
+        while z[k + 1] < q:
+            k += 1
+        p = v[k]
+        d[q] = (q - p) * (q - p) + f[p]
+
+
+@numba.njit(cache=True)
+def _squared_edt(mask):
+    h, w = mask.shape
+    n = max(h, w)
+    f = np.empty(n)
+    d = np.empty(n)
+    v = np.empty(n, dtype=np.int64)
+    z = np.empty(n + 1)
+    out = np.empty((h, w))
+    for u in range(w):  # columns
+        for q in range(h):
+            f[q] = _FAR if mask[q, u] else 0.0
+        _envelope_1d(f, h, d, v, z)
+        for q in range(h):
+            out[q, u] = d[q]
+    for r in range(h):  # rows
+        for q in range(w):
+            f[q] = out[r, q]
+        _envelope_1d(f, w, d, v, z)
+        for q in range(w):
+            out[r, q] = d[q]
+    return out
+
+
+def distance_transform(mask: np.ndarray) -> np.ndarray:
+    """Euclidean distance (pixels, float64, shape of ``mask``) from each True pixel of a 2-D
+    boolean ``mask`` to the nearest False pixel (0 on False pixels). ``mask`` must contain a
+    False pixel."""
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    if mask.ndim != 2:
+        raise ValueError(f"mask must be 2-D, got shape {mask.shape}")
+    if mask.all():
+        raise ValueError("mask has no False pixel to measure the distance to")
+    return np.sqrt(_squared_edt(mask))
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """``mask`` (2-D bool) with every False region that does not touch the border set True
+    (4-connected background, as ``scipy.ndimage.binary_fill_holes``)."""
+    mask = np.asarray(mask, dtype=bool)
+    labels, n = ndi.label(~mask)
+    if n == 0:
+        return mask.copy()
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    outside = np.zeros(n + 1, dtype=bool)
+    outside[border] = True
+    outside[0] = False
+    return ~outside[labels]
