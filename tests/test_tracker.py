@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -5,7 +7,7 @@ from handik.evaluate.metrics import joint_angle_error_deg
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.render import SensorNoise, render_hand
 from handik.sensor.scenarios import scenario
-from handik.tracker import METHODS, Tracker, TrackerConfig, default_synergy
+from handik.tracker import METHODS, Tracker, TrackerConfig, default_synergy, track_frames
 
 
 @pytest.fixture(scope="module")
@@ -80,3 +82,27 @@ def test_hand_leaving_the_view_and_coming_back(model, sequence):
         assert all(s in ("ok", "reinitialised", "lost") for s in statuses[15:])
         if reinitialise:  # lost_distance_m = 0 declares every fit lost, so each one is refitted
             assert set(statuses[15:]) <= {"reinitialised", "lost"}
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_fast_and_reference_paths_track_alike(model, sequence, method):
+    """The whole pipeline (segmentation, IK, refinement, adaptation) on both paths: the same
+    theta to 1e-9 over ten frames."""
+    camera, truth, depth = sequence
+    config = TrackerConfig(method=method, n_points=128, n_correctives=3, buffer_size=4)
+    runs = {}
+    for path in ("fast", "reference"):
+        tracker = Tracker(model, camera, config=replace(config, path=path), initial_theta=truth[0])
+        runs[path] = np.array([tracker.process(d).theta for d in depth[:10]])
+    np.testing.assert_allclose(runs["fast"], runs["reference"], rtol=0, atol=1e-9)
+
+
+def test_two_threads_give_the_same_results_as_one(model, sequence):
+    camera, truth, depth = sequence
+    out = {}
+    for threads in (1, 2):
+        tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
+        out[threads] = [r.theta for r in track_frames(tracker, depth[:8], threads=threads)]
+    np.testing.assert_array_equal(np.array(out[1]), np.array(out[2]))
+    with pytest.raises(ValueError, match="threads must be 1 or 2"):
+        list(track_frames(tracker, depth[:1], threads=3))

@@ -17,7 +17,7 @@ Methods (``TrackerConfig.method``):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -25,7 +25,7 @@ import numpy as np
 from handik.hand.layout import N_PARAMS, N_POSE
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.segment import SegmentConfig, segment_hand
+from handik.sensor.segment import Segmentation, SegmentConfig, segment_hand
 from handik.solve.ik import IKConfig, IKSolver
 from handik.solve.initialise import initialise
 from handik.solve.subspace import Subspace
@@ -76,6 +76,10 @@ class TrackerConfig:
         than ``lost_unexplained_fraction`` of the points farther than
         ``unexplained_distance_m``), fit that frame again from scratch and keep the better fit
         (status ``reinitialised``, else ``lost``). Off in the paper's experiments.
+    path : str
+        ``"fast"`` (compiled kernels: the whole IK solve in one numba call, the cropped
+        segmentation) or ``"reference"`` (the same pipeline on plain NumPy/SciPy kernels;
+        slower, the same results to rounding). Overrides ``segment.path``.
     segment : SegmentConfig
     """
 
@@ -98,9 +102,12 @@ class TrackerConfig:
     lost_distance_m: float = 0.008
     unexplained_distance_m: float = 0.015
     lost_unexplained_fraction: float = 0.2
+    path: str = "fast"
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
+        if self.path not in ("fast", "reference"):
+            raise ValueError(f"path must be 'fast' or 'reference', got {self.path!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         lowest = 0 if self.method == "adaptive" else 1  # an empty anchor: learning from scratch (section 5.3)
@@ -201,9 +208,12 @@ class Tracker:
         self.model = model
         self.camera = camera
         self.config = cfg = config or TrackerConfig()
-        self.solver = IKSolver(model, cfg.ik_config())
-        self.refiner = IKSolver(model, cfg.refine_config())
-        self.initialiser = IKSolver(model, cfg.initialise_config())
+        self.solver = IKSolver(model, cfg.ik_config(), cfg.path)
+        self.refiner = IKSolver(model, cfg.refine_config(), cfg.path)
+        self.initialiser = IKSolver(model, cfg.initialise_config(), cfg.path)
+        self._segment_config = replace(cfg.segment, n_points=cfg.n_points, path=cfg.path, normals=cfg.use_normals)
+        self._subspace_key = None
+        self._subspace: Subspace | None = None
         self.adaptive: AdaptiveSynergy | None = None
         self._fixed: Subspace | None = None
         if cfg.method != "full":
@@ -228,8 +238,14 @@ class Tracker:
             return Subspace.full()
         if self.adaptive is None:
             return self._fixed
-        C = self.adaptive.correctives_[:, : self.adaptive.n_active_]
-        return Subspace.from_posture_basis(np.hstack([self.adaptive.anchor_, C]), self.adaptive.posture_mean_)
+        key = (self.adaptive.n_updates_, self.adaptive.n_active_)
+        if key != self._subspace_key:  # C changes only when the model updates
+            C = self.adaptive.correctives_[:, : key[1]]
+            self._subspace = Subspace.from_posture_basis(
+                np.hstack([self.adaptive.anchor_, C]), self.adaptive.posture_mean_
+            )
+            self._subspace_key = key
+        return self._subspace
 
     def _posture_guess(self) -> np.ndarray:
         return self._fixed.mean[N_POSE:].copy() if self._fixed is not None else default_synergy().mean.copy()
@@ -240,9 +256,19 @@ class Tracker:
 
     def process(self, depth_m: np.ndarray, rgb: np.ndarray | None = None) -> FrameResult:
         """Segment a metric depth frame (H, W) and track the hand in it."""
+        return self.track_segmentation(*self.preprocess(depth_m, rgb))
+
+    def preprocess(self, depth_m: np.ndarray, rgb: np.ndarray | None = None) -> tuple[Segmentation, float]:
+        """Segment a metric depth frame (H, W): ``(segmentation, milliseconds)``.
+
+        Depends on the frame alone (no tracker state), so a stream may preprocess the next
+        frame while the current one is tracked (see :func:`track_frames`)."""
         t0 = time.perf_counter()
-        seg = segment_hand(depth_m, self.camera, _with_points(self.config.segment, self.config.n_points), rgb)
-        segment_ms = (time.perf_counter() - t0) * 1e3
+        seg = segment_hand(depth_m, self.camera, self._segment_config, rgb)
+        return seg, (time.perf_counter() - t0) * 1e3
+
+    def track_segmentation(self, seg: Segmentation, segment_ms: float = 0.0) -> FrameResult:
+        """Track the hand in a frame segmented by :meth:`preprocess`."""
         if seg.status != "ok":
             theta = self.theta if self.theta is not None else np.full(N_PARAMS, np.nan)
             return FrameResult(theta.copy(), "no-hand", seg.reason, timings_ms={"segment": segment_ms})
@@ -311,9 +337,49 @@ def default_synergy() -> SynergyModel:
     return SynergyModel.fit(default_postures(), source="default")
 
 
-def _with_points(config: SegmentConfig, n_points: int) -> SegmentConfig:
-    if config.n_points == n_points:
-        return config
-    from dataclasses import replace
+def track_frames(tracker: Tracker, frames, threads: int = 2):
+    """Track an iterable of frames (each a metric depth image (H, W), or a ``(depth, rgb)``
+    pair) and yield one :class:`FrameResult` per frame, in order.
 
-    return replace(config, n_points=n_points)
+    With ``threads=2`` the next frame is preprocessed on a second thread while the current one
+    is tracked: segmentation depends on the frame alone, and the compiled IK releases Python's
+    lock, so the two stages run on two cores (the IK's own parallel loop is held to one thread
+    meanwhile, as the other core is busy). ``threads=1`` runs them one after the other.
+    Results are the same either way.
+    """
+    if threads not in (1, 2):
+        raise ValueError(f"threads must be 1 or 2, got {threads}")
+
+    def split(frame):
+        return frame if isinstance(frame, tuple) else (frame, None)
+
+    if threads == 1:
+        for frame in frames:
+            yield tracker.track_segmentation(*tracker.preprocess(*split(frame)))
+        return
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield from _pipelined(tracker, frames, split)
+    finally:
+        numba.set_num_threads(previous)
+
+
+def _pipelined(tracker: Tracker, frames, split):
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="handik-preprocess") as pool:
+        iterator = iter(frames)
+        pending = None
+        for frame in iterator:
+            pending = pool.submit(tracker.preprocess, *split(frame))
+            break
+        while pending is not None:
+            seg, ms = pending.result()
+            pending = None
+            for frame in iterator:
+                pending = pool.submit(tracker.preprocess, *split(frame))
+                break
+            yield tracker.track_segmentation(seg, ms)

@@ -23,3 +23,35 @@ def test_bench_pca_table_and_bad_sizes():
     assert "Median of 2 updates per cell" in result.output
     bad = CliRunner().invoke(bench, ["pca", "--sizes", "ten"])
     assert bad.exit_code == 2 and "expected comma-separated integers" in bad.output
+
+
+def test_bench_track_json_has_the_documented_keys():
+    args = ["track", "--json", "--methods", "adaptive,full", "--k", "64", "--resolutions", "160x120",
+            "--frames", "3", "--warmup", "1", "--threads", "1"]  # fmt: skip
+    result = CliRunner().invoke(bench, args)
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.output)
+    assert [(r["method"], r["path"]) for r in rows] == [
+        ("adaptive", "fast"), ("adaptive", "reference"), ("full", "fast"), ("full", "reference")
+    ]  # fmt: skip
+    for r in rows:
+        assert {"fps", "ms_per_stage", "k", "method", "resolution", "path"} <= set(r)
+        assert r["k"] == 64 and r["resolution"] == "160x120" and r["fps"] > 0 and r["frames"] == 3
+        assert {"preprocess", "track", "refine", "adapt", "correspondences", "energy"} <= set(r["ms_per_stage"])
+    fast, reference = rows[0], rows[1]
+    assert (
+        fast["joint_error_deg"] == reference["joint_error_deg"]
+        or abs(fast["joint_error_deg"] - reference["joint_error_deg"]) < 1e-6
+    )
+
+
+def test_bench_track_table_and_bad_options():
+    args = ["track", "--methods", "pca", "--k", "64", "--resolutions", "160x120", "--frames", "2", "--warmup", "0",
+            "--paths", "fast"]  # fmt: skip
+    result = CliRunner().invoke(bench, args)
+    assert result.exit_code == 0, result.output
+    assert "pca" in result.output and "fps" in result.output
+    for option, value, message in (("--methods", "sparse", "unknown method"), ("--resolutions", "big", "WIDTHxHEIGHT"),
+                                   ("--paths", "gpu", "fast and/or reference"), ("--k", "x", "integers")):  # fmt: skip
+        bad = CliRunner().invoke(bench, ["track", option, value])
+        assert bad.exit_code == 2 and message in bad.output, bad.output

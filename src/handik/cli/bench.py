@@ -75,3 +75,97 @@ def pca(as_json: bool, repeats: int, sizes: str, blas_threads: int) -> None:
     if fewer:
         note += f"; fewer where one O(N) update is slow (about {BATCH_BUDGET_S:g} s per cell): " + ", ".join(fewer)
     click.echo(f"\n{note}. BLAS threads: {threads}.")
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WIDTHxHEIGHT such as 320x240, got {text!r}") from None
+    if width < 16 or height < 16:
+        raise click.BadParameter(f"resolution {text!r} is too small")
+    return width, height
+
+
+@bench.command()
+@click.option("--json", "as_json", is_flag=True,
+              help="Print a JSON list of {fps, ms_per_stage, k, method, resolution, path, ...}.")  # fmt: skip
+@click.option("--methods", default="full,pca,pca-refine,adaptive", show_default=True, help="Comma-separated.")
+@click.option("--k", "ks", default="256,512,1024", show_default=True, help="Target points per frame, comma-separated.")
+@click.option("--resolutions", default="320x240,640x480", show_default=True, help="Comma-separated.")
+@click.option("--paths", default="fast,reference", show_default=True,
+              help="fast (compiled kernels), reference (plain NumPy/SciPy), or both.")  # fmt: skip
+@click.option("--frames", default=300, show_default=True, type=click.IntRange(min=2), help="Timed frames per run.")
+@click.option("--reference-frames", default=None, type=click.IntRange(min=2),
+              help="Timed frames on the reference path (default: --frames; it is about 50x slower).")  # fmt: skip
+@click.option("--warmup", default=10, show_default=True, type=click.IntRange(min=0), help="Untimed frames first.")
+@click.option("--threads", default=2, show_default=True, type=click.IntRange(1, 2),
+              help="1: one core; 2: segment the next frame while tracking the current one.")  # fmt: skip
+def track(as_json, methods, ks, resolutions, paths, frames, reference_frames, warmup, threads) -> None:
+    """Frames per second and milliseconds per stage of the whole tracking pipeline, on the fast
+    and the reference path in the same run (the benchmark scenario, rendered with noise)."""
+    from handik.evaluate.speed import METHOD_CONFIGS, bench_track
+
+    method_list = [m for m in methods.split(",") if m]
+    unknown = [m for m in method_list if m not in METHOD_CONFIGS]
+    if unknown:
+        raise click.BadParameter(f"unknown method {unknown[0]!r}; choose from {', '.join(METHOD_CONFIGS)}",
+                                 param_hint="--methods")  # fmt: skip
+    path_list = [p for p in paths.split(",") if p]
+    if not path_list or any(p not in ("fast", "reference") for p in path_list):
+        raise click.BadParameter(f"expected fast and/or reference, got {paths!r}", param_hint="--paths")
+    try:
+        k_list = [int(k) for k in ks.split(",")]
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated integers, got {ks!r}", param_hint="--k") from None
+    res_list = [_resolution(r) for r in resolutions.split(",")]
+
+    def progress(label: str) -> None:
+        click.echo(f"  {label} ...", err=True)
+
+    results = bench_track(method_list, k_list, res_list, path_list, frames, reference_frames, warmup, threads,
+                          None if as_json else progress)  # fmt: skip
+    if as_json:
+        click.echo(json.dumps([r.to_dict() for r in results]))
+        return
+    from handik.evaluate.speed import TRACKER_STAGES
+
+    inner = ["correspondences", "normal_equations", "solve", "energy"]
+    click.echo(f"Tracking speed on {_machine()}, {threads} thread(s); median over {frames} frames after {warmup}")
+    header = f"{'method':<11}{'k':>5} {'resolution':>10} {'path':>9} {'fps':>8} " + "".join(
+        f"{s:>11}" for s in TRACKER_STAGES
+    ) + "  | IK: " + " ".join(f"{s[:12]:>12}" for s in inner)  # fmt: skip
+    click.echo(header)
+    fast = {(r.method, r.k, r.resolution): r for r in results if r.path == "fast"}
+    for r in results:
+        row = f"{r.method:<11}{r.k:>5} {r.resolution:>10} {r.path:>9} {r.fps:8.1f} "
+        row += "".join(f"{r.ms_per_stage[s]:11.3f}" for s in TRACKER_STAGES) + "  |     "
+        row += " ".join(f"{_stage(r.ms_per_stage, s):12.3f}" for s in inner)
+        click.echo(row)
+    ratios = [
+        f"{r.method} k={r.k} {r.resolution}: {fast[r.method, r.k, r.resolution].fps / r.fps:.1f}x"
+        for r in results
+        if r.path == "reference" and (r.method, r.k, r.resolution) in fast
+    ]
+    if ratios:
+        click.echo("\nFast / reference: " + ", ".join(ratios))
+    click.echo("Stages in ms (median per frame); IK stages: mean per frame from an instrumented pass "
+               "(reference path: normal equations and solve together).")  # fmt: skip
+
+
+def _stage(stages: dict, name: str) -> float:
+    # the reference path times the normal equations and the solve together
+    return stages.get(name, stages.get(f"{name}_and_solve", float("nan")))
+
+
+def _machine() -> str:
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return f"{line.split(':', 1)[1].strip()}, {os.cpu_count()} cores"
+    except OSError:
+        pass
+    return f"{platform.machine()}, {os.cpu_count()} cores"

@@ -1,0 +1,196 @@
+"""Tracking speed: frames per second and milliseconds per stage (``handik bench track``).
+
+Every configuration (method x target points ``k`` x resolution x path) tracks the same
+rendered frames of the ``benchmark`` scenario (sensor noise included) from the first frame's
+true pose, through the whole per-frame pipeline: segmentation of the depth image, IK, refinement
+and adaptation. The fast and the reference path run in the same process, one after the other,
+so their ratio is measured side by side.
+
+- ``fps`` is ``1000 / median`` of the per-frame wall time after the warm-up frames (with two
+  threads, the time between consecutive results: segmentation of the next frame overlaps the
+  tracking of the current one).
+- ``ms_per_stage`` holds the median milliseconds of the tracker's stages (``preprocess``,
+  ``track``, ``refine``, ``adapt``) and, inside the IK, the mean per frame of
+  ``correspondences``, ``normal_equations``, ``solve`` and ``energy``: on the fast path from a
+  second, instrumented pass over the same frames (its clock readings cost about 0.6 us each,
+  so they are not taken during the timed pass); on the reference path from timers around its
+  Python-level calls.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numba
+import numpy as np
+
+from handik.evaluate.metrics import joint_angle_error_deg
+from handik.hand.model import HandModel
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.render import SensorNoise, render_hand
+from handik.sensor.scenarios import scenario
+from handik.solve.ik import IKSolver
+from handik.solve.ik_kernel import STAGES
+from handik.tracker import Tracker, TrackerConfig, track_frames
+
+METHOD_CONFIGS: dict[str, TrackerConfig] = {
+    "full": TrackerConfig(method="full"),
+    "pca": TrackerConfig(method="pca", n_components=6),
+    "pca-refine": TrackerConfig(method="pca-refine", n_components=6),
+    "adaptive": TrackerConfig(method="adaptive", n_components=3, n_correctives=3),
+}
+TRACKER_STAGES = ("preprocess", "track", "refine", "adapt")
+
+
+@dataclass(frozen=True)
+class TrackTiming:
+    """Speed of one configuration; see the module docstring for the definitions."""
+
+    method: str
+    k: int
+    resolution: str
+    path: str
+    threads: int
+    fps: float
+    ms_per_frame: float
+    ms_per_stage: dict
+    frames: int
+    joint_error_deg: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def benchmark_frames(camera: CameraIntrinsics, n_frames: int, model: HandModel | None = None, seed: int = 0):
+    """``(truth (n, 26), depth frames)`` of the first ``n_frames`` of the ``benchmark``
+    scenario (every frame, repeated if needed), rendered with the default sensor noise."""
+    model = model or HandModel.default()
+    truth = scenario("benchmark", model).theta
+    truth = truth[np.arange(n_frames) % len(truth)]
+    rng = np.random.default_rng(seed)
+    noise = SensorNoise()
+    return truth, [noise.apply(render_hand(model, pose, camera), camera, rng) for pose in truth]
+
+
+class _TimedSolver(IKSolver):
+    """An :class:`IKSolver` on the reference path that adds its Python-level calls' seconds
+    to ``profile`` (:data:`STAGES`)."""
+
+    def correspond(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        super().correspond(*args, **kwargs)
+        self.profile[0] += time.perf_counter() - t0
+
+    def step(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        out = super().step(*args, **kwargs)
+        self.profile[1] += time.perf_counter() - t0  # normal equations and the solve, together
+        return out
+
+    def energy(self, theta):
+        t0 = time.perf_counter()
+        out = super().energy(theta)
+        self.profile[3] += time.perf_counter() - t0
+        return out
+
+
+def _solvers(tracker: Tracker):
+    return (tracker.solver, tracker.refiner, tracker.initialiser)
+
+
+def _run(config, model, camera, truth, frames, warmup, threads, profile):
+    tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+    if profile and config.path == "reference":
+        for name in ("solver", "refiner", "initialiser"):
+            old = getattr(tracker, name)
+            setattr(tracker, name, _TimedSolver(model, old.config, "reference"))
+    timings = np.zeros(len(STAGES))
+    if profile:
+        for solver in _solvers(tracker):
+            solver.profile = timings
+    stamps, results = [], []
+    gc.collect()
+    for result in track_frames(tracker, frames, threads):
+        stamps.append(time.perf_counter())
+        results.append(result)
+        if len(results) == warmup:
+            timings[:] = 0.0
+    return results, np.diff(stamps)[warmup:] * 1e3, timings / max(len(results) - warmup, 1) * 1e3
+
+
+def bench_track(
+    methods=("adaptive",),
+    ks=(256, 512, 1024),
+    resolutions=((320, 240), (640, 480)),
+    paths=("fast", "reference"),
+    n_frames: int = 300,
+    reference_frames: int | None = None,
+    warmup: int = 10,
+    threads: int = 2,
+    progress=None,
+) -> list[TrackTiming]:
+    """Time the tracker for every combination; see the module docstring.
+
+    ``n_frames`` frames are timed after ``warmup`` untimed ones (``reference_frames`` on the
+    reference path, default the same). ``threads``: 1 runs everything on one core (numba set
+    to one thread too), 2 overlaps segmentation with tracking. ``progress(label)`` is called
+    before each configuration.
+    """
+    model = HandModel.default()
+    out = []
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)  # one core: the sequential run; two: track_frames's two threads
+    try:
+        for width, height in resolutions:
+            camera = CameraIntrinsics.default(width, height)
+            longest = max(n_frames, reference_frames or n_frames) + warmup + 1
+            truth, frames = benchmark_frames(camera, longest, model)
+            for method in methods:
+                for k in ks:
+                    for path in paths:
+                        count = ((reference_frames or n_frames) if path == "reference" else n_frames) + warmup + 1
+                        config = replace(METHOD_CONFIGS[method], n_points=k, path=path)
+                        if progress is not None:
+                            progress(f"{method} k={k} {width}x{height} {path}")
+                        timing = _time_one(config, model, camera, truth[:count], frames[:count], warmup, threads)
+                        out.append(replace(timing, method=method, resolution=f"{width}x{height}"))
+    finally:
+        numba.set_num_threads(previous)
+    return out
+
+
+def _time_one(config, model, camera, truth, frames, warmup, threads) -> TrackTiming:
+    """A timed pass and an instrumented pass of one configuration over the same frames."""
+    results, ms, _ = _run(config, model, camera, truth, frames, warmup, threads, False)
+    _, _, inner = _run(config, model, camera, truth, frames, warmup, threads, True)
+    later = results[warmup:]
+    stages = {
+        name: float(np.median([r.timings_ms.get(key, 0.0) for r in later]))
+        for name, key in zip(TRACKER_STAGES, ("segment", "track", "refine", "adapt"), strict=True)
+    }
+    if config.path == "reference":  # its step timer holds the normal equations and the solve
+        stages.update(correspondences=inner[0], normal_equations_and_solve=inner[1], energy=inner[3])
+    else:
+        stages.update(zip(STAGES, inner.tolist(), strict=True))
+    error = float(np.mean(joint_angle_error_deg(np.array([r.theta for r in later]), truth[warmup:])))
+    median = float(np.median(ms))
+    stages = {name: float(v) for name, v in stages.items()}
+    return TrackTiming(config.method, config.n_points, "", config.path, threads, 1e3 / median, median, stages,
+                       len(ms), error)  # fmt: skip
+
+
+def warm_up(model: HandModel | None = None, camera: CameraIntrinsics | None = None) -> float:
+    """Compile (or load from numba's on-disk cache) every kernel the tracker uses, by tracking
+    two rendered frames with each method; returns the seconds it took. Call it before a live
+    stream so that its first frame is not a compilation stall."""
+    t0 = time.perf_counter()
+    model = model or HandModel.default()
+    camera = camera or CameraIntrinsics.default()
+    truth, frames = benchmark_frames(camera, 2, model)
+    for config in METHOD_CONFIGS.values():
+        tracker = Tracker(model, camera, config=replace(config, n_points=64), initial_theta=truth[0])
+        for _ in track_frames(tracker, frames, threads=1):
+            pass
+    return time.perf_counter() - t0
