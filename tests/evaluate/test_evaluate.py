@@ -89,6 +89,33 @@ def test_evaluate_json(capsys):
         assert {"joint_error_deg", "constraint_error_mm", "joint_position_error_mm", "fps"} <= set(value)
 
 
+def test_evaluate_a_recording_gives_the_in_memory_errors(model, small_runs, tmp_path, capsys):
+    """handik evaluate RECORDING --ground-truth FILE: the same numbers as the synthetic run of
+    the same frames (rendered by handik synth, without noise here, so compared with a run on
+    the recording's own frames), and a broken frame is only one frame less."""
+    frames, _ = small_runs
+    from handik.evaluate.experiments import prepare_recording
+    from handik.io.theta_csv import write_theta_csv
+    from handik.sensor.recording import Recording
+
+    write_theta_csv(tmp_path / "gt.csv", frames.truth)
+    assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(tmp_path / "rec"), "--ground-truth", str(tmp_path / "gt.csv"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    rec = Recording(tmp_path / "rec")
+    expected = run_experiment(prepare_recording(rec, frames.truth), model, None, None)
+    for label, run in expected.items():
+        assert data[label]["joint_error_deg"] == pytest.approx(run.summary.joint_error_deg, rel=1e-9)
+    (rec.depth_files[3]).write_bytes(b"not a png")
+    prepared = prepare_recording(Recording(tmp_path / "rec"), frames.truth)
+    assert (
+        prepared.status[3].startswith("skipped:") and sum(s == "ok" for s in prepared.status) == len(frames.truth) - 1
+    )
+    assert main(["evaluate", str(tmp_path / "rec"), "--json"]) == 0  # its own ground_truth.csv
+    assert main(["evaluate", "--ground-truth", str(tmp_path / "gt.csv")]) == 2
+
+
 def test_track_skips_a_broken_frame_and_keeps_the_others(model, tmp_path, capsys):
     truth = scenario("fast", model).theta[:6]
     from handik.io.theta_csv import write_theta_csv

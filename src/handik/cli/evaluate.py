@@ -18,9 +18,13 @@ def run_evaluation(
     quiet: bool,
     axial_sigma_m_at_1m: float = 0.0015,
     dropout: float = 0.01,
+    path: str = "fast",
+    recording: Path | None = None,
+    ground_truth: Path | None = None,
 ) -> dict:
-    """Render the scenario, track it with every method, write the report; returns the JSON dict."""
-    from handik.evaluate.experiments import prepare_synthetic, run_experiment
+    """Render the scenario (or read ``recording`` and its ground truth), track it with every
+    method, write the report; returns the JSON dict."""
+    from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment
     from handik.evaluate.report import results_json, summary_table, write_report
     from handik.hand.model import HandModel
     from handik.sensor.camera import CameraIntrinsics
@@ -28,31 +32,60 @@ def run_evaluation(
     from handik.sensor.scenarios import scenario
 
     model = HandModel.default()
-    camera = CameraIntrinsics.default()
-    truth = scenario(scenario_name, model).theta[::step]
     say = (lambda *a, **k: None) if quiet else click.echo
-    say(
-        f"rendering and segmenting {len(truth)} frames of '{scenario_name}' "
-        f"({camera.width}x{camera.height}, k={points})"
-    )
     t0 = time.perf_counter()
-    noise = SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
-    frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed)
+    if recording is not None:
+        from handik.io.theta_csv import read_theta_csv
+        from handik.sensor.recording import Recording
+
+        rec = Recording(recording)
+        camera = rec.camera
+        if ground_truth is not None:
+            _, truth = read_theta_csv(ground_truth)
+        elif rec.ground_truth is not None:
+            truth = rec.ground_truth
+        else:
+            raise ValueError(f"{rec.path}: no ground_truth.csv; give one with --ground-truth FILE")
+        title = f"handik evaluation: {rec.path.name}"
+        say(f"segmenting {len(rec)} frames of {rec.path} ({camera.width}x{camera.height}, k={points})")
+        frames = prepare_recording(rec, truth, points, seed)
+        frames.truth, frames.points, frames.normals = (
+            frames.truth[::step],
+            frames.points[::step],
+            frames.normals[::step],
+        )
+        frames.depth, frames.status = frames.depth[::step], frames.status[::step]
+        setup = {"recording": str(rec.path), "frames": len(frames.truth), "frame step": step, "target points": points,
+                 "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "path": path}  # fmt: skip
+    else:
+        camera = CameraIntrinsics.default()
+        truth = scenario(scenario_name, model).theta[::step]
+        title = f"handik evaluation: {scenario_name}"
+        say(
+            f"rendering and segmenting {len(truth)} frames of '{scenario_name}' "
+            f"({camera.width}x{camera.height}, k={points})"
+        )
+        noise = SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
+        frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed)
+        setup = {"scenario": scenario_name, "frames": len(truth), "frame step": step, "target points": points,
+                 "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "seed": seed,
+                 "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout, "path": path}  # fmt: skip
     say(f"tracking with every method ({time.perf_counter() - t0:.0f} s so far)")
-    runs = run_experiment(frames, model, None, None, n_points=points)
+    runs = run_experiment(frames, model, None, None, n_points=points, path=path)
     say("")
     say(summary_table(runs))
     if out is not None:
-        setup = {"scenario": scenario_name, "frames": len(truth), "frame step": step, "target points": points,
-                 "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "seed": seed,
-                 "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout}  # fmt: skip
-        path = write_report(out, runs, frames, model, f"handik evaluation: {scenario_name}", setup)
-        say(f"\nreport: {path} ({time.perf_counter() - t0:.0f} s in all)")
+        report = write_report(out, runs, frames, model, title, setup)
+        say(f"\nreport: {report} ({time.perf_counter() - t0:.0f} s in all)")
     return results_json(runs)
 
 
 @click.command()
-@click.option("--scenario", "scenario_name", default="benchmark", show_default=True, help="Built-in scenario.")
+@click.argument("recording", required=False, type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--ground-truth", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Ground-truth CSV of RECORDING (default: its ground_truth.csv).")  # fmt: skip
+@click.option("--scenario", "scenario_name", default="benchmark", show_default=True,
+              help="Built-in scenario (without RECORDING).")  # fmt: skip
 @click.option("--step", default=1, show_default=True, help="Use every n-th frame.")
 @click.option("--points", default=256, show_default=True, help="Target points per frame.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), help="Report folder.")
@@ -60,9 +93,16 @@ def run_evaluation(
 @click.option("--seed", default=0, show_default=True)
 @click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, help="Depth noise at 1 m (grows with z^2).")
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
-def evaluate(scenario_name, step, points, out, as_json, seed, axial_sigma_m_at_1m, dropout) -> None:
-    """Track a synthetic scenario with every method of the paper and compare the errors."""
-    results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout)
+@click.option("--path", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
+              help="Tracker kernels: compiled, or the plain NumPy reference (same results, much slower).")  # fmt: skip
+def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json, seed, axial_sigma_m_at_1m, dropout,
+             path) -> None:  # fmt: skip
+    """Track a synthetic scenario (or RECORDING with its ground truth) with every method of the
+    paper and compare the errors."""
+    if ground_truth is not None and recording is None:
+        raise click.UsageError("--ground-truth needs a RECORDING")
+    results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, path,
+                             recording, ground_truth)  # fmt: skip
     if as_json:
         click.echo(json.dumps(results, indent=2))
 

@@ -64,6 +64,34 @@ def prepare_synthetic(
     return out
 
 
+def prepare_recording(recording, truth: np.ndarray, n_points: int = 256, seed: int = 0) -> PreparedFrames:
+    """Segment every frame of a :class:`handik.sensor.recording.Recording` against its ground
+    truth ``truth`` (n, 26). A frame that cannot be read counts as one without a hand (status
+    ``skipped: ...``), so the methods still see every other frame."""
+    truth = np.asarray(truth, dtype=np.float64)
+    if truth.ndim != 2 or truth.shape != (len(recording), 26):
+        raise ValueError(
+            f"{recording.path}: ground truth has shape {truth.shape}, the recording {len(recording)} frames"
+        )
+    config = SegmentConfig(n_points=n_points, seed=seed)
+    out = PreparedFrames(truth, [], [], [], recording.camera, [])
+    for i in range(len(recording)):
+        try:
+            depth, colour = recording.depth(i), recording.color(i)
+        except ValueError as exc:
+            out.points.append(np.zeros((0, 3)))
+            out.normals.append(np.zeros((0, 3)))
+            out.depth.append(np.zeros((recording.camera.height, recording.camera.width)))
+            out.status.append(f"skipped: {exc}")
+            continue
+        seg = segment_hand(depth, recording.camera, config, colour)
+        out.points.append(seg.points)
+        out.normals.append(seg.normals)
+        out.depth.append(depth)
+        out.status.append(seg.status)
+    return out
+
+
 @dataclass
 class MethodRun:
     """One method's run over a sequence."""
@@ -122,12 +150,16 @@ def run_experiment(
     posture_mean: np.ndarray,
     methods: dict[str, TrackerConfig] | None = None,
     n_points: int | None = None,
+    path: str | None = None,
 ) -> dict[str, MethodRun]:
-    """Every method of ``methods`` (default :data:`PAPER_METHODS`) on the same frames."""
+    """Every method of ``methods`` (default :data:`PAPER_METHODS`) on the same frames
+    (``path``: the trackers' kernels, ``"fast"`` or ``"reference"``)."""
     methods = PAPER_METHODS if methods is None else methods
     runs = {}
     for label, config in methods.items():
         if n_points is not None:
             config = replace(config, n_points=n_points)
+        if path is not None:
+            config = replace(config, path=path)
         runs[label] = run_method(label, config, frames, model, anchor, posture_mean)
     return runs
