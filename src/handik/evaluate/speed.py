@@ -179,18 +179,3 @@ def _time_one(config, model, camera, truth, frames, warmup, threads) -> TrackTim
     stages = {name: float(v) for name, v in stages.items()}
     return TrackTiming(config.method, config.n_points, "", config.path, threads, 1e3 / median, median, stages,
                        len(ms), error)  # fmt: skip
-
-
-def warm_up(model: HandModel | None = None, camera: CameraIntrinsics | None = None) -> float:
-    """Compile (or load from numba's on-disk cache) every kernel the tracker uses, by tracking
-    two rendered frames with each method; returns the seconds it took. Call it before a live
-    stream so that its first frame is not a compilation stall."""
-    t0 = time.perf_counter()
-    model = model or HandModel.default()
-    camera = camera or CameraIntrinsics.default()
-    truth, frames = benchmark_frames(camera, 2, model)
-    for config in METHOD_CONFIGS.values():
-        tracker = Tracker(model, camera, config=replace(config, n_points=64), initial_theta=truth[0])
-        for _ in track_frames(tracker, frames, threads=1):
-            pass
-    return time.perf_counter() - t0

@@ -195,6 +195,10 @@ class IKSolver:
         self.model = model
         self.path = path
         self.profile: np.ndarray | None = None  # set to zeros(4) to add seconds per STAGES (fast path)
+        # threads of the closest-point search (fast path). One by default: two gained 7% on an
+        # idle machine (k = 512) and lost 10-100x whenever another process held the other core,
+        # as every parallel loop then waits for a descheduled thread.
+        self.threads = 1
         self._compiled = path == "fast"  # False: the Python loop on numba kernels (tests)
         self.config = config or IKConfig()
         self._arrays = model.arrays
@@ -533,7 +537,7 @@ class IKSolver:
             cfg.max_rounds, cfg.iterations_per_round, cfg.damping, cfg.initial_lambda, cfg.min_lambda, cfg.max_lambda,
             cfg.step_tolerance, cfg.energy_tolerance, cfg.min_energy,
             np.inf if cfg.max_distance_m is None else float(cfg.max_distance_m), cfg.plane_weight,
-            cfg.rigid_rounds, cfg.base_rounds, cfg.max_step_rad, cfg.limit_weight, numba.get_num_threads(), out,
+            cfg.rigid_rounds, cfg.base_rounds, cfg.max_step_rad, cfg.limit_weight, min(self.threads, numba.get_num_threads()), out,
             self.profile is not None, self.profile if self.profile is not None else _NO_TIMINGS,
         )  # fmt: skip
         return IKResult(
@@ -562,6 +566,7 @@ class IKSolver:
 
 _POSTURE_MASK = np.arange(N_PARAMS) >= N_POSE
 _IDENTITY = np.eye(N_PARAMS)
+_IDENTITY.setflags(write=False)  # read-only like every Subspace basis: one compiled signature
 _NO_TIMINGS = np.zeros(len(STAGES))
 
 

@@ -64,21 +64,29 @@ def _world_capsules(frames, segment_joints, seg_starts, seg_ends, starts, ends):
             ends[s, a] = F[a, 0] * seg_ends[s, 0] + F[a, 1] * seg_ends[s, 1] + F[a, 2] * seg_ends[s, 2] + F[a, 3]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _closest(targets, starts, ends, radii, seg, surface, dist, normals, query_normals, min_cos, n_blocks):
     """Closest points of the union of capsules, into ``seg, surface, dist, normals``.
 
     Without the normal test this is :func:`closest_point_one`'s arithmetic reordered to loop
-    over the points inside the loop over capsules, which the compiler vectorises; the targets
-    are split into ``n_blocks`` blocks (one per thread).
+    over the points inside the loop over capsules, which the compiler vectorises. With
+    ``n_blocks > 1`` the targets are split into that many blocks on numba's threads.
     """
     k = targets.shape[0]
     if min_cos > -1.0:
-        for i in numba.prange(k):
+        for i in range(k):
             s, d = closest_point_one(targets[i], starts, ends, radii, surface[i], normals[i], query_normals[i], min_cos)
             seg[i] = s
             dist[i] = d
-        return
+    elif n_blocks <= 1:
+        _closest_block(targets, starts, ends, radii, seg, surface, dist, normals, 0, k)
+    else:
+        _closest_parallel(targets, starts, ends, radii, seg, surface, dist, normals, n_blocks)
+
+
+@numba.njit(cache=True, parallel=True)
+def _closest_parallel(targets, starts, ends, radii, seg, surface, dist, normals, n_blocks):
+    k = targets.shape[0]
     size = (k + n_blocks - 1) // n_blocks
     for b in numba.prange(n_blocks):
         _closest_block(targets, starts, ends, radii, seg, surface, dist, normals, b * size, min(k, (b + 1) * size))
