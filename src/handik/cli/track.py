@@ -1,4 +1,4 @@
-"""``handik track``: track a recording folder and write per-frame results."""
+"""``handik track``: track a recording, a depth stack or a RealSense camera and write per-frame results."""
 
 from __future__ import annotations
 
@@ -10,8 +10,29 @@ import click
 METHOD_CHOICES = ("full", "pca", "pca-refine", "adaptive")
 
 
+class FpsLine:
+    """A live ``N frames, F fps`` line on stderr, rewritten in place (carriage return)."""
+
+    def __init__(self, every_s: float = 0.5) -> None:
+        self.every_s = every_s
+        self._window = (time.perf_counter(), 0)  # (start time, frames done then)
+        self._shown = False
+
+    def update(self, done: int, total: int | None = None) -> None:
+        now = time.perf_counter()
+        start, start_done = self._window
+        if now - start >= self.every_s:
+            fps = (done - start_done) / (now - start)
+            click.echo(f"\rtracked {done} frames, {fps:5.1f} fps ", nl=False, err=True)
+            self._window, self._shown = (now, done), True
+
+    def finish(self) -> None:
+        if self._shown:
+            click.echo("", err=True)
+
+
 @click.command()
-@click.argument("recording", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.argument("source")
 @click.option("--method", type=click.Choice(METHOD_CHOICES), default="adaptive", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="Per-frame CSV.")
 @click.option("--summary", type=click.Path(dir_okay=False, path_type=Path), help="JSON summary.")
@@ -23,30 +44,52 @@ METHOD_CHOICES = ("full", "pca", "pca-refine", "adaptive")
     type=click.Choice(["auto", "ground-truth", "automatic"]),
     default="auto",
     show_default=True,
-    help="First-frame pose: the recording's ground truth (auto: if it has one), or found automatically.",
+    help="First-frame pose: the source's ground truth (auto: if it has one), or found automatically.",
 )
+@click.option("--ground-truth", "ground_truth", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Theta CSV of the true poses, for any source [default: a folder's ground_truth.csv].")  # fmt: skip
+@click.option("--max-frames", type=click.IntRange(min=1), help="Stop after N frames (a camera runs until Ctrl-C).")
 @click.option("--keypoints", "keypoints_csv", type=click.Path(dir_okay=False, path_type=Path),
               help="CSV of the 21 keypoints per frame (metres, camera frame).")  # fmt: skip
 @click.option("--stream", help="Send one JSON message per frame to udp://HOST:PORT.")
 @click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
               help="Refit from scratch when a frame's fit looks lost.")  # fmt: skip
-def track(recording, method, out, summary, components, correctives, points, init, keypoints_csv, stream,
-          reinitialise) -> None:  # fmt: skip
-    """Track the hand through RECORDING (depth PNGs + intrinsics.json) and write --out."""
-    from handik.evaluate.tracking import track_recording
+def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
+          keypoints_csv, stream, reinitialise) -> None:  # fmt: skip
+    """Track the hand through SOURCE and write --out.
+
+    SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
+    RealSense recording (.db3, or .bag from older librealsense), or realsense:// for a live
+    camera (realsense://SERIAL for a given one; ?width=W&height=H&fps=F picks the mode).
+    RealSense input needs pip install "handik[realsense]". A camera runs until Ctrl-C or
+    --max-frames; every finished frame is in --out either way.
+    """
+    from handik.evaluate.tracking import track_source
     from handik.io.results import write_json_atomic
+    from handik.sensor.sources import open_source
 
     started = time.perf_counter()
-    with click.progressbar(length=1, label="tracking", show_pos=True) as bar:
-
-        def progress(done: int, total: int) -> None:
-            bar.length = total
-            bar.update(1)
-
-        result = track_recording(
-            recording, out, method, components, correctives, points, init, progress, reinitialise=reinitialise,
-            keypoints_csv=keypoints_csv, stream=stream,
-        )  # fmt: skip
+    frames = open_source(source, ground_truth)
+    options = dict(method=method, components=components, correctives=correctives, points=points, init=init,
+                   reinitialise=reinitialise, keypoints_csv=keypoints_csv, stream=stream,
+                   max_frames=max_frames)  # fmt: skip
+    try:
+        total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
+        if total is not None and not frames.is_live:
+            with click.progressbar(length=total, label="tracking", show_pos=True) as bar:
+                result = track_source(frames, out, progress=lambda done, total: bar.update(1), **options)
+        else:
+            if frames.is_live:
+                click.echo(
+                    f"tracking {frames.name} ({frames.camera.width}x{frames.camera.height}); Ctrl-C stops", err=True
+                )
+            line = FpsLine()
+            try:
+                result = track_source(frames, out, progress=line.update, **options)
+            finally:
+                line.finish()
+    finally:
+        frames.close()
     info = result.summary()
     info["seconds"] = time.perf_counter() - started
     if summary is not None:
@@ -60,3 +103,9 @@ def track(recording, method, out, summary, components, correctives, points, init
     for frame, why in result.skipped:
         click.echo(f"skipped frame {frame}: {why}", err=True)
     click.echo(f"per-frame results in {out}" + (f", summary in {summary}" if summary else ""))
+    if result.source_error is not None:  # after the summary: the finished frames are all kept
+        raise OSError(result.source_error)
+    if result.interrupted:
+        click.echo(f"interrupted after {info['frames']} frames", err=True)
+        if not frames.is_live:  # Ctrl-C is how a camera run ends; a recording's run was cut short
+            raise click.exceptions.Abort()  # exit status 130, as for any Ctrl-C

@@ -1,7 +1,15 @@
-"""Track a recording folder frame by frame (the library side of ``handik track``)."""
+"""Track a frame source frame by frame (the library side of ``handik track``).
+
+The source is anything :func:`handik.sensor.sources.open_source` opens: a recording folder, a
+``.npz`` depth stack, a RealSense ``.bag``/``.db3`` recording or a live ``realsense://`` camera.
+Every frame's row of the CSV is written (and flushed) as soon as it is done, so an interrupted
+run keeps every finished frame; Ctrl-C ends a run cleanly (that is how a live run stops).
+"""
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -10,27 +18,51 @@ import numpy as np
 from handik.evaluate.metrics import summarise
 from handik.hand.keypoints import keypoints
 from handik.hand.model import HandModel
-from handik.io.results import FrameCSVWriter, KeypointCSVWriter, UDPStream
-from handik.sensor.recording import Recording
+from handik.io.results import FrameCSVWriter
+from handik.io.sinks import FrameSink, KeypointCSVSink, UDPSink
+from handik.sensor.sources import FrameSource, open_source
 from handik.tracker import FrameResult, Tracker, TrackerConfig
 
 
 @dataclass
-class RecordingRun:
-    """Results of :func:`track_recording`."""
+class TrackingRun:
+    """Results of :func:`track_source`.
 
-    recording: Recording
+    Attributes
+    ----------
+    source : FrameSource
+        What was tracked (closed by the time the run returns).
+    results : list of FrameResult
+        One per frame, skipped frames included (status ``skipped``).
+    tracking_seconds : float
+        Time spent in the tracker (reading and writing excluded).
+    skipped : list of (int, str)
+        Frames that could not be read, and why.
+    interrupted : bool
+        The run was ended by Ctrl-C (KeyboardInterrupt).
+    source_error : str or None
+        Why the source stopped delivering frames before its end (a camera unplugged), if it did.
+    """
+
+    source: FrameSource
     model: HandModel
     config: TrackerConfig
     results: list[FrameResult] = field(default_factory=list)
     tracking_seconds: float = 0.0
     skipped: list[tuple[int, str]] = field(default_factory=list)  # (frame, why)
+    interrupted: bool = False
+    source_error: str | None = None
+
+    @property
+    def recording(self) -> FrameSource:  # the name of this attribute before there were other sources
+        return self.source
 
     def summary(self) -> dict:
-        """Frames, fps, mean errors (joint errors too when the recording has ground truth)."""
+        """Frames, fps, mean errors (joint errors too when the source has ground truth)."""
         ok = [i for i, r in enumerate(self.results) if r.has_hand]
         info = {
-            "recording": str(self.recording.path),
+            "recording": self.source.name,
+            "source": self.source.kind,
             "method": self.config.method,
             "frames": len(self.results),
             "frames_with_hand": len(ok),
@@ -40,9 +72,13 @@ class RecordingRun:
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
+        if self.interrupted:
+            info["interrupted"] = True
+        if self.source_error is not None:
+            info["source_error"] = self.source_error
         if self.skipped:
             info["skipped"] = [{"frame": i, "reason": why} for i, why in self.skipped]
-        truth = self.recording.ground_truth
+        truth = self.source.ground_truth
         if truth is not None and ok:
             theta = np.array([self.results[i].theta for i in ok])
             errors = summarise(
@@ -50,6 +86,125 @@ class RecordingRun:
             )
             info.update(errors.to_dict())
         return info
+
+
+RecordingRun = TrackingRun  # the name before there were other sources
+
+
+def track_source(
+    source: FrameSource | str | Path,
+    out_csv: str | Path,
+    method: str = "adaptive",
+    components: int | None = None,
+    correctives: int = 3,
+    points: int = 256,
+    init: str = "auto",
+    progress: Callable[[int, int | None], None] | None = None,
+    model: HandModel | None = None,
+    reinitialise: bool = True,
+    keypoints_csv: str | Path | None = None,
+    stream: str | None = None,
+    *,
+    max_frames: int | None = None,
+    ground_truth: str | Path | np.ndarray | None = None,
+    sinks: Sequence[FrameSink] = (),
+) -> TrackingRun:
+    """Track every frame of ``source`` (a :class:`FrameSource`, or a spec for :func:`open_source`).
+
+    Parameters
+    ----------
+    out_csv : path
+        Per-frame CSV (:data:`handik.io.results.FRAME_COLUMNS`), a row flushed per frame.
+    init : {"auto", "ground-truth", "automatic"}
+        First-frame pose: the ground truth's first row (``auto``: where the source has one),
+        or found from the point cloud.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame; ``total`` is None for a live camera or a
+        recording of unknown length.
+    keypoints_csv, stream : optional
+        The 21 keypoints per frame to a CSV; one JSON message per frame to ``udp://HOST:PORT``.
+    max_frames : int, optional
+        Stop after this many frames (a live camera otherwise runs until Ctrl-C).
+    ground_truth : path of a theta CSV, or ndarray (n, 26), optional
+        Attached to a source opened from a spec (see :func:`open_source`).
+    sinks : sequence of FrameSink
+        Further per-frame outputs (see :mod:`handik.io.sinks`); closed at the end of the run.
+    """
+    opened = not isinstance(source, FrameSource)
+    if opened:
+        source = open_source(source, ground_truth)
+    elif ground_truth is not None:
+        raise ValueError("ground_truth is for a source given as a spec; attach it to the FrameSource instead")
+    sinks = list(sinks)
+    try:
+        model = model or HandModel.default()
+        if components is None:
+            components = 6 if method in ("pca", "pca-refine") else 3
+        config = TrackerConfig(
+            method=method,
+            n_components=components,
+            n_correctives=correctives,
+            n_points=points,
+            reinitialise=reinitialise,
+        )
+        initial = None
+        if init == "ground-truth" or (init == "auto" and source.ground_truth is not None):
+            if source.ground_truth is None:
+                raise ValueError(f"{source.name}: --init ground-truth but the source has no ground truth")
+            initial = source.ground_truth[0]
+        tracker = Tracker(model, source.camera, config=config, initial_theta=initial)
+        run = TrackingRun(source, model, config)
+        # -- outputs besides the CSV: the lead plugs BVH and the rerun viewer in here, as sinks --
+        if keypoints_csv is not None:
+            sinks.append(KeypointCSVSink(keypoints_csv))
+        if stream is not None:
+            sinks.append(UDPSink(stream))
+        total = source.length if max_frames is None or source.length is None else min(source.length, max_frames)
+        with FrameCSVWriter(out_csv) as writer:
+            frames = iter(source)
+            try:
+                while max_frames is None or len(run.results) < max_frames:
+                    try:
+                        frame = next(frames)
+                    except StopIteration:
+                        break
+                    except OSError as exc:  # a camera stopped delivering: end the run, keep what is done
+                        run.source_error = str(exc)
+                        break
+                    result = _track_frame(tracker, frame, run)
+                    run.results.append(result)
+                    writer.write(frame.index, result.theta, result.status, result.reason, result.constraint_error_mm)
+                    if sinks:
+                        theta = result.theta
+                        kp = keypoints(model, theta) if np.all(np.isfinite(theta)) else np.full((21, 3), np.nan)
+                        for sink in sinks:
+                            sink.write(frame, result, kp)
+                    if progress is not None:
+                        progress(len(run.results), total)
+            except KeyboardInterrupt:  # Ctrl-C: every finished frame is already written
+                run.interrupted = True
+            finally:
+                if hasattr(frames, "close"):  # a generator: run its clean-up now, not when collected
+                    frames.close()
+        return run
+    finally:
+        for sink in sinks:
+            sink.close()
+        if opened:
+            source.close()
+
+
+def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> FrameResult:
+    """Track one frame; an unreadable frame is reported as ``skipped`` and the run goes on."""
+    if not frame.ok:
+        why = str(frame.depth)
+        run.skipped.append((frame.index, why))
+        previous = tracker.theta if tracker.theta is not None else np.full(26, np.nan)
+        return FrameResult(previous.copy(), "skipped", why)
+    t0 = time.perf_counter()
+    result = tracker.process(frame.depth, frame.colour)
+    run.tracking_seconds += time.perf_counter() - t0
+    return result
 
 
 def track_recording(
@@ -65,53 +220,10 @@ def track_recording(
     reinitialise: bool = True,
     keypoints_csv: str | Path | None = None,
     stream: str | None = None,
-) -> RecordingRun:
-    """Track every frame of a recording, writing each row of ``out_csv`` as it is done, and
-    optionally the 21 keypoints per frame (``keypoints_csv``) and one JSON message per frame
-    to ``stream`` (``udp://HOST:PORT``)."""
-    import time
-
-    recording = Recording(path)
-    model = model or HandModel.default()
-    if components is None:
-        components = 6 if method in ("pca", "pca-refine") else 3
-    config = TrackerConfig(
-        method=method, n_components=components, n_correctives=correctives, n_points=points, reinitialise=reinitialise
-    )
-    initial = None
-    if init == "ground-truth" or (init == "auto" and recording.ground_truth is not None):
-        if recording.ground_truth is None:
-            raise ValueError(f"{recording.path}: --init ground-truth but the recording has no ground_truth.csv")
-        initial = recording.ground_truth[0]
-    tracker = Tracker(model, recording.camera, config=config, initial_theta=initial)
-    run = RecordingRun(recording, model, config)
-    kp_writer = KeypointCSVWriter(keypoints_csv) if keypoints_csv is not None else None
-    udp = UDPStream(stream) if stream is not None else None
-    with FrameCSVWriter(out_csv) as writer:
-        for i in range(len(recording)):
-            try:
-                depth, colour = recording.depth(i), recording.color(i)
-                if not np.all(np.isfinite(depth)):
-                    raise ValueError(f"{recording.depth_files[i]}: depth contains NaN or infinite values")
-            except ValueError as exc:  # a broken frame is skipped and reported, the run goes on
-                previous = tracker.theta if tracker.theta is not None else np.full(26, np.nan)
-                result = FrameResult(previous.copy(), "skipped", str(exc))
-                run.skipped.append((i, str(exc)))
-            else:
-                t0 = time.perf_counter()
-                result = tracker.process(depth, colour)
-                run.tracking_seconds += time.perf_counter() - t0
-            run.results.append(result)
-            writer.write(i, result.theta, result.status, result.reason, result.constraint_error_mm)
-            if kp_writer is not None or udp is not None:
-                kp = keypoints(model, result.theta) if np.all(np.isfinite(result.theta)) else np.full((21, 3), np.nan)
-                if kp_writer is not None:
-                    kp_writer.write(i, result.status, kp)
-                if udp is not None:
-                    udp.send(i, result.status, result.theta, kp, result.constraint_error_mm)
-            if progress is not None:
-                progress(i + 1, len(recording))
-    for sink in (kp_writer, udp):
-        if sink is not None:
-            sink.close()
-    return run
+    **options,
+) -> TrackingRun:
+    """:func:`track_source` under its earlier name (``path``: anything :func:`open_source` opens)."""
+    return track_source(
+        path, out_csv, method, components, correctives, points, init, progress, model, reinitialise, keypoints_csv,
+        stream, **options,
+    )  # fmt: skip

@@ -537,7 +537,8 @@ class IKSolver:
             cfg.max_rounds, cfg.iterations_per_round, cfg.damping, cfg.initial_lambda, cfg.min_lambda, cfg.max_lambda,
             cfg.step_tolerance, cfg.energy_tolerance, cfg.min_energy,
             np.inf if cfg.max_distance_m is None else float(cfg.max_distance_m), cfg.plane_weight,
-            cfg.rigid_rounds, cfg.base_rounds, cfg.max_step_rad, cfg.limit_weight, min(self.threads, numba.get_num_threads()), out,
+            cfg.rigid_rounds, cfg.base_rounds, cfg.max_step_rad, cfg.limit_weight,
+            min(self.threads, numba.get_num_threads()), out,
             self.profile is not None, self.profile if self.profile is not None else _NO_TIMINGS,
         )  # fmt: skip
         return IKResult(

@@ -1,0 +1,139 @@
+"""``handik track`` on every kind of source: folders, .npz stacks, RealSense recordings, cameras."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from handik.cli.main import main
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.recording import Recording
+from handik.sensor.render import SensorNoise
+from handik.sensor.scenarios import scenario
+from handik.sensor.sources import FolderSource, write_npz
+from handik.sensor.synth import synthesize
+
+FRAMES = 5
+TRACK = ["--method", "full", "--points", "64", "--no-reinitialise"]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory, model):
+    out = tmp_path_factory.mktemp("track") / "rec"
+    synthesize(scenario("fast", model).theta[:FRAMES], out, CameraIntrinsics.default(), model, SensorNoise(), seed=2)
+    return out
+
+
+@pytest.fixture(scope="module")
+def folder_csv(folder, tmp_path_factory):
+    out = tmp_path_factory.mktemp("folder-run") / "folder.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK]) == 0
+    return out
+
+
+def rows(path):
+    return path.read_text().splitlines()[1:]
+
+
+def test_npz_stack_tracks_like_the_folder(folder, folder_csv, tmp_path):
+    rec = Recording(folder)
+    write_npz(tmp_path / "s.npz", np.stack([rec.raw(i) for i in range(FRAMES)]), rec.camera, rec.ground_truth)
+    out = tmp_path / "npz.csv"
+    assert (
+        main(["track", str(tmp_path / "s.npz"), "--out", str(out), "--summary", str(tmp_path / "s.json"), *TRACK]) == 0
+    )
+    assert rows(out) == rows(folder_csv)
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["source"] == "npz" and summary["frames"] == FRAMES and "joint_error_deg" in summary
+
+
+def test_max_frames(folder, folder_csv, tmp_path):
+    out = tmp_path / "r.csv"
+    assert main(["track", str(folder), "--out", str(out), "--max-frames", "2", *TRACK]) == 0
+    assert rows(out) == rows(folder_csv)[:2]
+
+
+def test_bad_sources_are_one_line(tmp_path, capsys, monkeypatch):
+    assert main(["track", str(tmp_path / "nothing"), "--out", str(tmp_path / "r.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"handik: error: {tmp_path / 'nothing'}: no such file or folder"
+    monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # as if it were not installed
+    assert main(["track", "realsense://", "--out", str(tmp_path / "r.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("handik: error: RealSense input needs pyrealsense2") and "\n" not in err
+    assert 'pip install "handik[realsense]"' in err and "libusb-1.0-0" in err
+
+
+class Interrupted(FolderSource):
+    """A folder whose stream stops with ``error`` (Ctrl-C, an unplugged camera) after ``after`` frames."""
+
+    def __init__(self, path, after: int, live: bool, error: BaseException) -> None:
+        super().__init__(path)
+        self.after, self.is_live, self.error = after, live, error
+        if live:
+            self.length = None
+
+    def __iter__(self):
+        for frame in super().__iter__():
+            if frame.index == self.after:
+                raise self.error
+            yield frame
+
+
+@pytest.mark.parametrize("live", [False, True])
+def test_ctrl_c_ends_the_run_keeping_every_finished_frame(folder, folder_csv, tmp_path, capsys, monkeypatch, live):
+    import handik.sensor.sources
+
+    source = Interrupted(folder, 3, live, KeyboardInterrupt())
+    monkeypatch.setattr(handik.sensor.sources, "open_source", lambda spec, gt=None: source)
+    out, summary = tmp_path / "r.csv", tmp_path / "s.json"
+    status = main(["track", str(folder), "--out", str(out), "--summary", str(summary), *TRACK])
+    assert status == (0 if live else 130)  # Ctrl-C is how a camera run ends
+    assert rows(out) == rows(folder_csv)[:3]
+    data = json.loads(summary.read_text())
+    assert data["interrupted"] is True and data["frames"] == 3
+    captured = capsys.readouterr()
+    assert "interrupted after 3 frames" in captured.err
+    assert ("Ctrl-C stops" in captured.err) == live
+
+
+def test_a_camera_that_stops_delivering_ends_the_run_with_an_error(folder, folder_csv, tmp_path, capsys, monkeypatch):
+    import handik.sensor.sources
+
+    source = Interrupted(folder, 2, True, OSError("realsense://: no frame within 5 s"))
+    monkeypatch.setattr(handik.sensor.sources, "open_source", lambda spec, gt=None: source)
+    out, summary = tmp_path / "r.csv", tmp_path / "s.json"
+    assert main(["track", "realsense://", "--out", str(out), "--summary", str(summary), *TRACK]) == 2
+    assert rows(out) == rows(folder_csv)[:2]
+    assert json.loads(summary.read_text())["source_error"] == "realsense://: no frame within 5 s"
+    assert capsys.readouterr().err.endswith("handik: error: realsense://: no frame within 5 s\n")
+
+
+def test_fps_line_rewrites_itself_on_stderr(capsys):
+    from handik.cli.track import FpsLine
+
+    line = FpsLine(every_s=0.0)
+    line.update(3)
+    line.update(4)
+    line.finish()
+    err = capsys.readouterr().err
+    assert err.startswith("\rtracked 3 frames,") and "\rtracked 4 frames," in err and err.endswith(" fps \n")
+
+
+def test_realsense_recording_tracks_like_the_folder(folder, folder_csv, tmp_path):
+    from handik.sensor.realsense import RealSenseUnavailable, recorder_suffix, write_realsense_recording
+
+    try:
+        suffix = recorder_suffix()
+    except RealSenseUnavailable as exc:
+        pytest.skip(str(exc))
+    rec = Recording(folder)
+    bag = write_realsense_recording(tmp_path / f"r{suffix}", np.stack([rec.raw(i) for i in range(FRAMES)]), rec.camera)
+    (tmp_path / "gt.csv").write_text((folder / "ground_truth.csv").read_text())
+    out, summary = tmp_path / "bag.csv", tmp_path / "bag.json"
+    assert main(["track", str(bag), "--out", str(out), "--ground-truth", str(tmp_path / "gt.csv"),
+                 "--summary", str(summary), *TRACK]) == 0  # fmt: skip
+    assert rows(out) == rows(folder_csv)
+    data = json.loads(summary.read_text())
+    assert data["source"] == "realsense-playback" and data["frames"] == FRAMES and "joint_error_deg" in data
