@@ -256,15 +256,30 @@ DESCRIPTIONS = {
 SCENARIO_NAMES = tuple(DESCRIPTIONS)
 
 
+BENCHMARK_PARTS = ("single-finger", "spread", "occlusion", "thumb-touch", "fast")
+
+
+def benchmark_parts(model: HandModel | None = None) -> list[tuple[str, int, int]]:
+    """``(part name, first frame, end frame)`` of each part of the ``benchmark`` scenario."""
+    model = model or HandModel.default()
+    out, start = [], 0
+    for i, part in enumerate(BENCHMARK_PARTS):
+        keys = _keys(model, part)
+        first_move = 25 if i > 0 else 0  # the parts are joined by a 25-frame transition
+        length = first_move + max(keys[0][3], 1 if i == 0 else 0) + sum(move + hold for _, _, move, hold in keys[1:])
+        out.append((part, start, start + length))
+        start += length
+    return out
+
+
 def scenario(name: str, model: HandModel | None = None, seed: int = 0) -> Scenario:
     """The named scenario (see :data:`DESCRIPTIONS`) for ``model`` (default hand)."""
     model = model or HandModel.default()
     if name not in DESCRIPTIONS:
         raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIO_NAMES)}")
     if name == "benchmark":
-        parts = ["single-finger", "spread", "occlusion", "thumb-touch", "fast"]
         keys = []
-        for part in parts:
+        for part in BENCHMARK_PARTS:
             part_keys = _keys(model, part)
             if keys:  # join the parts with a transition instead of a jump
                 q, view, _, hold = part_keys[0]
