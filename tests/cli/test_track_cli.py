@@ -137,3 +137,37 @@ def test_realsense_recording_tracks_like_the_folder(folder, folder_csv, tmp_path
     assert rows(out) == rows(folder_csv)
     data = json.loads(summary.read_text())
     assert data["source"] == "realsense-playback" and data["frames"] == FRAMES and "joint_error_deg" in data
+
+
+def test_bvh_and_rerun_outputs_follow_the_tracked_frames(folder, folder_csv, tmp_path, model):
+    """--bvh: the independent parser's joint rotations equal forward kinematics of the CSV's
+    theta; --save-rrd: rerun's reader finds the entities, one row per frame."""
+    from scipy.spatial.transform import Rotation
+
+    from handik.hand.kinematics import forward_kinematics
+    from handik.hand.layout import JOINT_NAMES, PARAM_NAMES
+    from handik.io.bvh import JOINT_CHANNELS
+
+    bvh = pytest.importorskip("bvh")
+    rr = pytest.importorskip("rerun")
+    out, motion, recording = tmp_path / "r.csv", tmp_path / "r.bvh", tmp_path / "r.rrd"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--bvh", str(motion), "--fps", "25",
+                 "--save-rrd", str(recording)]) == 0  # fmt: skip
+    assert rows(out) == rows(folder_csv)
+    header = out.read_text().splitlines()[0].split(",")
+    theta = np.array([[float(v) for v in row.split(",")[1:27]] for row in rows(out)])
+    assert header[1:27] == list(PARAM_NAMES)
+    parsed = bvh.Bvh(motion.read_text())
+    assert parsed.nframes == FRAMES and parsed.frame_time == pytest.approx(1 / 25)
+    for i, pose in enumerate(theta):
+        frames = forward_kinematics(model, pose)
+        for j, name in enumerate(JOINT_NAMES[1:], start=1):
+            local = np.linalg.inv(frames[model.parents[j]]) @ frames[j]
+            zxy = parsed.frame_joint_channels(i, name, list(JOINT_CHANNELS))
+            got = Rotation.from_euler("ZXY", zxy, degrees=True).as_matrix()
+            np.testing.assert_allclose(got, local[:3, :3], atol=1e-6)
+    if hasattr(rr, "chunk") and hasattr(rr.chunk, "RrdReader"):
+        entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(recording).stream()}
+        for entity in ("/world/camera/depth", "/world/points", "/world/hand/capsules", "/world/hand/keypoints"):
+            assert entity in entities, sorted(entities)
+        assert any(e.startswith("/joint_angles_deg") for e in entities)

@@ -153,7 +153,7 @@ def test_live_camera_path_through_a_real_time_playback(recorded, tmp_path):
     frames = []
 
     class Keep:  # a sink that keeps the frames it sees
-        def write(self, frame, result, keypoints):
+        def write(self, frame, result, keypoints, points):
             frames.append(frame)
 
         def close(self):

@@ -52,10 +52,17 @@ class FpsLine:
 @click.option("--keypoints", "keypoints_csv", type=click.Path(dir_okay=False, path_type=Path),
               help="CSV of the 21 keypoints per frame (metres, camera frame).")  # fmt: skip
 @click.option("--stream", help="Send one JSON message per frame to udp://HOST:PORT.")
+@click.option("--bvh", "bvh_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="The tracked motion as BVH for animation tools (centimetres, one row per frame).")  # fmt: skip
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True),
+              help="Frame rate for the BVH's frame time [default: the source's own, else 30].")  # fmt: skip
+@click.option("--view", is_flag=True, help='Stream every frame to a rerun viewer (pip install "handik[viewer]").')
+@click.option("--save-rrd", type=click.Path(dir_okay=False, path_type=Path),
+              help="Record depth, points, capsules, keypoints and joint angles to a rerun .rrd file.")  # fmt: skip
 @click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
               help="Refit from scratch when a frame's fit looks lost.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
-          keypoints_csv, stream, reinitialise) -> None:  # fmt: skip
+          keypoints_csv, stream, bvh_path, fps, view, save_rrd, reinitialise) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -65,14 +72,32 @@ def track(source, method, out, summary, components, correctives, points, init, g
     --max-frames; every finished frame is in --out either way.
     """
     from handik.evaluate.tracking import track_source
+    from handik.hand.model import HandModel
     from handik.io.results import write_json_atomic
+    from handik.io.sinks import BVHSink, ViewerSink
     from handik.sensor.sources import open_source
 
     started = time.perf_counter()
+    model = HandModel.default()
     frames = open_source(source, ground_truth)
+    sinks = []
+    try:
+        if bvh_path is not None:
+            sinks.append(BVHSink(bvh_path, model, 1.0 / (fps or frames.fps or 30.0)))
+        if view or save_rrd is not None:
+            sinks.append(ViewerSink(model, frames.camera, spawn=view, save_path=save_rrd))
+    except BaseException:
+        for sink in sinks:
+            sink.close()
+        frames.close()
+        raise
     options = dict(method=method, components=components, correctives=correctives, points=points, init=init,
                    reinitialise=reinitialise, keypoints_csv=keypoints_csv, stream=stream,
-                   max_frames=max_frames)  # fmt: skip
+                   max_frames=max_frames, model=model, sinks=sinks)  # fmt: skip
+    if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
+        from handik.warmup import warm_up
+
+        click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
     try:
         total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
         if total is not None and not frames.is_live:

@@ -154,7 +154,7 @@ def track_source(
             initial = source.ground_truth[0]
         tracker = Tracker(model, source.camera, config=config, initial_theta=initial)
         run = TrackingRun(source, model, config)
-        # -- outputs besides the CSV: the lead plugs BVH and the rerun viewer in here, as sinks --
+        # outputs besides the CSV (the BVH and the viewer come in as ``sinks``)
         if keypoints_csv is not None:
             sinks.append(KeypointCSVSink(keypoints_csv))
         if stream is not None:
@@ -171,14 +171,14 @@ def track_source(
                     except OSError as exc:  # a camera stopped delivering: end the run, keep what is done
                         run.source_error = str(exc)
                         break
-                    result = _track_frame(tracker, frame, run)
+                    result, points = _track_frame(tracker, frame, run)
                     run.results.append(result)
                     writer.write(frame.index, result.theta, result.status, result.reason, result.constraint_error_mm)
                     if sinks:
                         theta = result.theta
                         kp = keypoints(model, theta) if np.all(np.isfinite(theta)) else np.full((21, 3), np.nan)
                         for sink in sinks:
-                            sink.write(frame, result, kp)
+                            sink.write(frame, result, kp, points)
                     if progress is not None:
                         progress(len(run.results), total)
             except KeyboardInterrupt:  # Ctrl-C: every finished frame is already written
@@ -194,17 +194,19 @@ def track_source(
             source.close()
 
 
-def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> FrameResult:
-    """Track one frame; an unreadable frame is reported as ``skipped`` and the run goes on."""
+def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> tuple[FrameResult, np.ndarray | None]:
+    """Track one frame: ``(result, the segmented target points)``; an unreadable frame is
+    reported as ``skipped`` (no points) and the run goes on."""
     if not frame.ok:
         why = str(frame.depth)
         run.skipped.append((frame.index, why))
         previous = tracker.theta if tracker.theta is not None else np.full(26, np.nan)
-        return FrameResult(previous.copy(), "skipped", why)
+        return FrameResult(previous.copy(), "skipped", why), None
     t0 = time.perf_counter()
-    result = tracker.process(frame.depth, frame.colour)
+    segmentation, segment_ms = tracker.preprocess(frame.depth, frame.colour)
+    result = tracker.track_segmentation(segmentation, segment_ms)
     run.tracking_seconds += time.perf_counter() - t0
-    return result
+    return result, segmentation.points
 
 
 def track_recording(

@@ -1,6 +1,6 @@
 """Per-frame outputs of a tracking run ("sinks"), beside the per-frame CSV.
 
-A sink is anything with ``write(frame, result, keypoints)`` and ``close()``:
+A sink is anything with ``write(frame, result, keypoints, points)`` and ``close()``:
 :func:`handik.evaluate.tracking.track_source` calls ``write`` once per frame, in order, skipped
 frames included, and ``close`` once at the end (also after an error or Ctrl-C). New outputs
 (BVH, a viewer) plug in as further sinks.
@@ -16,12 +16,14 @@ import numpy as np
 from handik.io.results import KeypointCSVWriter, UDPStream
 
 if TYPE_CHECKING:
+    from handik.hand.model import HandModel
+    from handik.sensor.camera import CameraIntrinsics
     from handik.sensor.sources import Frame
     from handik.tracker import FrameResult
 
 
 class FrameSink(Protocol):
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points: np.ndarray | None) -> None:
         """One tracked frame.
 
         Parameters
@@ -33,6 +35,8 @@ class FrameSink(Protocol):
             The tracker's output (``theta`` (26,), ``status``, ``constraint_error_mm``, ...).
         keypoints : ndarray, shape (21, 3)
             The 21 keypoints of ``result.theta`` (metres, camera frame), NaN without an estimate.
+        points : ndarray, shape (k, 3), or None
+            The segmented target points the tracker fitted (None for a skipped frame).
         """
 
     def close(self) -> None: ...
@@ -44,7 +48,7 @@ class KeypointCSVSink:
     def __init__(self, path: str | Path) -> None:
         self._writer = KeypointCSVWriter(path)
 
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
         self._writer.write(frame.index, result.status, keypoints)
 
     def close(self) -> None:
@@ -57,8 +61,45 @@ class UDPSink:
     def __init__(self, url: str) -> None:
         self._stream = UDPStream(url)
 
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
         self._stream.send(frame.index, result.status, result.theta, keypoints, result.constraint_error_mm)
 
     def close(self) -> None:
         self._stream.close()
+
+
+class BVHSink:
+    """The tracked motion as BVH (:class:`handik.io.bvh.BVHWriter`), one row per frame."""
+
+    def __init__(self, path: str | Path, model: HandModel, frame_time_s: float) -> None:
+        from handik.io.bvh import BVHWriter
+
+        self._writer = BVHWriter(path, model, frame_time_s)
+
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+        self._writer.write(result.theta)
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+class ViewerSink:
+    """Each frame to rerun (:class:`handik.io.viewer.RerunViewer`): a live viewer (``spawn``)
+    and/or a ``.rrd`` recording (``save_path``)."""
+
+    def __init__(self, model: HandModel, camera: CameraIntrinsics, spawn: bool = False, save_path=None) -> None:
+        from handik.io.viewer import RerunViewer
+
+        self._model, self._camera = model, camera
+        self._viewer = RerunViewer(spawn=spawn, save_path=save_path, model=model)
+
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+        depth = frame.depth if frame.ok else None
+        self._viewer.log_frame(
+            frame.index, depth_m=depth, camera=self._camera, points=points, model=self._model, theta=result.theta,
+            keypoints=keypoints, status=result.status, timestamp_s=frame.timestamp_s,
+            constraint_error_mm=result.constraint_error_mm,
+        )  # fmt: skip
+
+    def close(self) -> None:
+        self._viewer.close()

@@ -159,6 +159,7 @@ class RealSensePlayback(FrameSource):
             raise ValueError(f"{self.path}: the recording has no depth units ({exc})") from exc
         intrinsics = self._profile.as_video_stream_profile().get_intrinsics()
         self.camera = camera_from_intrinsics(intrinsics, depth_scale, self.name)
+        self.fps = float(self._profile.fps()) or None
         self.length = count_depth_frames(self.path, s_index, self._profile.stream_index())
 
     def __iter__(self) -> Iterator[Frame]:
@@ -374,8 +375,9 @@ class RealSenseCamera(FrameSource):
         try:
             device = profile.get_device()
             depth_scale = device.first_depth_sensor().get_depth_scale()
-            intrinsics = profile.get_stream(rs.stream.depth).as_video_stream_profile().get_intrinsics()
-            self.camera = camera_from_intrinsics(intrinsics, depth_scale, self.name)
+            stream = profile.get_stream(rs.stream.depth).as_video_stream_profile()
+            self.camera = camera_from_intrinsics(stream.get_intrinsics(), depth_scale, self.name)
+            self.fps = float(stream.fps()) or None
             self.serial = device.get_info(rs.camera_info.serial_number) if playback_file is None else None
         except RuntimeError as exc:
             self.close()

@@ -76,6 +76,8 @@ class FrameSource:
     ground_truth : ndarray, shape (length, 26), or None
     is_live : bool
         True for a camera: frames arrive in real time and the stream has no end.
+    fps : float or None
+        Frame rate, where the source knows it (a RealSense stream's, an ``.npz``'s timestamps).
     """
 
     name: str = ""
@@ -84,6 +86,7 @@ class FrameSource:
     length: int | None = None
     ground_truth: np.ndarray | None = None
     is_live: bool = False
+    fps: float | None = None
 
     def __iter__(self) -> Iterator[Frame]:
         raise NotImplementedError
@@ -222,6 +225,9 @@ class NpzSource(FrameSource):
                 raise ValueError(
                     f"{self.path}: 'timestamps_s' must have shape ({self.length},), got {self._timestamps.shape}"
                 )
+            steps = np.diff(self._timestamps)
+            if len(steps) and np.all(np.isfinite(steps)) and np.median(steps) > 0:
+                self.fps = float(1.0 / np.median(steps))
 
     def _read_camera(self, arrays: dict, depth: np.ndarray) -> CameraIntrinsics:
         _, height, width = depth.shape
