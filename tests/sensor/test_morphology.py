@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.ndimage as ndi
 
-from handik.sensor.morphology import distance_transform, fill_holes
+from handik.sensor.morphology import distance_transform, erode, far_side_of_jumps, fill_holes
 
 
 def random_masks(n=200, seed=0):
@@ -47,3 +47,27 @@ def test_bad_masks_are_refused():
         distance_transform(np.ones((4, 4), dtype=bool))
     with pytest.raises(ValueError, match="must be 2-D"):
         distance_transform(np.zeros(4, dtype=bool))
+
+
+def test_erode_equals_scipy():
+    for mask in random_masks(seed=2):
+        np.testing.assert_array_equal(erode(mask), ndi.binary_erosion(mask, structure=np.ones((3, 3))))
+
+
+def test_far_side_of_jumps_literal_and_random():
+    depth = np.array([[0.50, 0.50, 0.80, 0.0], [0.50, 0.51, 0.80, 0.80], [0.90, 0.50, 0.0, 0.80]])
+    expected = np.array([[False, False, True, False], [False, False, True, False], [True, False, False, False]])
+    np.testing.assert_array_equal(far_side_of_jumps(depth, 0.02), expected)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        d = rng.uniform(0.3, 1.0, size=rng.integers(1, 30, 2)) * (rng.random(2) > 0.1).all()
+        d[rng.random(d.shape) < 0.1] = 0.0
+        far = np.zeros(d.shape, dtype=bool)
+        measured = d > 0
+        jump = (np.abs(np.diff(d, axis=1)) > 0.05) & measured[:, 1:] & measured[:, :-1]
+        far[:, 1:] |= jump & (d[:, 1:] > d[:, :-1])
+        far[:, :-1] |= jump & ~(d[:, 1:] > d[:, :-1])
+        jump = (np.abs(np.diff(d, axis=0)) > 0.05) & measured[1:] & measured[:-1]
+        far[1:] |= jump & (d[1:] > d[:-1])
+        far[:-1] |= jump & ~(d[1:] > d[:-1])
+        np.testing.assert_array_equal(far_side_of_jumps(d, 0.05), far)

@@ -146,3 +146,32 @@ def test_normals_can_be_skipped(model, camera):
     assert np.abs(with_normals.normals).sum() > 0 and not without.normals.any()
     with pytest.raises(ValueError, match="path must be"):
         SegmentConfig(path="gpu")
+
+
+def test_a_mask_restricts_the_segmentation(model, camera, tmp_path):
+    from PIL import Image
+
+    from handik.sensor.recording import write_recording
+
+    rng = np.random.default_rng(4)
+    depth, _, hand = hand_in_front_of_a_body(model, camera, rng)
+    plain = segment_hand(depth, camera, SegmentConfig(n_points=200))
+    assert plain.status == "ok"
+    everything = np.ones(depth.shape, dtype=bool)
+    _same_segmentation(segment_hand(depth, camera, SegmentConfig(n_points=200), mask=everything), plain)
+    nothing_there = np.zeros(depth.shape, dtype=bool)
+    nothing_there[:10, :10] = True
+    assert segment_hand(depth, camera, SegmentConfig(n_points=200), mask=nothing_there).status == "no-hand"
+    only_hand = segment_hand(depth, camera, SegmentConfig(n_points=200), mask=hand.depth_m > 0)
+    assert only_hand.status == "ok" and not (only_hand.mask & ~(hand.depth_m > 0)).any()
+    with pytest.raises(ValueError, match="mask has shape"):
+        segment_hand(depth, camera, mask=np.ones((3, 3), dtype=bool))
+    # a recording folder's mask/ is read as non-zero = hand, and checked
+    files = write_recording(tmp_path / "rec", camera, [depth, depth])
+    (tmp_path / "rec" / "mask").mkdir()
+    Image.fromarray(((hand.depth_m > 0) * 255).astype(np.uint8)).save(tmp_path / "rec" / "mask" / files[0].name)
+    Image.fromarray(np.zeros((5, 5), dtype=np.uint8)).save(tmp_path / "rec" / "mask" / files[1].name)
+    recording = Recording(tmp_path / "rec")
+    np.testing.assert_array_equal(recording.mask(0), hand.depth_m > 0)
+    with pytest.raises(ValueError, match="mask is 5x5"):
+        recording.mask(1)

@@ -97,3 +97,59 @@ def fill_holes(mask: np.ndarray) -> np.ndarray:
     outside[border] = True
     outside[0] = False
     return ~outside[labels]
+
+
+@numba.njit(cache=True)
+def _far_side_of_jumps(depth, jump_m, far):
+    h, w = depth.shape
+    for v in range(h):
+        for u in range(w):
+            a = depth[v, u]
+            if a <= 0.0:
+                continue
+            if u + 1 < w:
+                b = depth[v, u + 1]
+                if b > 0.0 and abs(b - a) > jump_m:
+                    if b > a:
+                        far[v, u + 1] = True
+                    else:
+                        far[v, u] = True
+            if v + 1 < h:
+                b = depth[v + 1, u]
+                if b > 0.0 and abs(b - a) > jump_m:
+                    if b > a:
+                        far[v + 1, u] = True
+                    else:
+                        far[v, u] = True
+
+
+def far_side_of_jumps(depth: np.ndarray, jump_m: float) -> np.ndarray:
+    """Pixels (H, W) bool on the far side of a depth jump: of every pair of 4-neighbours that
+    are both measured (> 0) and differ by more than ``jump_m``, the farther one."""
+    depth = np.ascontiguousarray(depth, dtype=np.float64)
+    far = np.zeros(depth.shape, dtype=np.bool_)
+    _far_side_of_jumps(depth, float(jump_m), far)
+    return far
+
+
+@numba.njit(cache=True)
+def _erode(mask, out):
+    h, w = mask.shape
+    for v in range(h):
+        for u in range(w):
+            keep = mask[v, u] and 0 < v < h - 1 and 0 < u < w - 1
+            if keep:
+                for dv in range(-1, 2):
+                    for du in range(-1, 2):
+                        if not mask[v + dv, u + du]:
+                            keep = False
+            out[v, u] = keep
+
+
+def erode(mask: np.ndarray) -> np.ndarray:
+    """Binary erosion by the full 3x3 square, outside the image counting as False
+    (``scipy.ndimage.binary_erosion(mask, np.ones((3, 3)))``)."""
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    out = np.empty_like(mask)
+    _erode(mask, out)
+    return out

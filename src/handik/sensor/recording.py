@@ -117,6 +117,22 @@ class Recording:
             raise ValueError(f"{path}: colour image size differs from the depth image")
         return rgb
 
+    def mask(self, index: int) -> np.ndarray | None:
+        """The hand mask (H, W) bool of frame ``index`` from ``mask/`` (any non-zero pixel is
+        hand), if there is one. A mask restricts the segmentation to its pixels."""
+        path = self.path / "mask" / self.depth_files[index].name
+        if not path.exists():
+            return None
+        try:
+            with Image.open(path) as image:
+                mask = np.array(image.convert("L")) > 0
+        except (OSError, SyntaxError) as exc:
+            raise ValueError(f"{path}: cannot read mask image ({exc})") from exc
+        if mask.shape != (self.camera.height, self.camera.width):
+            raise ValueError(f"{path}: mask is {mask.shape[1]}x{mask.shape[0]}, the depth image "
+                             f"{self.camera.width}x{self.camera.height}")  # fmt: skip
+        return mask
+
 
 def write_recording(
     out: str | Path,

@@ -31,7 +31,7 @@ import numpy as np
 import scipy.ndimage as ndi
 
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.morphology import distance_transform, fill_holes
+from handik.sensor.morphology import distance_transform, erode, far_side_of_jumps, fill_holes
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,11 @@ def _pixel_area_m2(camera: CameraIntrinsics, depth: np.ndarray) -> np.ndarray:
 
 
 def segment_hand(
-    depth_m: np.ndarray, camera: CameraIntrinsics, config: SegmentConfig | None = None, rgb: np.ndarray | None = None
+    depth_m: np.ndarray,
+    camera: CameraIntrinsics,
+    config: SegmentConfig | None = None,
+    rgb: np.ndarray | None = None,
+    mask: np.ndarray | None = None,
 ) -> Segmentation:
     """Segment the hand in a metric depth image (H, W) and subsample target points.
 
@@ -131,12 +135,22 @@ def segment_hand(
     config : SegmentConfig, optional
     rgb : ndarray, shape (H, W, 3), optional
         Registered colour image for the skin test.
+    mask : ndarray of bool, shape (H, W), optional
+        Pixels that may belong to the hand (a recording's own segmentation): only those are
+        considered; every step after that is the same.
     """
     cfg = config or SegmentConfig()
-    depth = np.nan_to_num(np.asarray(depth_m, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    depth = np.asarray(depth_m, dtype=np.float64)
+    if not np.isfinite(depth).all():  # (checking first spares a copy of every clean frame)
+        depth = np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0)
     if depth.shape != (camera.height, camera.width):
         raise ValueError(f"depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})")
     valid = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != depth.shape:
+            raise ValueError(f"mask has shape {mask.shape}, the depth image {depth.shape}")
+        valid &= mask
     if cfg.box_min_m is not None or cfg.box_max_m is not None:
         points = camera.backproject(np.where(valid, depth, 0.0))
         lo = np.asarray(cfg.box_min_m if cfg.box_min_m is not None else (-np.inf,) * 3)
@@ -193,46 +207,35 @@ def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -
     return out
 
 
-def _backproject(camera: CameraIntrinsics, depth: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
-    """:meth:`CameraIntrinsics.backproject` of a crop (h, w) at ``origin``: points (h, w, 3), NaN
-    where there is no measurement."""
-    h, w = depth.shape
-    rays = np.empty((h, w, 3))
-    rays[..., 0] = ((np.arange(origin[1], origin[1] + w) - camera.cx) / camera.fx)[None, :]
-    rays[..., 1] = ((np.arange(origin[0], origin[0] + h) - camera.cy) / camera.fy)[:, None]
-    rays[..., 2] = 1.0
-    return rays * np.where(depth > 0, depth, np.nan)[..., None]
-
-
 def _nearest_blob(depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float):
     """The depth-continuous component of ``band`` nearest the camera (smallest median depth)
     among those of at least ``min_area_m2``; None if there is none."""
     # break connectivity where neighbouring depths jump (a hand in front of the body touches it
     # in the image, not in space): drop the far pixel of every such pair
-    far = np.zeros_like(band)
-    measured = depth > 0  # a missing neighbour is no jump
-    jump_u = (np.abs(np.diff(depth, axis=1)) > jump_m) & measured[:, 1:] & measured[:, :-1]
-    right_far = depth[:, 1:] > depth[:, :-1]
-    far[:, 1:] |= jump_u & right_far
-    far[:, :-1] |= jump_u & ~right_far
-    jump_v = (np.abs(np.diff(depth, axis=0)) > jump_m) & measured[1:, :] & measured[:-1, :]
-    down_far = depth[1:, :] > depth[:-1, :]
-    far[1:, :] |= jump_v & down_far
-    far[:-1, :] |= jump_v & ~down_far
+    far = far_side_of_jumps(depth, jump_m)
     # a one-pixel erosion cuts the thin bridges that noisy edges make between objects; the
     # chosen component gets its rim (and the pixels around dropouts) back afterwards
-    core = ndi.binary_erosion(band & ~far, structure=np.ones((3, 3)))
+    core = erode(band & ~far)
     labels, n = ndi.label(core, structure=np.ones((3, 3)))
     if n == 0:
         return None
-    index = np.arange(1, n + 1)
-    areas = np.asarray(ndi.sum(area, labels, index=index))
+    areas = _label_sums(area, labels, n)
     big = np.flatnonzero(areas >= min_area_m2)
     if len(big) == 0:
         return None
     medians = np.array([np.median(depth[labels == i + 1]) for i in big])
     chosen = labels == big[np.argmin(medians)] + 1
-    return band & ~far & ndi.binary_dilation(chosen, structure=np.ones((3, 3)), iterations=2)
+    # dilate within the component's bounding box and a 2-pixel margin only: the same result
+    rows, cols = np.nonzero(chosen.any(axis=1))[0], np.nonzero(chosen.any(axis=0))[0]
+    window = np.s_[max(rows[0] - 2, 0) : rows[-1] + 3, max(cols[0] - 2, 0) : cols[-1] + 3]
+    grown = np.zeros_like(chosen)
+    grown[window] = ndi.binary_dilation(chosen[window], structure=np.ones((3, 3)), iterations=2)
+    return band & ~far & grown
+
+
+def _label_sums(values: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
+    """Sum of ``values`` over each label 1..n (``ndi.sum`` computes the same by bincount)."""
+    return np.bincount(labels.ravel(), weights=values.ravel(), minlength=n + 1)[1:]
 
 
 def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
@@ -251,19 +254,24 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     # metres per pixel at each pixel's depth: the widest part in space is the palm, even if
     # the forearm is closer to the camera
     metric = edt * depth[v0:v1, u0:u1] / camera.fx
-    points = _backproject(camera, np.where(blob, depth, 0.0), origin)
-    search = _hand_end(blob, points, cfg.palm_search_m)
+    # the blob's points (n, 3) in raster order, as camera.backproject computes them
+    z = depth[rows, cols]
+    points = np.stack(
+        [(cols + origin[1] - camera.cx) / camera.fx * z, (rows + origin[0] - camera.cy) / camera.fy * z, z], axis=-1
+    )
+    search = _hand_end(blob, rows, cols, points, cfg.palm_search_m)
     cv, cu = np.unravel_index(np.argmax(np.where(search[v0:v1, u0:u1], metric, -1.0)), metric.shape)
     palm_radius = metric[cv, cu]
     cv, cu = cv + v0, cu + u0
-    centre = points[cv, cu]
+    zc = depth[cv, cu] if blob[cv, cu] else np.nan  # (always a blob pixel: search lies in the blob)
+    centre = np.array([((cu + origin[1]) - camera.cx) / camera.fx * zc, ((cv + origin[0]) - camera.cy) / camera.fy * zc,
+                       zc])  # fmt: skip
     outside = np.zeros_like(blob)
-    outside[rows, cols] = np.linalg.norm(points[rows, cols] - centre, axis=-1) > 1.6 * palm_radius
+    outside[rows, cols] = np.linalg.norm(points - centre, axis=-1) > 1.6 * palm_radius
     labels, n = ndi.label(outside, structure=np.ones((3, 3)))
     if n == 0:
         return blob, (int(cv), int(cu)), 0
-    index = np.arange(1, n + 1)
-    piece_area = np.asarray(ndi.sum(area, labels, index=index))
+    piece_area = _label_sums(area, labels, n)
     # a piece's width is the blob's largest inscribed radius within it (metric): the forearm is
     # wider than a finger (about 2.5 cm against 1 cm), however short the piece of it in view
     full = np.zeros(blob.shape)
@@ -275,32 +283,34 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     arm = int(np.argmax(score)) + 1
     if score[arm - 1] < cfg.min_forearm_radius_m:  # only fingers stick out: no forearm seen
         return blob, (int(cv), int(cu)), 0
-    direction = points[labels == arm].mean(axis=0) - centre
+    direction = points[labels[rows, cols] == arm].mean(axis=0) - centre
     direction /= np.linalg.norm(direction)
     keep = np.zeros_like(blob)
-    keep[rows, cols] = (points[rows, cols] - centre) @ direction <= palm_radius + cfg.forearm_keep_m
+    keep[rows, cols] = (points - centre) @ direction <= palm_radius + cfg.forearm_keep_m
     # what is cut off must not come back as a separate island: keep the palm's component
     labels, _ = ndi.label(keep, structure=np.ones((3, 3)))
     keep = labels == labels[cv, cu]
     return keep, (int(cv), int(cu)), int(blob.sum() - keep.sum())
 
 
-def _hand_end(blob: np.ndarray, points: np.ndarray, reach_m: float) -> np.ndarray:
+def _hand_end(blob: np.ndarray, rows: np.ndarray, cols: np.ndarray, points: np.ndarray, reach_m: float) -> np.ndarray:
     """Where to look for the palm: all of the blob, unless the blob runs out of the image (an
     arm entering from the border), then only within ``reach_m`` of the point farthest from
-    where it leaves the image (the fingertips' end; an upper arm can be wider than a palm)."""
-    contact = np.zeros_like(blob)
-    contact[[0, -1], :] = blob[[0, -1], :]
-    contact[:, [0, -1]] |= blob[:, [0, -1]]
+    where it leaves the image (the fingertips' end; an upper arm can be wider than a palm).
+
+    ``rows, cols`` (n,) are the blob's pixels in raster order and ``points`` (n, 3) their
+    points. (On a crop, a side that is not the image's border has no blob pixel: the crop's
+    margin.)"""
+    h, w = blob.shape
+    contact = (rows == 0) | (rows == h - 1) | (cols == 0) | (cols == w - 1)
     if not contact.any():
         return blob
-    inside = points[blob]
     exits = points[contact]
     exits = exits[:: max(1, len(exits) // 200)]
-    distance = np.min(np.linalg.norm(inside[:, None, :] - exits[None, :, :], axis=-1), axis=1)
-    tip = inside[np.argmax(distance)]
+    distance = np.min(np.linalg.norm(points[:, None, :] - exits[None, :, :], axis=-1), axis=1)
+    tip = points[np.argmax(distance)]
     search = np.zeros_like(blob)
-    search[blob] = np.linalg.norm(inside - tip, axis=-1) <= reach_m
+    search[rows, cols] = np.linalg.norm(points - tip, axis=-1) <= reach_m
     return search
 
 

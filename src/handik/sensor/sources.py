@@ -48,12 +48,16 @@ class Frame(NamedTuple):
         Colour registered to the depth image, where the source has one.
     timestamp_s : float or None
         Capture time in seconds (the device's clock for RealSense), where the source has one.
+    mask : ndarray of bool, shape (H, W), or None
+        The hand's pixels, where the source provides them (a recording folder's ``mask/``);
+        segmentation then looks only there.
     """
 
     index: int
     depth: np.ndarray | ValueError
     colour: np.ndarray | None = None
     timestamp_s: float | None = None
+    mask: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -149,10 +153,11 @@ class FolderSource(FrameSource):
             try:
                 depth = check_depth(self.recording.depth(i), self.camera, str(self.recording.depth_files[i]))
                 colour = self.recording.color(i)
+                mask = self.recording.mask(i)
             except ValueError as exc:  # the file names itself in the message
                 yield Frame(i, exc)
                 continue
-            yield Frame(i, depth, colour)
+            yield Frame(i, depth, colour, mask=mask)
 
 
 # -- .npz depth stacks ------------------------------------------------------------------------
