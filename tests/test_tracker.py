@@ -3,7 +3,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from handik.evaluate.metrics import joint_angle_error_deg
+from handik.evaluate.experiments import prepare_synthetic
+from handik.evaluate.metrics import joint_angle_error_deg, keypoint_errors_mm
+from handik.evaluate.recovery import frames_to_reacquire, leave_and_return, track_prepared
+from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.render import SensorNoise, render_hand
 from handik.sensor.scenarios import scenario
@@ -70,18 +73,104 @@ def test_default_synergy_and_config_checks(model):
 
 
 def test_hand_leaving_the_view_and_coming_back(model, sequence):
-    """No-hand frames keep the estimate; the return is fitted again (re-initialised when the fit
-    looks lost). Accuracy after the return is not asserted yet: see the issue-7 notes."""
+    """No-hand frames keep the estimate; the first frame back is fitted by the search (status
+    "reinitialised"), later ones are tracked; with re-initialisation of lost frames on and every
+    fit declared lost (lost_distance_m = 0) each frame back is refitted."""
     camera, truth, depth = sequence
     frames = list(depth[:10]) + [np.zeros_like(depth[0])] * 5 + list(depth[10:20])
     for reinitialise in (False, True):
         config = TrackerConfig(method="full", reinitialise=reinitialise, lost_distance_m=0.0)
         tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
-        statuses = [tracker.process(d).status for d in frames]
+        results = [tracker.process(d) for d in frames]
+        statuses = [r.status for r in results]
         assert statuses[10:15] == ["no-hand"] * 5
-        assert all(s in ("ok", "reinitialised", "lost") for s in statuses[15:])
-        if reinitialise:  # lost_distance_m = 0 declares every fit lost, so each one is refitted
-            assert set(statuses[15:]) <= {"reinitialised", "lost"}
+        assert statuses[15] == "reinitialised" and results[15].reason == "back after 5 frames without a hand"
+        if reinitialise:
+            assert set(statuses[16:]) <= {"reinitialised", "lost"}
+            assert all(r.reason.startswith("mean point distance") for r in results[16:])
+        else:
+            assert statuses[:10] == ["ok"] * 10 and set(statuses[16:]) == {"ok"}
+    tracker = Tracker(model, camera, config=TrackerConfig(method="full", reacquire=False), initial_theta=truth[0])
+    assert [tracker.process(d).status for d in frames][15] == "ok"
+
+
+@pytest.fixture(scope="module")
+def leaves_and_returns(model):
+    """40 frames of the single-finger scenario, 30 frames out of view, then 20 frames back 6 cm
+    away and turned by 33 degrees (128 points)."""
+    camera = CameraIntrinsics.default()
+    truth, visible = leave_and_return(scenario("single-finger", model).theta[:90], leave=40, gap=30)
+    return camera, truth, visible, prepare_synthetic(truth, model, camera, n_points=128)
+
+
+def _errors(model, results, truth):
+    theta = np.array([r.theta for r in results])
+    return joint_angle_error_deg(theta, truth), keypoint_errors_mm(model, theta, truth).mean(axis=-1)
+
+
+@pytest.mark.parametrize("method", ["adaptive", "full"])
+def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, method):
+    """Issue 7: the hand leaves the view for 30 frames and comes back elsewhere. The tracker
+    reports no-hand, then re-acquires: "normal accuracy" is the error on the same frames of a
+    run that saw the motion without the gap, within max(1 deg, 10%) in joint angles and
+    max(2 mm, 10%) in joint positions from then on. Measured: adaptive (the default) within
+    1 and 0 frames; full DoF 13 and 0 (its posture settles more slowly; its mean error over
+    the 20 frames back 4.14 deg against 3.27 without the gap). Without re-acquisition (tracking
+    on from where the hand left) neither gets back: 33.9 and 56.8 mm joint-position error."""
+    camera, truth, visible, frames = leaves_and_returns
+    config = TrackerConfig(method=method, n_points=128)
+    runs = {}
+    for label, cfg, seen in (
+        ("no gap", config, None),
+        ("on", config, visible),
+        ("off", replace(config, reacquire=False), visible),
+    ):
+        runs[label] = track_prepared(Tracker(model, camera, config=cfg, initial_theta=truth[0]), frames, seen)
+    statuses = [r.status for r in runs["on"]]
+    assert statuses == ["ok"] * 40 + ["no-hand"] * 30 + ["reinitialised"] + ["ok"] * 19
+    angle, position = _errors(model, runs["on"], truth)
+    ref_angle, ref_position = _errors(model, runs["no gap"], truth)
+    _, off_position = _errors(model, runs["off"], truth)
+    frames_angle = frames_to_reacquire(angle, ref_angle, 70, tolerance=1.0)
+    frames_position = frames_to_reacquire(position, ref_position, 70, tolerance=2.0)
+    assert frames_position == 0, (position[70:], ref_position[70:])
+    assert frames_to_reacquire(off_position, ref_position, 70, tolerance=2.0) is None
+    assert off_position[70:].mean() > 30.0
+    if method == "adaptive":
+        assert frames_angle <= 5, (angle[70:], ref_angle[70:])
+    else:
+        assert frames_angle <= 15 and angle[70:].mean() < 4.5, (angle[70:], ref_angle[70:])
+
+
+def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):
+    camera, truth, visible, frames = leaves_and_returns
+    config = TrackerConfig(method="adaptive", n_points=128, buffer_size=5, adapt_before_full=True, s_min=0.0)
+    tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+    anchor = tracker.adaptive.anchor_.copy()
+    results = track_prepared(tracker, frames, visible)
+    assert tracker.adaptive.n_samples_seen_ == sum(r.status == "ok" for r in results) == 59
+    assert not results[70].adapted and results[71].adapted
+    np.testing.assert_array_equal(tracker.adaptive.anchor_, anchor)
+
+
+def test_implausible_jumps_count_as_lost(model, sequence):
+    """A fit whose wrist moves more than max_jump_m (or turns more than max_jump_deg) since the
+    previous frame is refitted by the search, like one with a large point distance."""
+    camera, truth, depth = sequence
+    start = truth[0].copy()
+    start[0] += 0.03  # the previous estimate 3 cm off: the fit moves 3 cm in one frame
+    for max_jump_m, refitted in ((0.1, False), (0.01, True)):
+        config = TrackerConfig(method="full", reinitialise=True, max_jump_m=max_jump_m)
+        result = Tracker(model, camera, config=config, initial_theta=start).process(depth[0])
+        if refitted:  # reinitialised if the search explains the points better, else lost
+            assert result.status in ("reinitialised", "lost") and result.reason.startswith("the wrist jumped")
+        else:
+            assert (result.status, result.reason) == ("ok", "")
+    turned = truth[0].copy()
+    turned[3:6] = matrix_to_rotvec(rotvec_to_matrix([0.0, 0.0, np.deg2rad(20.0)]) @ rotvec_to_matrix(truth[0, 3:6]))
+    config = TrackerConfig(method="full", reinitialise=True, max_jump_deg=10.0)
+    result = Tracker(model, camera, config=config, initial_theta=turned).process(depth[0])
+    assert result.status in ("reinitialised", "lost") and result.reason.startswith("the hand turned"), result.reason
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -106,3 +195,73 @@ def test_two_threads_give_the_same_results_as_one(model, sequence):
     np.testing.assert_array_equal(np.array(out[1]), np.array(out[2]))
     with pytest.raises(ValueError, match="threads must be 1 or 2"):
         list(track_frames(tracker, depth[:1], threads=3))
+
+
+@pytest.fixture(scope="module")
+def two_hand_sizes(model):
+    """40 frames of the thumb-touch scenario rendered with the default hand and one 15% larger
+    (128 points)."""
+    camera = CameraIntrinsics.default()
+    truth = scenario("thumb-touch", model).theta[:40]
+    return camera, truth, {s: prepare_synthetic(truth, model.with_scale(s), camera, n_points=128) for s in (1.0, 1.15)}
+
+
+@pytest.mark.parametrize("method", ["full", "adaptive"])
+def test_hand_scale_calibration(model, two_hand_sizes, method):
+    """Issue 7: a hand 15% larger than the default, tracked with the default model and
+    calibrated on the first 10 frames: the joint-angle error of the frames after calibration is
+    within 10% of the default-size case. Measured (frames 10-39): full 2.14 deg at the default
+    size, 6.83 uncalibrated, 2.25 calibrated (scale 1.149); adaptive 4.28, 3.22 and 4.29 (1.150).
+    The default-size hand calibrates to 1.000 with the same error."""
+    camera, truth, frames = two_hand_sizes
+    errors, trackers, results = {}, {}, {}
+    for key, scale, calibrate in (
+        ("default", 1.0, 0),
+        ("default calib", 1.0, 10),
+        ("large", 1.15, 0),
+        ("large calib", 1.15, 10),
+    ):
+        config = TrackerConfig(method=method, n_points=128, calibrate_frames=calibrate)
+        trackers[key] = tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+        anchor = None if tracker.adaptive is None else tracker.adaptive.anchor_.copy()
+        results[key] = track_prepared(tracker, frames[scale])
+        errors[key] = joint_angle_error_deg(np.array([r.theta for r in results[key]]), truth)[10:].mean()
+        if anchor is not None:
+            np.testing.assert_array_equal(tracker.adaptive.anchor_, anchor)
+    for key, scale in (("default calib", 1.0), ("large calib", 1.15)):
+        tracker = trackers[key]
+        assert abs(tracker.calibration.scale - scale) < 0.005, tracker.calibration.scale
+        assert tracker.model.scale == tracker.solver.model.scale == tracker.calibration.scale
+        assert results[key][9].reason == f"hand scale calibrated to {tracker.calibration.scale:.3f} on 10 frames"
+        assert "calibrate" in results[key][9].timings_ms and {r.status for r in results[key]} == {"ok"}
+    assert errors["large calib"] <= 1.1 * errors["default"], errors
+    assert errors["default calib"] <= 1.02 * errors["default"], errors
+    if method == "full":
+        assert errors["large"] > 3.0 * errors["default"], errors
+
+
+def test_hand_scale_option(model):
+    camera = CameraIntrinsics.default()
+    tracker = Tracker(model, camera, config=TrackerConfig(method="full", hand_scale=1.2))
+    assert tracker.model.scale == tracker.solver.model.scale == tracker.initialiser.model.scale == 1.2
+    assert model.scale == 1.0
+    with pytest.raises(ValueError, match="hand_scale must be a positive number"):
+        TrackerConfig(hand_scale=0.0)
+    with pytest.raises(ValueError, match="calibrate_frames must be 0"):
+        TrackerConfig(calibrate_frames=-1)
+
+
+def test_calibration_goes_on_as_if_the_size_had_been_known(model, two_hand_sizes):
+    """After calibrating, the tracker tracks the calibration frames again with the new model from
+    where they started: from the last of them on, the same estimates as a tracker given that
+    scale from the start."""
+    camera, truth, frames = two_hand_sizes
+    config = TrackerConfig(method="adaptive", n_points=128, calibrate_frames=10)
+    calibrated = Tracker(model, camera, config=config, initial_theta=truth[0])
+    first = np.array([r.theta for r in track_prepared(calibrated, frames[1.15])])
+    config = replace(config, calibrate_frames=0, hand_scale=calibrated.calibration.scale)
+    known = np.array(
+        [r.theta for r in track_prepared(Tracker(model, camera, config=config, initial_theta=truth[0]), frames[1.15])]
+    )
+    np.testing.assert_array_equal(first[9:], known[9:])
+    assert not np.array_equal(first[:9], known[:9])

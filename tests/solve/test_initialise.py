@@ -1,10 +1,14 @@
 import numpy as np
+import pytest
 
+from handik.evaluate.experiments import prepare_synthetic
+from handik.geometry.rotations import rotvec_to_matrix
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
 from handik.sensor.render import SensorNoise, render_hand
+from handik.sensor.scenarios import scenario
 from handik.sensor.segment import SegmentConfig, segment_hand
-from handik.solve.initialise import initialise, pose_candidates
+from handik.solve.initialise import AXES_ONLY, SearchConfig, initialise, pose_candidates, view_normals
 from handik.tracker import Tracker, TrackerConfig, default_synergy
 
 
@@ -13,8 +17,6 @@ def test_candidates_cover_both_ambiguities(model):
     points = rng.normal(size=(300, 3)) * [0.06, 0.02, 0.005] + [0.0, 0.0, 0.5]
     candidates = pose_candidates(points, model, np.zeros(20))
     assert len(candidates) == 4
-    from handik.geometry.rotations import rotvec_to_matrix
-
     R = rotvec_to_matrix(np.array([c[3:6] for c in candidates]))
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     distal = R[:, :, 0]
@@ -37,7 +39,8 @@ def test_tracker_starts_by_itself(model):
 
 
 def test_real_frames_fit_from_scratch(model, shared_data):
-    """Each real RealSense frame on its own: the fit starts automatically, within 5 mm."""
+    """Each real RealSense frame on its own: the fit starts automatically. Measured with the
+    search: 2.1-3.3 mm (the four principal-axis frames alone: 2.5-3.3 mm)."""
     solver = Tracker(model, CameraIntrinsics.default(), config=TrackerConfig(method="full")).initialiser
     distances = []
     for name in ("sr305-open-hand", "sr305-spread-fingers"):
@@ -46,4 +49,62 @@ def test_real_frames_fit_from_scratch(model, shared_data):
             seg = segment_hand(rec.depth(i), rec.camera, SegmentConfig(n_points=512))
             distances.append(initialise(solver, seg.points, default_synergy().mean).fit.mean_distance_m * 1e3)
     print("mean point-to-surface distance per frame (mm):", np.round(distances, 2))
-    assert max(distances) <= 5.0
+    assert max(distances) <= 3.5
+
+
+def _pose_errors(theta, truth):
+    """Wrist distance (mm) and orientation difference (degrees) between two thetas (26,)."""
+    turn = rotvec_to_matrix(theta[3:6]).T @ rotvec_to_matrix(truth[3:6])
+    angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1.0) / 2.0, -1.0, 1.0)))
+    return np.linalg.norm(theta[:3] - truth[:3]) * 1e3, angle
+
+
+def test_search_finds_the_pose_where_the_principal_axes_alone_do_not(model):
+    """Synthetic frames of the single-finger scenario (128 points, mean posture): the four
+    principal-axis frames with plain closest points end 33 mm / 17 degrees off (the model in
+    front of the palm's points, explained by its back) and 8 mm / 165 degrees off (upside
+    down); the search finds both poses to 1.3 mm and 0.7 degrees."""
+    camera = CameraIntrinsics.default()
+    truth = scenario("single-finger", model).theta[[30, 130]]
+    frames = prepare_synthetic(truth, model, camera, n_points=128)
+    tracker = Tracker(model, camera, config=TrackerConfig(method="full"))
+    plain = Tracker(model, camera, config=TrackerConfig(method="full", search=AXES_ONLY)).initialiser
+    mean = default_synergy().mean
+    for points, true_theta in zip(frames.points, truth, strict=True):
+        first = initialise(plain, points, mean, search=AXES_ONLY)
+        assert len(first.candidates) == 4
+        position_mm, angle_deg = _pose_errors(first.fit.theta, true_theta)
+        assert position_mm > 30.0 or angle_deg > 150.0, (position_mm, angle_deg)
+        found = initialise(tracker.initialiser, points, mean, search=SearchConfig(), screen=tracker.screener)
+        assert len(found.candidates) == SearchConfig().keep
+        position_mm, angle_deg = _pose_errors(found.fit.theta, true_theta)
+        assert position_mm < 2.0 and angle_deg < 1.0, (position_mm, angle_deg)
+        assert found.fit.mean_distance_m < first.fit.mean_distance_m
+        assert found.fit.mean_distance_m == min(found.distances_m)
+
+
+def test_search_grid_and_settings(model):
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(300, 3)) * [0.06, 0.02, 0.005] + [0.0, 0.0, 0.5]
+    search = SearchConfig()
+    grid = pose_candidates(points, model, np.zeros(20), search.shifts_m, search.rolls_deg, search.pitches_deg)
+    assert len(grid) == 4 * 3 * 3 * 3
+    R = rotvec_to_matrix(np.array([c[3:6] for c in grid]))
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    # a shift moves the wrist along the fingers' direction: the centroid sits 6 cm minus the shift distal of it
+    centre = points.mean(axis=0)
+    for theta, R_i in zip(grid, R, strict=True):
+        distal = (centre - theta[:3]) @ R_i[:, 0]
+        assert min(abs(distal - (0.06 - s)) for s in search.shifts_m) < 1e-12
+    np.testing.assert_allclose(
+        view_normals(np.array([[0.0, 0.0, 2.0], [3.0, 4.0, 0.0]])), [[0, 0, -1], [-0.6, -0.8, 0]]
+    )
+    with pytest.raises(ValueError, match="keep and screen_rounds must be at least 1"):
+        SearchConfig(keep=0)
+    with pytest.raises(ValueError, match="at least one value each"):
+        SearchConfig(rolls_deg=())
+    with pytest.raises(ValueError, match="screen_points must be 0"):
+        SearchConfig(screen_points=-1)
+    assert (
+        search.screen_config().min_normal_cos == search.view_cos == TrackerConfig().initialise_config().min_normal_cos
+    )

@@ -1,14 +1,30 @@
 """Automatic initialisation: a hand pose from a segmented point cloud, with no marked pose.
 
 The points' principal axes give the hand's frame up to two ambiguities: which way the fingers
-point along the longest axis, and whether the palm or the back of the hand faces the camera.
-Each of the four candidates is fitted (rigid rounds, then all parameters) and the one that
-explains the points best is kept.
+point along the longest axis, and whether the palm or the back of the hand faces the camera
+(:func:`pose_candidates`). Fitted from those four starts alone, synthetic frames mostly end in
+one of two local minima: the model 3 cm in front of the points, which its back explains (plain
+closest points do not know which side of the hand the camera saw), or the hand upside down.
+So :func:`initialise`
 
-Measured: on the 19 real RealSense frames of ``../shared/data/depth`` every frame fits from
-scratch to a mean point distance of 2.5-3.3 mm. On synthetic frames, whose forearm stub is
-longer than the part segmentation keeps, the fingers-versus-forearm choice still goes wrong
-in some views (the next step: more roll candidates, scored in both directions).
+- matches each target only to model points whose normal faces the camera (``view_cos``), then
+  polishes each fit with the tracker's plain closest points;
+- searches around each of the four axis frames: shifts along the long axis, rolls about it and
+  pitches across it, for each of a few starting postures; every start is first fitted rigidly
+  on a subset of the points (cheap), the best start of each axis frame and the best of the rest
+  are fitted in full, and the fit that explains the points best is kept.
+
+Measured (``python benchmarks/recovery.py --initialise``: every 20th frame of five scenarios,
+256 points, starting postures the database mean, the flat hand and the posture 30 frames
+earlier; found = wrist within 15 mm and orientation within 15 degrees): the first version
+(axes only) found 11 of 77 poses, the view rule alone 40, the search 52 (single-finger 12 of
+12, spread 7 of 8, thumb-touch 10 of 12, natural 16 of 30, occlusion 7 of 15) in 130-160 ms
+per frame. Side and top views of curled hands (natural, occlusion) still fail half the time.
+The posture of a single frame fitted from scratch stays poor (5-20 degrees mean joint-angle
+error, even from the true pose), which is why the tracker also starts from the last good
+posture and pose when the hand comes back. The 19 real RealSense frames of
+``../shared/data/depth`` fit from scratch to a mean point distance of 2.1-3.3 mm (the first
+version: 2.5-3.3 mm).
 """
 
 from __future__ import annotations
@@ -17,32 +33,103 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handik.geometry.rotations import matrix_to_rotvec
+from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
 from handik.hand.layout import N_POSE
 from handik.hand.model import HandModel
-from handik.solve.ik import IKResult, IKSolver
+from handik.solve.ik import IKConfig, IKResult, IKSolver
 from handik.solve.subspace import Subspace
 
 # the centroid of a hand's visible points lies about this far distal of the wrist (default hand)
 CENTROID_FROM_WRIST_M = 0.06
 
 
+@dataclass(frozen=True)
+class SearchConfig:
+    """The starts of :func:`initialise` around each principal-axis frame.
+
+    Attributes
+    ----------
+    shifts_m : tuple of float
+        Wrist shifts along the fingers' direction (m, for the default hand; times the model's
+        scale).
+    rolls_deg, pitches_deg : tuple of float
+        Turns about the fingers' direction and about the hand's radial axis (degrees).
+    screen_rounds : int
+        Rigid rounds of the cheap first fit of every start.
+    keep : int
+        Starts fitted in full after the screening: the best (by mean point distance) of each
+        of the four principal-axis frames, then the best of the rest, skipping near-duplicates.
+    screen_points : int
+        The screening fits use an evenly spread subset of this many target points (0: all);
+        it ranks the starts about as well at a fraction of the cost.
+    view_cos : float or None
+        Without target normals, match each target only to model points whose outward normal
+        is within ``arccos(view_cos)`` of the direction from the target to the camera (at the
+        origin): the camera saw the side of the hand that faces it. Closest points alone let
+        the palm's points be explained by the back of a model placed in front of them, a local
+        minimum 3 cm towards the camera that a start 1.5 cm off already falls into. The solvers'
+        ``min_normal_cos`` must be set to it (:meth:`screen_config` does; so does
+        ``TrackerConfig.initialise_config``). None: plain closest points. Fast path only.
+    """
+
+    shifts_m: tuple[float, ...] = (-0.03, 0.0, 0.03)
+    rolls_deg: tuple[float, ...] = (-25.0, 0.0, 25.0)
+    pitches_deg: tuple[float, ...] = (-25.0, 0.0, 25.0)
+    screen_rounds: int = 6
+    keep: int = 6
+    screen_points: int = 64
+    view_cos: float | None = -0.5
+
+    def __post_init__(self) -> None:
+        if self.screen_points < 0:
+            raise ValueError(f"screen_points must be 0 (all) or more, got {self.screen_points}")
+        if self.keep < 1 or self.screen_rounds < 1:
+            raise ValueError(f"keep and screen_rounds must be at least 1, got {self.keep} and {self.screen_rounds}")
+        if not (self.shifts_m and self.rolls_deg and self.pitches_deg):
+            raise ValueError("shifts_m, rolls_deg and pitches_deg need at least one value each")
+
+    def screen_config(self) -> IKConfig:
+        """The rigid fit of every start (pose only; correspondences gated at 5 cm)."""
+        n = self.screen_rounds
+        return IKConfig(
+            max_rounds=n, iterations_per_round=2, rigid_rounds=n, base_rounds=0, max_distance_m=0.05,
+            min_normal_cos=0.0 if self.view_cos is None else self.view_cos,
+        )  # fmt: skip
+
+
+# The first version: the four principal-axis frames alone, plain closest points.
+AXES_ONLY = SearchConfig(shifts_m=(0.0,), rolls_deg=(0.0,), pitches_deg=(0.0,), keep=4, view_cos=None)
+
+
 @dataclass
 class Initialisation:
-    """The best candidate's fit, the candidates, and each one's mean point distance (m)."""
+    """The best fit, the starts fitted in full, and each one's mean point distance (m)."""
 
     fit: IKResult
     candidates: list[np.ndarray]
     distances_m: list[float]
 
 
-def pose_candidates(points: np.ndarray, model: HandModel, posture: np.ndarray) -> list[np.ndarray]:
-    """Four thetas (26,) with ``posture`` (20,): fingers either way along the cloud's longest axis,
-    palm towards or away from the camera (at the origin)."""
+def pose_candidates(
+    points: np.ndarray,
+    model: HandModel,
+    posture: np.ndarray,
+    shifts_m=(0.0,),
+    rolls_deg=(0.0,),
+    pitches_deg=(0.0,),
+) -> list[np.ndarray]:
+    """Thetas (26,) with ``posture`` (20,) from the principal axes of ``points`` (k, 3).
+
+    Fingers either way along the cloud's longest axis, palm towards or away from the camera (at
+    the origin): four frames; each turned by every roll (about the fingers' direction) and
+    pitch (about the radial axis) and moved by every shift along the fingers' direction, so
+    ``4 * len(shifts_m) * len(rolls_deg) * len(pitches_deg)`` thetas (4 with the defaults).
+    """
     points = np.asarray(points, dtype=np.float64)
+    posture = np.asarray(posture, dtype=np.float64)
     centre = points.mean(axis=0)
-    _, _, Vt = np.linalg.svd(points - centre, full_matrices=False)
-    long_axis, normal = Vt[0], Vt[2]
+    _, axes = np.linalg.eigh((points - centre).T @ (points - centre))  # ascending: also for fewer than 3 points
+    long_axis, normal = axes[:, 2], axes[:, 0]
     view = centre / np.linalg.norm(centre)
     normal = normal if normal @ view > 0 else -normal  # points away from the camera
     candidates = []
@@ -51,11 +138,19 @@ def pose_candidates(points: np.ndarray, model: HandModel, posture: np.ndarray) -
             x = distal - (distal @ dorsal) * dorsal
             x /= np.linalg.norm(x)
             R = np.column_stack([x, np.cross(dorsal, x), dorsal])
-            theta = np.zeros(N_POSE + len(posture))
-            theta[3:6] = matrix_to_rotvec(R)
-            theta[0:3] = centre - x * CENTROID_FROM_WRIST_M * model.scale
-            theta[N_POSE:] = posture
-            candidates.append(theta)
+            for shift in shifts_m:
+                for roll in rolls_deg:
+                    for pitch in pitches_deg:
+                        turn = rotvec_to_matrix(R[:, 0] * np.deg2rad(roll)) @ rotvec_to_matrix(
+                            R[:, 1] * np.deg2rad(pitch)
+                        )
+                        camera_from_hand = turn @ R
+                        theta = np.zeros(N_POSE + len(posture))
+                        theta[3:6] = matrix_to_rotvec(camera_from_hand)
+                        offset = (CENTROID_FROM_WRIST_M - shift) * model.scale
+                        theta[0:3] = centre - camera_from_hand[:, 0] * offset
+                        theta[N_POSE:] = posture
+                        candidates.append(theta)
     return candidates
 
 
@@ -65,22 +160,99 @@ def initialise(
     posture: np.ndarray,
     normals: np.ndarray | None = None,
     subspace: Subspace | None = None,
+    starts=(),
+    search: SearchConfig | None = None,
+    screen: IKSolver | None = None,
 ) -> Initialisation:
-    """Fit every candidate of :func:`pose_candidates` with ``solver`` and keep the best.
+    """Fit the hand to ``points`` from scratch and keep the fit that explains them best.
 
     Parameters
     ----------
     solver : IKSolver
-        Its configuration should start with rigid rounds (the candidates' posture is a guess).
+        The full fit; its configuration should start with rigid rounds (a start's posture is a
+        guess).
     points : ndarray, shape (k, 3)
-    posture : ndarray, shape (20,)
-        Starting posture of every candidate (for example a posture database's mean).
+    posture : ndarray, shape (20,) or (p, 20)
+        Starting postures (for example a posture database's mean, the flat hand, the last
+        posture tracked); every one is tried in every start of the search.
+    normals : ndarray, shape (k, 3), optional
+    subspace : Subspace, optional
+        Fit in this subspace (the starts are projected onto it).
+    starts : sequence of ndarray (26,)
+        Further starts fitted in full without screening (for example the last pose tracked).
+    search : SearchConfig, optional
+        The starts around the principal-axis frames (default :class:`SearchConfig`;
+        :data:`AXES_ONLY` for the four frames alone). With no more starts than ``search.keep``
+        every start is fitted in full without screening.
+    screen : IKSolver, optional
+        The screening fit (default: one with ``search.screen_config()`` on the solver's model).
     """
-    candidates = pose_candidates(points, solver.model, np.asarray(posture, dtype=np.float64))
+    search = SearchConfig() if search is None else search
+    points = np.asarray(points, dtype=np.float64)
+    given = normals
+    if normals is None and search.view_cos is not None and solver.path == "fast":
+        normals = view_normals(points)
+    postures = np.atleast_2d(np.asarray(posture, dtype=np.float64))
+    grid = [
+        theta
+        for q in postures
+        for theta in pose_candidates(points, solver.model, q, search.shifts_m, search.rolls_deg, search.pitches_deg)
+    ]
+    if len(grid) <= search.keep:  # nothing to screen
+        chosen = grid
+    else:
+        if screen is None:
+            screen = IKSolver(solver.model, search.screen_config(), solver.path)
+        # rigid: the starting postures as given, not their projections onto the subspace
+        subset = slice(None)
+        if 0 < search.screen_points < len(points):
+            subset = np.linspace(0, len(points) - 1, search.screen_points).astype(np.int64)
+        few, few_normals = points[subset], None if normals is None else normals[subset]
+        screened = [screen.solve(few, theta, few_normals) for theta in grid]
+        order = np.argsort([f.mean_distance_m for f in screened])
+        # the best of each principal-axis frame first (the flips are where a wrong fit looks
+        # deceptively good), then the best of the rest
+        per_frame = len(search.shifts_m) * len(search.rolls_deg) * len(search.pitches_deg)
+        frame_of = (np.arange(len(grid)) // per_frame) % 4
+        firsts = [order[frame_of[order] == f][0] for f in range(4)]
+        firsts = sorted(firsts, key=lambda i: screened[i].mean_distance_m)[: search.keep]
+        chosen = _distinct([screened[i].theta for i in firsts], search.keep)
+        chosen = _distinct([screened[i].theta for i in order], search.keep, chosen)
+    chosen = chosen + [np.asarray(theta, dtype=np.float64) for theta in starts]
     best, distances = None, []
-    for theta in candidates:
+    for theta in chosen:
         fit = solver.solve(points, theta, normals, subspace)
+        if normals is not given:  # into the basin with the view rule, then the tracker's own energy
+            fit = solver.solve(points, fit.theta, given, subspace)
         distances.append(fit.mean_distance_m)
         if best is None or fit.mean_distance_m < best.mean_distance_m:
             best = fit
-    return Initialisation(best, candidates, distances)
+    return Initialisation(best, chosen, distances)
+
+
+def view_normals(points: np.ndarray) -> np.ndarray:
+    """Unit vectors (k, 3) from ``points`` (k, 3) towards the camera at the origin."""
+    return -points / np.linalg.norm(points, axis=-1, keepdims=True)
+
+
+def _distinct(thetas, keep: int, taken=None, position_m: float = 0.02, angle_deg: float = 15.0) -> list:
+    """``taken`` and then ``thetas`` (best first) up to ``keep`` in all, skipping poses within
+    ``position_m`` and ``angle_deg`` of one already taken (screened starts often converge to
+    the same pose)."""
+    taken = list(taken or [])
+    if len(taken) >= keep:
+        return taken[:keep]
+    cos_limit = np.cos(np.deg2rad(angle_deg))
+    for theta in thetas:
+        R = rotvec_to_matrix(theta[3:6])
+        duplicate = False
+        for other in taken:
+            close = np.linalg.norm(theta[0:3] - other[0:3]) < position_m
+            if close and (np.trace(rotvec_to_matrix(other[3:6]).T @ R) - 1) / 2 > cos_limit:
+                duplicate = True
+                break
+        if not duplicate:
+            taken.append(theta)
+            if len(taken) == keep:
+                break
+    return taken

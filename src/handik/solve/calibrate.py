@@ -1,0 +1,143 @@
+"""Hand-size calibration: the model's global scale from the first frames of a recording.
+
+Every length and radius of the capsule hand scales with one factor (``HandModel.scale``); the
+joint angles do not, so a posture database, its mean and a tracked posture carry over to any
+scale unchanged. :func:`calibrate_scale` fits that factor to a few frames at once: for a
+candidate scale each frame is fitted again by full-DoF IK from its tracked pose, and the
+objective is the mean point-to-surface distance over all of them. A grid over the search range
+brackets the minimum, golden-section search refines it. Full DoF (not the tracker's subspace),
+because a posture the subspace cannot express would otherwise be absorbed by the scale.
+
+Measured (``python benchmarks/recovery.py --scale``, ``docs/recovery.md``): on 10 frames the
+scale of a default-size hand comes out at 0.995-1.001 and that of a hand 15% larger at
+1.149-1.155, in about 0.3 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handik.hand.model import HandModel
+from handik.solve.ik import IKConfig, IKSolver
+
+GOLDEN = (5.0**0.5 - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class ScaleConfig:
+    """Settings of :func:`calibrate_scale`.
+
+    Attributes
+    ----------
+    low, high : float
+        Search range of the model's scale factor (its unscaled lengths times it; for the
+        default model, 1 is a hand of 0.185 m).
+    grid : int
+        Scales tried evenly over the range before the refinement.
+    tolerance : float
+        Golden-section search stops when the bracket is narrower than this.
+    ik : IKConfig
+        The per-frame refit at each scale.
+    """
+
+    low: float = 0.75
+    high: float = 1.35
+    grid: int = 13
+    tolerance: float = 0.004
+    ik: IKConfig = field(
+        default_factory=lambda: IKConfig(
+            max_rounds=20, iterations_per_round=2, rigid_rounds=2, base_rounds=0, max_distance_m=0.05,
+            step_tolerance=1e-6, energy_tolerance=1e-6,
+        )
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        if not 0 < self.low < self.high:
+            raise ValueError(f"the scale range must satisfy 0 < low < high, got {self.low}..{self.high}")
+        if self.grid < 3:
+            raise ValueError(f"grid must be at least 3, got {self.grid}")
+        if not self.tolerance > 0:
+            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+
+
+@dataclass
+class ScaleCalibration:
+    """Outcome of :func:`calibrate_scale`.
+
+    Attributes
+    ----------
+    scale : float
+        The scale whose fits explain the points best.
+    distance_m : float
+        Mean point-to-surface distance over the frames at ``scale`` (m).
+    thetas : ndarray, shape (n, 26)
+        Each frame refitted at ``scale``.
+    scales, distances_m : ndarray, shape (e,)
+        Every scale evaluated and its objective, in evaluation order.
+    """
+
+    scale: float
+    distance_m: float
+    thetas: np.ndarray
+    scales: np.ndarray = field(repr=False)
+    distances_m: np.ndarray = field(repr=False)
+
+
+def calibrate_scale(
+    model: HandModel,
+    points: list,
+    thetas: np.ndarray,
+    config: ScaleConfig | None = None,
+    path: str = "fast",
+) -> ScaleCalibration:
+    """The global scale of ``model`` that fits the frames best.
+
+    Parameters
+    ----------
+    model : HandModel
+        Its scale is replaced; everything else is kept.
+    points : list of ndarray, each shape (k_i, 3)
+        Target points of each frame (camera frame, m).
+    thetas : ndarray, shape (n, 26)
+        A pose per frame to start each refit from (for example the ones tracked with
+        ``model``).
+    """
+    config = config or ScaleConfig()
+    thetas = np.asarray(thetas, dtype=np.float64)
+    if thetas.ndim != 2 or thetas.shape != (len(points), 26):
+        raise ValueError(f"thetas must have shape ({len(points)}, 26), got {thetas.shape}")
+    if len(points) == 0:
+        raise ValueError("calibration needs at least one frame")
+    points = [np.asarray(p, dtype=np.float64) for p in points]
+    seen: dict[float, tuple[float, np.ndarray]] = {}
+
+    def objective(scale: float) -> float:
+        if scale not in seen:
+            solver = IKSolver(model.with_scale(scale), config.ik, path)
+            fits = [solver.solve(p, theta) for p, theta in zip(points, thetas, strict=True)]
+            seen[scale] = (float(np.mean([f.mean_distance_m for f in fits])), np.array([f.theta for f in fits]))
+        return seen[scale][0]
+
+    grid = np.linspace(config.low, config.high, config.grid)
+    values = [objective(float(s)) for s in grid]
+    i = int(np.argmin(values))
+    a, b = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, len(grid) - 1)])
+    c, d = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
+    while b - a > config.tolerance:
+        if objective(c) < objective(d):
+            b, d = d, c
+            c = b - GOLDEN * (b - a)
+        else:
+            a, c = c, d
+            d = a + GOLDEN * (b - a)
+    best = min(seen, key=lambda s: seen[s][0])
+    order = list(seen)
+    return ScaleCalibration(
+        scale=best,
+        distance_m=seen[best][0],
+        thetas=seen[best][1],
+        scales=np.array(order),
+        distances_m=np.array([seen[s][0] for s in order]),
+    )
