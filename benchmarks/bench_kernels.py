@@ -17,6 +17,7 @@ from handik.hand.collision import random_posture
 from handik.hand.jacobian import normal_equations
 from handik.hand.kinematics import capsules, forward_kinematics, forward_kinematics_reference, kinematics
 from handik.hand.model import HandModel
+from handik.solve import ik_kernel
 from handik.solve.benchmark import perturbed_start
 from handik.solve.ik import IKSolver
 
@@ -56,6 +57,13 @@ def main() -> None:
         targets, _, normals = sample_capsule_surface(*caps, k, rng)
         rows.append((f"closest points, k={k} (numba)", lambda t=targets: closest_points(t, *caps)))
         rows.append((f"closest points, k={k} (NumPy reference)", lambda t=targets: closest_points_reference(t, *caps)))
+        out = (np.empty(k, dtype=np.int64), np.empty((k, 3)), np.empty(k), np.empty((k, 3)))
+        rows.append(
+            (
+                f"closest points, k={k} (IK kernel, 1 thread)",
+                lambda t=targets, o=out: ik_kernel._closest(t, *caps, *o, o[3], -2.0, 1),
+            )
+        )
         seg, surface, _, _ = closest_points(targets, *caps)
         joints = model.arrays.segment_joints[seg]
         frames = forward_kinematics(model, theta)[joints]
@@ -65,6 +73,16 @@ def main() -> None:
             (
                 f"normal equations, k={k} (numba)",
                 lambda j=joints, q=local, t=targets, s=state: normal_equations(model, theta, j, q, t, state=s),
+            )
+        )
+        H, g, moments = np.empty((26, 26)), np.empty(26), np.empty((16, ik_kernel.N_MOMENTS))
+        weights, zeros = np.full(k, 1.0 / k), np.zeros((k, 3))
+        rows.append(
+            (
+                f"normal equations, k={k} (IK kernel, moments)",
+                lambda j=joints, q=local, t=targets, s=state, w=weights, z=zeros: ik_kernel.normal_equations_moments(
+                    *s, model.arrays.chain_dofs, j, q, t, w, z, 0.0, moments, H, g
+                ),
             )
         )
     for name, fn in rows:

@@ -325,13 +325,16 @@ class Tracker:
         """Segment a metric depth frame (H, W) and track the hand in it."""
         return self.track_segmentation(*self.preprocess(depth_m, rgb))
 
-    def preprocess(self, depth_m: np.ndarray, rgb: np.ndarray | None = None) -> tuple[Segmentation, float]:
-        """Segment a metric depth frame (H, W): ``(segmentation, milliseconds)``.
+    def preprocess(
+        self, depth_m: np.ndarray, rgb: np.ndarray | None = None, mask: np.ndarray | None = None
+    ) -> tuple[Segmentation, float]:
+        """Segment a metric depth frame (H, W), optionally within a hand ``mask`` (H, W) bool:
+        ``(segmentation, milliseconds)``.
 
         Depends on the frame alone (no tracker state), so a stream may preprocess the next
         frame while the current one is tracked (see :func:`track_frames`)."""
         t0 = time.perf_counter()
-        seg = segment_hand(depth_m, self.camera, self._segment_config, rgb)
+        seg = segment_hand(depth_m, self.camera, self._segment_config, rgb, mask)
         return seg, (time.perf_counter() - t0) * 1e3
 
     def track_segmentation(self, seg: Segmentation, segment_ms: float = 0.0) -> FrameResult:

@@ -171,3 +171,23 @@ def test_bvh_and_rerun_outputs_follow_the_tracked_frames(folder, folder_csv, tmp
         for entity in ("/world/camera/depth", "/world/points", "/world/hand/capsules", "/world/hand/keypoints"):
             assert entity in entities, sorted(entities)
         assert any(e.startswith("/joint_angles_deg") for e in entities)
+
+
+def test_hand_size_options(folder, folder_csv, tmp_path, model):
+    """--hand-model / --hand-scale set the hand; --calibrate fits its scale (a default-size
+    hand here, so about 1) and reports it in the summary."""
+    model.save_json(tmp_path / "hand.json")
+    out = tmp_path / "r.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--hand-model", str(tmp_path / "hand.json")]) == 0
+    # the JSON round trip of the model is exact to rounding, so the estimates agree to rounding
+    theta = np.array([[float(v) for v in row.split(",")[1:27]] for row in rows(out)])
+    expected = np.array([[float(v) for v in row.split(",")[1:27]] for row in rows(folder_csv)])
+    np.testing.assert_allclose(theta, expected, atol=1e-6)
+    summary = tmp_path / "s.json"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--calibrate", "3", "--summary", str(summary)]) == 0
+    info = json.loads(summary.read_text())
+    assert info["calibrated_scale"] == pytest.approx(1.0, abs=0.02) and info["hand_scale"] == info["calibrated_scale"]
+    args = ["track", str(folder), "--out", str(out), *TRACK, "--hand-scale", "1.2", "--summary", str(summary)]
+    assert main(args) == 0
+    assert json.loads(summary.read_text())["hand_scale"] == pytest.approx(1.2)
+    assert main(["track", str(folder), "--out", str(out), "--hand-scale", "-1"]) == 2

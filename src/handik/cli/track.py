@@ -61,8 +61,17 @@ class FpsLine:
               help="Record depth, points, capsules, keypoints and joint angles to a rerun .rrd file.")  # fmt: skip
 @click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
               help="Refit from scratch when a frame's fit looks lost.")  # fmt: skip
+@click.option("--reacquire/--no-reacquire", default=True, show_default=True,
+              help="Search for the hand again on the first frame back after frames without it.")  # fmt: skip
+@click.option("--hand-scale", type=click.FloatRange(min=0, min_open=True),
+              help="Global size of the hand (1: the default adult hand, 18.5 cm wrist to middle tip).")  # fmt: skip
+@click.option("--calibrate", "calibrate_frames", default=0, show_default=True, type=click.IntRange(min=0),
+              help="Fit the hand's size to the first N frames with a hand, then track with it (0: off).")  # fmt: skip
+@click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Hand model JSON (HandModel.save_json) instead of the default hand.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
-          keypoints_csv, stream, bvh_path, fps, view, save_rrd, reinitialise) -> None:  # fmt: skip
+          keypoints_csv, stream, bvh_path, fps, view, save_rrd, reinitialise, reacquire, hand_scale,
+          calibrate_frames, hand_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -78,7 +87,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.sensor.sources import open_source
 
     started = time.perf_counter()
-    model = HandModel.default()
+    model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
     frames = open_source(source, ground_truth)
     sinks = []
     try:
@@ -93,7 +102,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
         raise
     options = dict(method=method, components=components, correctives=correctives, points=points, init=init,
                    reinitialise=reinitialise, keypoints_csv=keypoints_csv, stream=stream,
-                   max_frames=max_frames, model=model, sinks=sinks)  # fmt: skip
+                   max_frames=max_frames, model=model, sinks=sinks, hand_scale=hand_scale,
+                   calibrate_frames=calibrate_frames, reacquire=reacquire)  # fmt: skip
     if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
         from handik.warmup import warm_up
 
@@ -124,6 +134,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
         line += f", mean constraint error {info['constraint_error_mm']:.2f} mm"
     if "joint_error_deg" in info:
         line += f", joint-angle error {info['joint_error_deg']:.2f} deg against the ground truth"
+    if "calibrated_scale" in info:
+        line += f", hand scale calibrated to {info['calibrated_scale']:.3f}"
     click.echo(line)
     for frame, why in result.skipped:
         click.echo(f"skipped frame {frame}: {why}", err=True)

@@ -131,8 +131,7 @@ def run_method(
     t0 = time.perf_counter()
     for points, normals, status in zip(frames.points, frames.normals, frames.status, strict=True):
         if status != "ok" or len(points) == 0:
-            theta = tracker.theta if tracker.theta is not None else frames.truth[0]
-            results.append(FrameResult(theta.copy(), "no-hand", "segmentation"))
+            results.append(tracker.no_hand("segmentation"))  # the tracker re-acquires after it
             continue
         results.append(tracker.track_points(points, normals))
     seconds = time.perf_counter() - t0

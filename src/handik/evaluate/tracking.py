@@ -52,6 +52,7 @@ class TrackingRun:
     skipped: list[tuple[int, str]] = field(default_factory=list)  # (frame, why)
     interrupted: bool = False
     source_error: str | None = None
+    tracker: Tracker | None = field(default=None, repr=False)
 
     @property
     def recording(self) -> FrameSource:  # the name of this attribute before there were other sources
@@ -72,6 +73,10 @@ class TrackingRun:
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
+        if self.tracker is not None:
+            info["hand_scale"] = self.tracker.model.scale  # after calibration, the calibrated one
+            if self.tracker.calibration is not None:
+                info["calibrated_scale"] = self.tracker.calibration.scale
         if self.interrupted:
             info["interrupted"] = True
         if self.source_error is not None:
@@ -108,6 +113,9 @@ def track_source(
     max_frames: int | None = None,
     ground_truth: str | Path | np.ndarray | None = None,
     sinks: Sequence[FrameSink] = (),
+    hand_scale: float | None = None,
+    calibrate_frames: int = 0,
+    reacquire: bool = True,
 ) -> TrackingRun:
     """Track every frame of ``source`` (a :class:`FrameSource`, or a spec for :func:`open_source`).
 
@@ -129,6 +137,9 @@ def track_source(
         Attached to a source opened from a spec (see :func:`open_source`).
     sinks : sequence of FrameSink
         Further per-frame outputs (see :mod:`handik.io.sinks`); closed at the end of the run.
+    hand_scale, calibrate_frames, reacquire :
+        See :class:`handik.tracker.TrackerConfig`: the hand's global scale, calibrating it on
+        the first frames, re-acquiring the hand by a search after frames without it.
     """
     opened = not isinstance(source, FrameSource)
     if opened:
@@ -146,6 +157,9 @@ def track_source(
             n_correctives=correctives,
             n_points=points,
             reinitialise=reinitialise,
+            hand_scale=hand_scale,
+            calibrate_frames=calibrate_frames,
+            reacquire=reacquire,
         )
         initial = None
         if init == "ground-truth" or (init == "auto" and source.ground_truth is not None):
@@ -153,7 +167,7 @@ def track_source(
                 raise ValueError(f"{source.name}: --init ground-truth but the source has no ground truth")
             initial = source.ground_truth[0]
         tracker = Tracker(model, source.camera, config=config, initial_theta=initial)
-        run = TrackingRun(source, model, config)
+        run = TrackingRun(source, model, config, tracker=tracker)
         # outputs besides the CSV (the BVH and the viewer come in as ``sinks``)
         if keypoints_csv is not None:
             sinks.append(KeypointCSVSink(keypoints_csv))
@@ -203,7 +217,7 @@ def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> tuple[FrameResult
         previous = tracker.theta if tracker.theta is not None else np.full(26, np.nan)
         return FrameResult(previous.copy(), "skipped", why), None
     t0 = time.perf_counter()
-    segmentation, segment_ms = tracker.preprocess(frame.depth, frame.colour)
+    segmentation, segment_ms = tracker.preprocess(frame.depth, frame.colour, frame.mask)
     result = tracker.track_segmentation(segmentation, segment_ms)
     run.tracking_seconds += time.perf_counter() - t0
     return result, segmentation.points

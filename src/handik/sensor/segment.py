@@ -38,6 +38,9 @@ from handik.sensor.morphology import distance_transform, erode, far_side_of_jump
 class SegmentConfig:
     """Settings of :func:`segment_hand` (metres unless named otherwise).
 
+    ``min_points``: fewer hand pixels than this after the forearm cut is no hand (``too few
+    points``): a fit to a handful of pixels is no estimate.
+
     ``path``: ``"fast"`` works, once the depth band is found, on its bounding box (plus a
     margin) instead of the whole image, with the hole filling and distance transform of
     :mod:`handik.sensor.morphology`; ``"reference"`` runs on the whole image with SciPy's. The
@@ -61,6 +64,7 @@ class SegmentConfig:
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     n_points: int = 512
+    min_points: int = 16
     seed: int = 0
     path: str = "fast"
     normals: bool = True
@@ -79,7 +83,7 @@ class Segmentation:
     status : str
         ``"ok"`` or ``"no-hand"``.
     reason : str
-        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``), or ``""``.
+        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``, ``"too few points"``), or ``""``.
     mask : ndarray of bool, shape (H, W)
         The hand pixels kept (before subsampling).
     points : ndarray, shape (k, 3)
@@ -191,6 +195,9 @@ def segment_hand(
     if cfg.remove_forearm:
         blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg, origin)
         centre = (centre[0] + origin[0], centre[1] + origin[1])
+    if int(blob.sum()) < cfg.min_points:
+        return Segmentation("no-hand", "too few points", _uncrop(blob, full_shape, origin), palm_centre_px=centre,
+                            forearm_pixels=forearm)  # fmt: skip
     result = Segmentation("ok", "", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm)
     result.pixels, result.points, result.normals = subsample(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
