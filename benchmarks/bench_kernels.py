@@ -53,6 +53,7 @@ def main() -> None:
         ("forward kinematics, 1 pose (numba)", lambda: forward_kinematics(model, theta)),
         ("forward kinematics, 1 pose (NumPy reference)", lambda: forward_kinematics_reference(model, theta)),
     ]
+    H, g, moments = np.empty((26, 26)), np.empty(26), np.empty((16, ik_kernel.N_MOMENTS))  # shared workspace
     for k in (256, 512, 1024):
         targets, _, normals = sample_capsule_surface(*caps, k, rng)
         rows.append((f"closest points, k={k} (numba)", lambda t=targets: closest_points(t, *caps)))
@@ -75,7 +76,6 @@ def main() -> None:
                 lambda j=joints, q=local, t=targets, s=state: normal_equations(model, theta, j, q, t, state=s),
             )
         )
-        H, g, moments = np.empty((26, 26)), np.empty(26), np.empty((16, ik_kernel.N_MOMENTS))
         weights, zeros = np.full(k, 1.0 / k), np.zeros((k, 3))
         rows.append(
             (
