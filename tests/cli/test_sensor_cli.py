@@ -38,3 +38,20 @@ def test_segment_writes_overlays(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "000000.png" in out and "overlays written" in out
     assert len(list((tmp_path / "ov").glob("*_overlay.png"))) == len(Recording(tmp_path / "rec"))
+
+
+def test_segment_fit_prints_the_fit_and_draws_the_model(tmp_path, capsys, model):
+    """--fit: each frame fitted from scratch; the mean point distance per frame, and the
+    fitted hand's outline (green) in the overlay."""
+    write_theta_csv(tmp_path / "gt.csv", scenario("spread", model).theta[[0, 40]])
+    assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
+    capsys.readouterr()
+    assert main(["segment", str(tmp_path / "rec"), "--fit", "--points", "200", "--out", str(tmp_path / "ov")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[-2:] == ["fit", "mm"]
+    fits = [float(line.split()[-1]) for line in lines[1:3]]
+    assert all(0 < f < 5.0 for f in fits), fits
+    from PIL import Image
+
+    image = np.array(Image.open(tmp_path / "ov" / "000000_overlay.png"))
+    assert (np.all(image == (40, 230, 60), axis=-1)).sum() > 100

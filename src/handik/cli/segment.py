@@ -13,7 +13,10 @@ import click
 @click.option("--points", default=512, show_default=True, help="Target points per frame.")
 @click.option("--max-depth-m", default=1.5, show_default=True, help="Far end of the working volume.")
 @click.option("--hand-depth-m", default=0.15, show_default=True, help="Depth band kept behind the nearest surface.")
-def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, hand_depth_m: float) -> None:
+@click.option("--fit", is_flag=True,
+              help="Also fit the hand to each frame on its own, from scratch; print the mean distance of the points "
+              "to the fitted surface and draw the fitted hand's outline (green) in the overlays.")  # fmt: skip
+def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, hand_depth_m: float, fit: bool) -> None:
     """Segment the hand in each frame of RECORDING; print what was kept, write overlays to --out."""
     import numpy as np
 
@@ -25,18 +28,33 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
     config = SegmentConfig(max_depth_m=max_depth_m, hand_depth_m=hand_depth_m, n_points=points)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-    click.echo(f"{'frame':<16} {'status':<8} {'hand px':>8} {'forearm px':>10} {'points':>6} {'span cm':>8}")
+    if fit:
+        from handik.hand.model import HandModel
+        from handik.sensor.render import render_hand
+        from handik.tracker import Tracker, TrackerConfig
+
+        model = HandModel.default()
+    header = f"{'frame':<16} {'status':<8} {'hand px':>8} {'forearm px':>10} {'points':>6} {'span cm':>8}"
+    click.echo(header + (f" {'fit mm':>7}" if fit else ""))
     for i, path in enumerate(rec.depth_files):
         depth = rec.depth(i)
         result = segment_hand(depth, rec.camera, config, rec.color(i))
         P = result.points
         span = float(np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))) if len(P) > 1 else 0.0
         status = result.status if result.status == "ok" else f"{result.status} ({result.reason})"
-        click.echo(
+        line = (
             f"{path.name:<16} {status:<8} {int(result.mask.sum()):8d} {result.forearm_pixels:10d} "
             f"{len(P):6d} {span * 100:8.1f}"
         )
+        model_mask = None
+        if fit and result.status == "ok":
+            # every frame on its own: a new tracker, whose first frame is fitted from scratch
+            tracker = Tracker(model, rec.camera, config=TrackerConfig(method="full", n_points=points))
+            fitted = tracker.track_points(result.points)
+            line += f" {fitted.constraint_error_mm:7.2f}"
+            model_mask = render_hand(model, fitted.theta, rec.camera).depth_m > 0
+        click.echo(line)
         if out is not None:
-            write_overlay(out / f"{path.stem}_overlay.png", depth, result)
+            write_overlay(out / f"{path.stem}_overlay.png", depth, result, model_mask)
     if out is not None:
         click.echo(f"overlays written to {out}")

@@ -1,5 +1,6 @@
 """Overlay images that show what segmentation kept: depth in grey, the hand in red, the
-target points in yellow, the palm centre as a cyan cross."""
+target points in yellow, the palm centre as a cyan cross; optionally the outline of a fitted
+hand model in green."""
 
 from __future__ import annotations
 
@@ -11,8 +12,9 @@ from PIL import Image
 from handik.sensor.segment import Segmentation
 
 
-def overlay_image(depth_m: np.ndarray, segmentation: Segmentation) -> np.ndarray:
-    """RGB uint8 image (H, W, 3) of a depth frame (H, W) with its segmentation drawn on it."""
+def overlay_image(depth_m: np.ndarray, segmentation: Segmentation, model_mask: np.ndarray | None = None) -> np.ndarray:
+    """RGB uint8 image (H, W, 3) of a depth frame (H, W) with its segmentation drawn on it, and
+    the outline of ``model_mask`` (H, W) bool (the pixels a fitted model covers) if given."""
     valid = depth_m > 0
     grey = np.zeros(depth_m.shape)
     if valid.any():
@@ -32,8 +34,14 @@ def overlay_image(depth_m: np.ndarray, segmentation: Segmentation) -> np.ndarray
                 rgb[cv + d, max(cu, 0) if 0 <= cu < W else 0] = (0, 220, 255)
             if 0 <= cu + d < W and 0 <= cv < H:
                 rgb[cv, cu + d] = (0, 220, 255)
+    if model_mask is not None:
+        inner = model_mask.copy()
+        inner[1:-1, 1:-1] &= model_mask[:-2, 1:-1] & model_mask[2:, 1:-1] & model_mask[1:-1, :-2] & model_mask[1:-1, 2:]
+        rgb[model_mask & ~inner] = (40, 230, 60)
     return rgb.astype(np.uint8)
 
 
-def write_overlay(path: str | Path, depth_m: np.ndarray, segmentation: Segmentation) -> None:
-    Image.fromarray(overlay_image(depth_m, segmentation)).save(path)
+def write_overlay(
+    path: str | Path, depth_m: np.ndarray, segmentation: Segmentation, model_mask: np.ndarray | None = None
+) -> None:
+    Image.fromarray(overlay_image(depth_m, segmentation, model_mask)).save(path)
