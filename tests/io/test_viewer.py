@@ -106,9 +106,12 @@ def test_missing_rerun_names_the_extra(monkeypatch, tmp_path):
     assert str(info.value).startswith(INSTALL_HINT) and "\n" not in str(info.value)
 
 
-def test_a_viewer_needs_somewhere_to_send_to():
+def test_a_viewer_needs_somewhere_to_send_to(tmp_path):
     with pytest.raises(ValueError, match="spawn=True or a save_path"):
         RerunViewer()
+    pytest.importorskip("rerun", reason='rerun-sdk is optional: pip install "handik[viewer]"')
+    with pytest.raises(ValueError, match="no such folder to save the rerun recording in"):
+        RerunViewer(save_path=tmp_path / "missing" / "run.rrd")
 
 
 def test_spawning_without_a_display_says_so(monkeypatch):

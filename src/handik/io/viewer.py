@@ -118,6 +118,8 @@ class RerunViewer:
         self._rr = rr
         self.model = model or HandModel.default()
         self.save_path = None if save_path is None else Path(save_path)
+        if self.save_path is not None and not self.save_path.parent.is_dir():
+            raise ValueError(f"{self.save_path}: no such folder to save the rerun recording in")
         self._stream = rr.RecordingStream(application_id)
         if spawn and self.save_path is not None:
             self._stream.spawn(port=port, connect=False)
