@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.ndimage as ndi
 
-from handik.sensor.morphology import distance_transform, erode, far_side_of_jumps, fill_holes
+from handik.sensor.morphology import dilate, distance_transform, erode, far_side_of_jumps, fill_holes
 
 
 def random_masks(n=200, seed=0):
@@ -71,3 +71,11 @@ def test_far_side_of_jumps_literal_and_random():
         far[1:] |= jump & (d[1:] > d[:-1])
         far[:-1] |= jump & ~(d[1:] > d[:-1])
         np.testing.assert_array_equal(far_side_of_jumps(d, 0.05), far)
+
+
+def test_dilate_equals_scipy():
+    for mask in random_masks(seed=4):
+        for iterations in (1, 2):
+            np.testing.assert_array_equal(
+                dilate(mask, iterations), ndi.binary_dilation(mask, structure=np.ones((3, 3)), iterations=iterations)
+            )

@@ -132,6 +132,21 @@ def far_side_of_jumps(depth: np.ndarray, jump_m: float) -> np.ndarray:
     return far
 
 
+def far_side_of_jumps_reference(depth: np.ndarray, jump_m: float) -> np.ndarray:
+    """Plain NumPy :func:`far_side_of_jumps` (the reference path)."""
+    far = np.zeros(depth.shape, dtype=bool)
+    measured = depth > 0  # a missing neighbour is no jump
+    jump = (np.abs(np.diff(depth, axis=1)) > jump_m) & measured[:, 1:] & measured[:, :-1]
+    right_far = depth[:, 1:] > depth[:, :-1]
+    far[:, 1:] |= jump & right_far
+    far[:, :-1] |= jump & ~right_far
+    jump = (np.abs(np.diff(depth, axis=0)) > jump_m) & measured[1:, :] & measured[:-1, :]
+    down_far = depth[1:, :] > depth[:-1, :]
+    far[1:, :] |= jump & down_far
+    far[:-1, :] |= jump & ~down_far
+    return far
+
+
 @numba.njit(cache=True)
 def _erode(mask, out):
     h, w = mask.shape
@@ -152,4 +167,27 @@ def erode(mask: np.ndarray) -> np.ndarray:
     mask = np.ascontiguousarray(mask, dtype=np.bool_)
     out = np.empty_like(mask)
     _erode(mask, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _dilate(mask, out):
+    h, w = mask.shape
+    out[:, :] = False
+    for v in range(h):
+        for u in range(w):
+            if mask[v, u]:
+                for qv in range(max(v - 1, 0), min(v + 2, h)):
+                    for qu in range(max(u - 1, 0), min(u + 2, w)):
+                        out[qv, qu] = True
+
+
+def dilate(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
+    """Binary dilation by the full 3x3 square, ``iterations`` times
+    (``scipy.ndimage.binary_dilation(mask, np.ones((3, 3)), iterations)``)."""
+    out = np.ascontiguousarray(mask, dtype=np.bool_)
+    for _ in range(iterations):
+        grown = np.empty_like(out)
+        _dilate(out, grown)
+        out = grown
     return out

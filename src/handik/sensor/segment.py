@@ -31,7 +31,14 @@ import numpy as np
 import scipy.ndimage as ndi
 
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.morphology import distance_transform, erode, far_side_of_jumps, fill_holes
+from handik.sensor.morphology import (
+    dilate,
+    distance_transform,
+    erode,
+    far_side_of_jumps,
+    far_side_of_jumps_reference,
+    fill_holes,
+)
 
 
 @dataclass(frozen=True)
@@ -42,8 +49,9 @@ class SegmentConfig:
     points``): a fit to a handful of pixels is no estimate.
 
     ``path``: ``"fast"`` works, once the depth band is found, on its bounding box (plus a
-    margin) instead of the whole image, with the hole filling and distance transform of
-    :mod:`handik.sensor.morphology`; ``"reference"`` runs on the whole image with SciPy's. The
+    margin) instead of the whole image, with the numba kernels of
+    :mod:`handik.sensor.morphology` (jump detection, erosion, dilation, hole filling, distance
+    transform); ``"reference"`` runs on the whole image with NumPy's and SciPy's. The
     results are the same pixel for pixel (tested); the fast path is several times faster when
     the hand covers a small part of the image. ``normals``: estimate a normal per target point
     (the tracker skips it unless it matches with normals).
@@ -182,7 +190,7 @@ def segment_hand(
                 raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {full_shape}")
             rgb = rgb[v0:v1, u0:u1]
     area = _pixel_area_m2(camera, depth)
-    blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m)
+    blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m, cfg.path == "fast")
     if blob is None:
         return Segmentation("no-hand", "too small", np.zeros(full_shape, dtype=bool))
     if rgb is not None and cfg.use_skin:
@@ -214,15 +222,17 @@ def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -
     return out
 
 
-def _nearest_blob(depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float):
+def _nearest_blob(
+    depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float, fast: bool = True
+):
     """The depth-continuous component of ``band`` nearest the camera (smallest median depth)
     among those of at least ``min_area_m2``; None if there is none."""
     # break connectivity where neighbouring depths jump (a hand in front of the body touches it
     # in the image, not in space): drop the far pixel of every such pair
-    far = far_side_of_jumps(depth, jump_m)
+    far = far_side_of_jumps(depth, jump_m) if fast else far_side_of_jumps_reference(depth, jump_m)
     # a one-pixel erosion cuts the thin bridges that noisy edges make between objects; the
     # chosen component gets its rim (and the pixels around dropouts) back afterwards
-    core = erode(band & ~far)
+    core = erode(band & ~far) if fast else ndi.binary_erosion(band & ~far, structure=np.ones((3, 3)))
     labels, n = ndi.label(core, structure=np.ones((3, 3)))
     if n == 0:
         return None
@@ -236,7 +246,10 @@ def _nearest_blob(depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_are
     rows, cols = np.nonzero(chosen.any(axis=1))[0], np.nonzero(chosen.any(axis=0))[0]
     window = np.s_[max(rows[0] - 2, 0) : rows[-1] + 3, max(cols[0] - 2, 0) : cols[-1] + 3]
     grown = np.zeros_like(chosen)
-    grown[window] = ndi.binary_dilation(chosen[window], structure=np.ones((3, 3)), iterations=2)
+    if fast:
+        grown[window] = dilate(chosen[window], iterations=2)
+    else:
+        grown[window] = ndi.binary_dilation(chosen[window], structure=np.ones((3, 3)), iterations=2)
     return band & ~far & grown
 
 
@@ -274,7 +287,8 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     centre = np.array([((cu + origin[1]) - camera.cx) / camera.fx * zc, ((cv + origin[0]) - camera.cy) / camera.fy * zc,
                        zc])  # fmt: skip
     outside = np.zeros_like(blob)
-    outside[rows, cols] = np.linalg.norm(points - centre, axis=-1) > 1.6 * palm_radius
+    offset = points - centre  # |offset| summed in np.linalg.norm's order, without its overhead
+    outside[rows, cols] = np.sqrt(offset[:, 0] ** 2 + offset[:, 1] ** 2 + offset[:, 2] ** 2) > 1.6 * palm_radius
     labels, n = ndi.label(outside, structure=np.ones((3, 3)))
     if n == 0:
         return blob, (int(cv), int(cu)), 0
