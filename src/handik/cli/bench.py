@@ -99,7 +99,7 @@ def _resolution(text: str) -> tuple[int, int]:
 @click.option("--reference-frames", default=None, type=click.IntRange(min=2),
               help="Timed frames on the reference path (default: --frames; it is about 50x slower).")  # fmt: skip
 @click.option("--warmup", default=10, show_default=True, type=click.IntRange(min=0), help="Untimed frames first.")
-@click.option("--threads", default=2, show_default=True, type=click.IntRange(1, 2),
+@click.option("--threads", default=1, show_default=True, type=click.IntRange(1, 2),
               help="1: one core; 2: segment the next frame while tracking the current one.")  # fmt: skip
 def track(as_json, methods, ks, resolutions, paths, frames, reference_frames, warmup, threads) -> None:
     """Frames per second and milliseconds per stage of the whole tracking pipeline, on the fast

@@ -128,7 +128,7 @@ def bench_track(
     n_frames: int = 300,
     reference_frames: int | None = None,
     warmup: int = 10,
-    threads: int = 2,
+    threads: int = 1,
     progress=None,
 ) -> list[TrackTiming]:
     """Time the tracker for every combination; see the module docstring.
