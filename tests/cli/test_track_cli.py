@@ -191,3 +191,54 @@ def test_hand_size_options(folder, folder_csv, tmp_path, model):
     assert main(args) == 0
     assert json.loads(summary.read_text())["hand_scale"] == pytest.approx(1.2)
     assert main(["track", str(folder), "--out", str(out), "--hand-scale", "-1"]) == 2
+
+
+def test_outputs_follow_the_tracked_hand_size(folder, tmp_path, model):
+    """With --hand-scale the keypoints and the BVH skeleton are those of the scaled hand."""
+    from handik.hand.keypoints import keypoints
+
+    bvh = pytest.importorskip("bvh")
+    out, kp, motion = tmp_path / "r.csv", tmp_path / "kp.csv", tmp_path / "r.bvh"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--hand-scale", "1.2", "--keypoints", str(kp),
+                 "--bvh", str(motion)]) == 0  # fmt: skip
+    big = model.with_scale(1.2)
+    theta = np.array([[float(v) for v in row.split(",")[1:27]] for row in rows(out)])
+    points = np.array([[float(v) for v in row.split(",")[2:]] for row in rows(kp)])
+    np.testing.assert_allclose(points[0].reshape(21, 3), keypoints(big, theta[0]), atol=1e-6)
+    parsed = bvh.Bvh(motion.read_text())
+    offsets = np.array([parsed.joint_offset(n) for n in parsed.get_joints_names()[1:]]) / 100.0
+    np.testing.assert_allclose(offsets, big.arrays.offsets[1:], atol=1e-8)
+
+
+def test_a_sink_that_fails_to_close_does_not_leak_the_others(folder, tmp_path):
+    from handik.evaluate.tracking import track_source
+
+    closed = []
+
+    class Sink:
+        def __init__(self, name, fail):
+            self.name, self.fail = name, fail
+
+        def write(self, frame, result, keypoints, points):
+            pass
+
+        def close(self):
+            closed.append(self.name)
+            if self.fail:
+                raise OSError(f"{self.name}: disk full")
+
+    with pytest.raises(OSError, match="first: disk full"):
+        track_source(folder, tmp_path / "r.csv", "full", points=64, sinks=[Sink("first", True), Sink("second", False)])
+    assert closed == ["first", "second"]
+
+
+def test_bvh_waits_for_the_calibrated_size(folder, tmp_path, model):
+    bvh = pytest.importorskip("bvh")
+    out, motion, summary = tmp_path / "r.csv", tmp_path / "r.bvh", tmp_path / "s.json"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--calibrate", "3", "--bvh", str(motion),
+                 "--summary", str(summary)]) == 0  # fmt: skip
+    scale = json.loads(summary.read_text())["calibrated_scale"]
+    parsed = bvh.Bvh(motion.read_text())
+    assert parsed.nframes == FRAMES
+    offsets = np.array([parsed.joint_offset(n) for n in parsed.get_joints_names()[1:]]) / 100.0
+    np.testing.assert_allclose(offsets, model.with_scale(scale).arrays.offsets[1:], atol=1e-8)

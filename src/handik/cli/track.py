@@ -104,11 +104,13 @@ def track(source, method, out, summary, components, correctives, points, init, g
                    reinitialise=reinitialise, keypoints_csv=keypoints_csv, stream=stream,
                    max_frames=max_frames, model=model, sinks=sinks, hand_scale=hand_scale,
                    calibrate_frames=calibrate_frames, reacquire=reacquire)  # fmt: skip
-    if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
-        from handik.warmup import warm_up
-
-        click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
+    handed_over = False  # from then on track_source closes the sinks
     try:
+        if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
+            from handik.warmup import warm_up
+
+            click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
+        handed_over = True
         total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
         if total is not None and not frames.is_live:
             with click.progressbar(length=total, label="tracking", show_pos=True) as bar:
@@ -124,6 +126,9 @@ def track(source, method, out, summary, components, correctives, points, init, g
             finally:
                 line.finish()
     finally:
+        if not handed_over:
+            for sink in sinks:
+                sink.close()
         frames.close()
     info = result.summary()
     info["seconds"] = time.perf_counter() - started

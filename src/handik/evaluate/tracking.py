@@ -168,6 +168,9 @@ def track_source(
             initial = source.ground_truth[0]
         tracker = Tracker(model, source.camera, config=config, initial_theta=initial)
         run = TrackingRun(source, model, config, tracker=tracker)
+        for sink in sinks:  # sinks that draw or export the hand follow the tracker's model (its size)
+            if hasattr(sink, "bind"):
+                sink.bind(tracker)
         # outputs besides the CSV (the BVH and the viewer come in as ``sinks``)
         if keypoints_csv is not None:
             sinks.append(KeypointCSVSink(keypoints_csv))
@@ -190,7 +193,8 @@ def track_source(
                     writer.write(frame.index, result.theta, result.status, result.reason, result.constraint_error_mm)
                     if sinks:
                         theta = result.theta
-                        kp = keypoints(model, theta) if np.all(np.isfinite(theta)) else np.full((21, 3), np.nan)
+                        finite = np.all(np.isfinite(theta))
+                        kp = keypoints(tracker.model, theta) if finite else np.full((21, 3), np.nan)
                         for sink in sinks:
                             sink.write(frame, result, kp, points)
                     if progress is not None:
@@ -202,10 +206,25 @@ def track_source(
                     frames.close()
         return run
     finally:
-        for sink in sinks:
+        _close_all(sinks, source if opened else None)
+
+
+def _close_all(sinks, source) -> None:
+    """Close every sink, then the source, even when one of them fails; raise the first error
+    after all were tried (a run's own error, if any, is then its context)."""
+    first = None
+    for sink in sinks:
+        try:
             sink.close()
-        if opened:
+        except Exception as exc:  # the others must still be closed
+            first = first or exc
+    if source is not None:
+        try:
             source.close()
+        except Exception as exc:
+            first = first or exc
+    if first is not None:
+        raise first
 
 
 def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> tuple[FrameResult, np.ndarray | None]:

@@ -101,8 +101,12 @@ class UDPStream:
         parsed = urlparse(url)
         if parsed.scheme != "udp" or not parsed.hostname or not parsed.port:
             raise ValueError(f"stream must look like udp://HOST:PORT, got {url!r}")
-        self.address = (parsed.hostname, parsed.port)
-        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:  # resolve the host once, not on every frame
+            family, _, _, _, address = socket.getaddrinfo(parsed.hostname, parsed.port, type=socket.SOCK_DGRAM)[0]
+        except OSError as exc:
+            raise ValueError(f"stream {url!r}: cannot resolve {parsed.hostname!r} ({exc})") from exc
+        self.address = address
+        self._socket = socket.socket(family, socket.SOCK_DGRAM)
 
     def send(self, frame: int, status: str, theta: np.ndarray, keypoints: np.ndarray, error_mm: float) -> None:
         def clean(a):

@@ -69,17 +69,49 @@ class UDPSink:
 
 
 class BVHSink:
-    """The tracked motion as BVH (:class:`handik.io.bvh.BVHWriter`), one row per frame."""
+    """The tracked motion as BVH (:class:`handik.io.bvh.BVHWriter`), one row per frame.
+
+    The skeleton's offsets are those of the hand the tracker uses (:meth:`bind`). When the
+    tracker calibrates the hand's size on its first frames, the rows wait in memory until it has
+    (the offsets must be right from the header on), then the file is written and goes on row by
+    row as usual."""
 
     def __init__(self, path: str | Path, model: HandModel, frame_time_s: float) -> None:
+        self.path, self.frame_time_s = Path(path), frame_time_s
+        self._model = model
+        self._tracker = None
+        self._writer = None
+        self._pending: list[np.ndarray] = []
+        if not self.path.parent.is_dir():
+            raise ValueError(f"{self.path}: no such folder to write the BVH in")
+
+    def bind(self, tracker) -> None:
+        self._tracker = tracker
+
+    def _sizing(self) -> bool:
+        t = self._tracker
+        return t is not None and t.config.calibrate_frames > 0 and t.calibration is None
+
+    def _open(self) -> None:
         from handik.io.bvh import BVHWriter
 
-        self._writer = BVHWriter(path, model, frame_time_s)
+        model = self._tracker.model if self._tracker is not None else self._model
+        self._writer = BVHWriter(self.path, model, self.frame_time_s)
+        for theta in self._pending:
+            self._writer.write(theta)
+        self._pending = []
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+        if self._writer is None and self._sizing():
+            self._pending.append(np.array(result.theta))
+            return
+        if self._writer is None:
+            self._open()
         self._writer.write(result.theta)
 
     def close(self) -> None:
+        if self._writer is None:
+            self._open()  # the run ended before the size was calibrated: the hand as it is
         self._writer.close()
 
 
@@ -91,12 +123,17 @@ class ViewerSink:
         from handik.io.viewer import RerunViewer
 
         self._model, self._camera = model, camera
+        self._tracker = None
         self._viewer = RerunViewer(spawn=spawn, save_path=save_path, model=model)
+
+    def bind(self, tracker) -> None:
+        self._tracker = tracker  # draw the capsules of the hand the tracker uses (its size)
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
         depth = frame.depth if frame.ok else None
+        model = self._tracker.model if self._tracker is not None else self._model
         self._viewer.log_frame(
-            frame.index, depth_m=depth, camera=self._camera, points=points, model=self._model, theta=result.theta,
+            frame.index, depth_m=depth, camera=self._camera, points=points, model=model, theta=result.theta,
             keypoints=keypoints, status=result.status, timestamp_s=frame.timestamp_s,
             constraint_error_mm=result.constraint_error_mm,
         )  # fmt: skip

@@ -185,7 +185,7 @@ def segment_hand(
         u0, u1 = max(cols[0] - 2, 0), min(cols[-1] + 3, depth.shape[1])
         origin = (int(v0), int(u0))
         depth, band = depth[v0:v1, u0:u1], band[v0:v1, u0:u1]
-        if rgb is not None:
+        if rgb is not None and cfg.use_skin:  # (without the skin test the colour is not read)
             if rgb.shape[:2] != full_shape:
                 raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {full_shape}")
             rgb = rgb[v0:v1, u0:u1]
@@ -197,7 +197,7 @@ def segment_hand(
         if rgb.shape[:2] != depth.shape:
             raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {depth.shape}")
         blob &= skin_mask(rgb)
-        if area[blob].sum() < cfg.min_blob_area_m2:
+        if not blob.any() or area[blob].sum() < cfg.min_blob_area_m2:
             return Segmentation("no-hand", "too small", _uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
     if cfg.remove_forearm:
