@@ -101,10 +101,11 @@ class UDPStream:
         parsed = urlparse(url)
         if parsed.scheme != "udp" or not parsed.hostname or not parsed.port:
             raise ValueError(f"stream must look like udp://HOST:PORT, got {url!r}")
-        try:  # resolve the host once, not on every frame
-            family, _, _, _, address = socket.getaddrinfo(parsed.hostname, parsed.port, type=socket.SOCK_DGRAM)[0]
+        try:  # resolve the host once, not on every frame; IPv4 first, as listeners mostly bind it
+            found = socket.getaddrinfo(parsed.hostname, parsed.port, type=socket.SOCK_DGRAM)
         except OSError as exc:
             raise ValueError(f"stream {url!r}: cannot resolve {parsed.hostname!r} ({exc})") from exc
+        family, _, _, _, address = min(found, key=lambda info: info[0] != socket.AF_INET)
         self.address = address
         self._socket = socket.socket(family, socket.SOCK_DGRAM)
 
