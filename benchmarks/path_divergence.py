@@ -1,6 +1,6 @@
 """Where the fast and the reference path part on a long sequence, and why (issue #9).
 
-Run: ``python benchmarks/path_divergence.py [--method full] [--step 2]`` (prints; no asserts;
+Run: ``python benchmarks/path_divergence.py [--method full] [--step 2] [--seed 0]`` (prints; no asserts;
 about a minute and a half for ``full`` on 2 cores). Both paths track the same prepared frames of
 the ``benchmark`` scenario; the script prints both mean joint-angle errors, the first frames at
 which the estimates differ by more than 1e-12 ... 1e-3, and for the first frame past 1e-9 the
@@ -28,10 +28,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--method", default="full", choices=sorted(PAPER_METHODS))
     parser.add_argument("--step", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0, help="Sensor-noise seed.")
     args = parser.parse_args()
     model, camera = HandModel.default(), CameraIntrinsics.default()
     truth = scenario("benchmark", model).theta[:: args.step]
-    frames = prepare_synthetic(truth, model, camera, n_points=256)
+    frames = prepare_synthetic(truth, model, camera, n_points=256, seed=args.seed)
     synergy = default_synergy()
     runs = {}
     for path in ("fast", "reference"):
