@@ -242,23 +242,4 @@ def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> tuple[FrameResult
     return result, segmentation.points
 
 
-def track_recording(
-    path: str | Path,
-    out_csv: str | Path,
-    method: str = "adaptive",
-    components: int | None = None,
-    correctives: int = 3,
-    points: int = 256,
-    init: str = "auto",
-    progress=None,
-    model: HandModel | None = None,
-    reinitialise: bool = True,
-    keypoints_csv: str | Path | None = None,
-    stream: str | None = None,
-    **options,
-) -> TrackingRun:
-    """:func:`track_source` under its earlier name (``path``: anything :func:`open_source` opens)."""
-    return track_source(
-        path, out_csv, method, components, correctives, points, init, progress, model, reinitialise, keypoints_csv,
-        stream, **options,
-    )  # fmt: skip
+track_recording = track_source  # the name before there were other sources

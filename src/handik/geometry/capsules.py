@@ -89,26 +89,27 @@ def closest_point_one(q, starts, ends, radii, out_point, out_normal, qn, min_cos
             cbx, cby, cbz = cx, cy, cz
     if best_cs >= 0:
         best, best_s, bx, by, bz = best_c, best_cs, cbx, cby, cbz
-    ex = q[0] - bx
-    ey = q[1] - by
-    ez = q[2] - bz
+    out_point[0], out_point[1], out_point[2], out_normal[0], out_normal[1], out_normal[2] = surface_point(
+        q[0], q[1], q[2], bx, by, bz, best_s, starts, ends, radii
+    )
+    return best_s, best
+
+
+@numba.njit(cache=True, inline="always")
+def surface_point(qx, qy, qz, bx, by, bz, s, starts, ends, radii):
+    """Surface point and outward normal ``(px, py, pz, nx, ny, nz)`` of capsule ``s`` for a
+    query ``(qx, qy, qz)`` whose closest axis point is ``(bx, by, bz)`` (scalars, so the
+    callers' loops stay free of per-point array views)."""
+    ex = qx - bx
+    ey = qy - by
+    ez = qz - bz
     n = np.sqrt(ex * ex + ey * ey + ez * ez)
     if n < AXIS_EPS:
-        nx, ny, nz = _perpendicular(
-            ends[best_s, 0] - starts[best_s, 0],
-            ends[best_s, 1] - starts[best_s, 1],
-            ends[best_s, 2] - starts[best_s, 2],
-        )
+        nx, ny, nz = _perpendicular(ends[s, 0] - starts[s, 0], ends[s, 1] - starts[s, 1], ends[s, 2] - starts[s, 2])
     else:
         nx, ny, nz = ex / n, ey / n, ez / n
-    r = radii[best_s]
-    out_point[0] = bx + r * nx
-    out_point[1] = by + r * ny
-    out_point[2] = bz + r * nz
-    out_normal[0] = nx
-    out_normal[1] = ny
-    out_normal[2] = nz
-    return best_s, best
+    r = radii[s]
+    return bx + r * nx, by + r * ny, bz + r * nz, nx, ny, nz
 
 
 @numba.njit(cache=True, parallel=True)

@@ -27,7 +27,7 @@ import warnings
 import numba
 import numpy as np
 
-from handik.geometry.capsules import AXIS_EPS, _perpendicular, closest_point_one
+from handik.geometry.capsules import closest_point_one, surface_point
 from handik.geometry.rotations import compose_rotvec_into
 from handik.hand.jacobian import attached_energy
 from handik.hand.kinematics import fk_into
@@ -133,24 +133,11 @@ def _closest_block(targets, starts, ends, radii, seg, surface, dist, normals, lo
             by[i] = cy if better else by[i]
             bz[i] = cz if better else bz[i]
     for i in range(n):
-        s = best_s[i]
-        ex = qx[i] - bx[i]
-        ey = qy[i] - by[i]
-        ez = qz[i] - bz[i]
-        m = np.sqrt(ex * ex + ey * ey + ez * ez)
-        if m < AXIS_EPS:
-            nx, ny, nz = _perpendicular(ends[s, 0] - starts[s, 0], ends[s, 1] - starts[s, 1], ends[s, 2] - starts[s, 2])
-        else:
-            nx, ny, nz = ex / m, ey / m, ez / m
-        r = radii[s]
         j = lo + i
-        surface[j, 0] = bx[i] + r * nx
-        surface[j, 1] = by[i] + r * ny
-        surface[j, 2] = bz[i] + r * nz
-        normals[j, 0] = nx
-        normals[j, 1] = ny
-        normals[j, 2] = nz
-        seg[j] = s
+        surface[j, 0], surface[j, 1], surface[j, 2], normals[j, 0], normals[j, 1], normals[j, 2] = surface_point(
+            qx[i], qy[i], qz[i], bx[i], by[i], bz[i], best_s[i], starts, ends, radii
+        )
+        seg[j] = best_s[i]
         dist[j] = best[i]
 
 
