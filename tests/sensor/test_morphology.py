@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.ndimage as ndi
 
-from handik.sensor.morphology import dilate, distance_transform, erode, far_side_of_jumps, fill_holes
+from handik.sensor.morphology import dilate, distance_transform, erode, far_side_of_jumps, fill_holes, label
 
 
 def random_masks(n=200, seed=0):
@@ -42,11 +42,32 @@ def test_fill_holes_equals_scipy():
         np.testing.assert_array_equal(fill_holes(mask), ndi.binary_fill_holes(mask))
 
 
+def test_label_equals_scipy_numbering_included():
+    components = 0
+    for mask in random_masks(seed=3):
+        labels, n = label(mask)
+        expected, m = ndi.label(mask, structure=np.ones((3, 3)))
+        assert n == m
+        np.testing.assert_array_equal(labels, expected)
+        components += n
+    assert components > 500
+    # a U whose arms meet only at the bottom, and a diagonal touch: one component each, numbered
+    # by their first pixels in raster order
+    mask = np.array([[1, 0, 1, 0, 0], [1, 0, 1, 0, 1], [1, 1, 1, 0, 0], [0, 0, 0, 1, 0]], dtype=bool)
+    labels, n = label(mask)
+    assert n == 2
+    np.testing.assert_array_equal(labels, [[1, 0, 1, 0, 0], [1, 0, 1, 0, 2], [1, 1, 1, 0, 0], [0, 0, 0, 1, 0]])
+    assert label(np.zeros((3, 4), dtype=bool))[1] == 0
+
+
 def test_bad_masks_are_refused():
     with pytest.raises(ValueError, match="no False pixel"):
         distance_transform(np.ones((4, 4), dtype=bool))
     with pytest.raises(ValueError, match="must be 2-D"):
         distance_transform(np.zeros(4, dtype=bool))
+    for function in (fill_holes, label):
+        with pytest.raises(ValueError, match="must be 2-D"):
+            function(np.zeros(4, dtype=bool))
 
 
 def test_erode_equals_scipy():
@@ -75,7 +96,7 @@ def test_far_side_of_jumps_literal_and_random():
 
 def test_dilate_equals_scipy():
     for mask in random_masks(seed=4):
-        for iterations in (1, 2):
+        for iterations in (1, 2, 3):
             np.testing.assert_array_equal(
                 dilate(mask, iterations), ndi.binary_dilation(mask, structure=np.ones((3, 3)), iterations=iterations)
             )

@@ -5,15 +5,17 @@
   by the two-pass lower-envelope algorithm of Felzenszwalb & Huttenlocher (2012) in a numba
   kernel, then square-rooted as SciPy does.
 - :func:`fill_holes` equals ``scipy.ndimage.binary_fill_holes``: SciPy grows the background
-  in from the border by repeated dilation; labelling the background once and keeping what
-  touches the border is the same set, in one pass.
+  in from the border by repeated dilation; one flood fill from the border's background pixels
+  reaches the same set.
+- :func:`label` equals ``scipy.ndimage.label`` with the 3x3 structure (8-connected), the
+  numbering included: union-find over the raster scan, then the components numbered in the
+  order of their first pixel.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
-import scipy.ndimage as ndi
 
 _FAR = 1e20  # "infinite" squared distance; any real one (at most h^2 + w^2) is far smaller
 
@@ -52,21 +54,29 @@ def _envelope_1d(f, n, d, v, z):
 @numba.njit(cache=True)
 def _squared_edt(mask):
     h, w = mask.shape
-    n = max(h, w)
+    out = np.empty((h, w))
+    # the column pass of a binary image needs no envelope: each pixel's squared distance to the
+    # nearest False pixel of its column, from a sweep down and one up (row by row, so the
+    # memory is read in order); integers, so the same values as the envelope gives
+    far = h + w  # farther than any real distance: "no False pixel in this column"
+    g = np.empty((h, w), dtype=np.int64)
+    for u in range(w):
+        g[0, u] = far if mask[0, u] else 0
+    for r in range(1, h):
+        for u in range(w):
+            g[r, u] = min(g[r - 1, u] + 1, far) if mask[r, u] else 0
+    for r in range(h - 2, -1, -1):
+        for u in range(w):
+            if g[r + 1, u] + 1 < g[r, u]:
+                g[r, u] = g[r + 1, u] + 1
+    n = w
     f = np.empty(n)
     d = np.empty(n)
     v = np.empty(n, dtype=np.int64)
     z = np.empty(n + 1)
-    out = np.empty((h, w))
-    for u in range(w):  # columns
-        for q in range(h):
-            f[q] = _FAR if mask[q, u] else 0.0
-        _envelope_1d(f, h, d, v, z)
-        for q in range(h):
-            out[q, u] = d[q]
-    for r in range(h):  # rows
+    for r in range(h):  # rows: the lower envelope of the column distances' parabolas
         for q in range(w):
-            f[q] = out[r, q]
+            f[q] = _FAR if g[r, q] >= far else float(g[r, q] * g[r, q])
         _envelope_1d(f, w, d, v, z)
         for q in range(w):
             out[r, q] = d[q]
@@ -85,18 +95,99 @@ def distance_transform(mask: np.ndarray) -> np.ndarray:
     return np.sqrt(_squared_edt(mask))
 
 
+@numba.njit(cache=True)
+def _outside(mask, seen, stack):
+    """Mark in ``seen`` the False pixels of ``mask`` 4-connected to the border (a flood fill
+    from every border pixel, with ``stack`` (h * w,) as its work list)."""
+    h, w = mask.shape
+    top = 0
+    for v in range(h):
+        for u in range(w):
+            if (v == 0 or v == h - 1 or u == 0 or u == w - 1) and not mask[v, u] and not seen[v, u]:
+                seen[v, u] = True
+                stack[top] = v * w + u
+                top += 1
+    while top > 0:
+        top -= 1
+        v, u = divmod(stack[top], w)
+        for dv, du in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            a, b = v + dv, u + du
+            if 0 <= a < h and 0 <= b < w and not mask[a, b] and not seen[a, b]:
+                seen[a, b] = True
+                stack[top] = a * w + b
+                top += 1
+
+
 def fill_holes(mask: np.ndarray) -> np.ndarray:
     """``mask`` (2-D bool) with every False region that does not touch the border set True
     (4-connected background, as ``scipy.ndimage.binary_fill_holes``)."""
-    mask = np.asarray(mask, dtype=bool)
-    labels, n = ndi.label(~mask)
-    if n == 0:
-        return mask.copy()
-    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    outside = np.zeros(n + 1, dtype=bool)
-    outside[border] = True
-    outside[0] = False
-    return ~outside[labels]
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    if mask.ndim != 2:
+        raise ValueError(f"mask must be 2-D, got shape {mask.shape}")
+    seen = np.zeros(mask.shape, dtype=np.bool_)
+    _outside(mask, seen, np.empty(mask.size, dtype=np.int64))
+    return ~seen
+
+
+@numba.njit(cache=True)
+def _find(parent, a):
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]  # path halving
+        a = parent[a]
+    return a
+
+
+@numba.njit(cache=True)
+def _label8(mask, labels, parent):
+    h, w = mask.shape
+    n = 0
+    for v in range(h):  # provisional labels, merged through the already-labelled neighbours
+        for u in range(w):
+            if not mask[v, u]:
+                labels[v, u] = 0
+                continue
+            best = 0
+            for dv, du in ((-1, -1), (-1, 0), (-1, 1), (0, -1)):
+                a, b = v + dv, u + du
+                if 0 <= a and 0 <= b < w and labels[a, b] > 0:
+                    root = _find(parent, labels[a, b])
+                    if best == 0:
+                        best = root
+                    elif root != best:
+                        lo, hi = min(root, best), max(root, best)
+                        parent[hi] = lo
+                        best = lo
+            if best == 0:
+                n += 1
+                parent[n] = n
+                best = n
+            labels[v, u] = best
+    # final labels 1.. in the raster order of each component's first pixel, as SciPy numbers them
+    final = np.zeros(n + 1, dtype=np.int32)
+    count = 0
+    for v in range(h):
+        for u in range(w):
+            if labels[v, u] > 0:
+                root = _find(parent, labels[v, u])
+                if final[root] == 0:
+                    count += 1
+                    final[root] = count
+                labels[v, u] = final[root]
+    return count
+
+
+def label(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """8-connected components of a 2-D boolean ``mask``: ``(labels (H, W) int32, count)``, 0
+    off the mask and 1..count in the raster order of each component's first pixel (the same as
+    ``scipy.ndimage.label(mask, structure=np.ones((3, 3)))``)."""
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    if mask.ndim != 2:
+        raise ValueError(f"mask must be 2-D, got shape {mask.shape}")
+    labels = np.empty(mask.shape, dtype=np.int32)
+    # at most one provisional label per pixel of a row-start or isolated run: h * w bounds it
+    parent = np.empty(mask.size + 1, dtype=np.int32)
+    count = _label8(mask, labels, parent)
+    return labels, count
 
 
 @numba.njit(cache=True)
@@ -171,23 +262,33 @@ def erode(mask: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _dilate(mask, out):
+def _dilate(mask, radius, out):
+    # the (2 r + 1)-square is the product of a row and a column segment: dilate the rows, then
+    # the columns of that, each pixel looking at 2 r + 1 neighbours instead of (2 r + 1)^2
     h, w = mask.shape
+    rows = np.zeros((h, w), dtype=np.bool_)
+    for v in range(h):
+        last = -w - radius - 1  # the last True pixel of this row so far
+        for u in range(w + radius):
+            if u < w and mask[v, u]:
+                last = u
+            if u - radius >= 0:
+                rows[v, u - radius] = u - last <= 2 * radius
     out[:, :] = False
     for v in range(h):
-        for u in range(w):
-            if mask[v, u]:
-                for qv in range(max(v - 1, 0), min(v + 2, h)):
-                    for qu in range(max(u - 1, 0), min(u + 2, w)):
-                        out[qv, qu] = True
+        for q in range(max(v - radius, 0), min(v + radius + 1, h)):
+            for u in range(w):
+                if rows[q, u]:
+                    out[v, u] = True
 
 
 def dilate(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
     """Binary dilation by the full 3x3 square, ``iterations`` times
-    (``scipy.ndimage.binary_dilation(mask, np.ones((3, 3)), iterations)``)."""
-    out = np.ascontiguousarray(mask, dtype=np.bool_)
-    for _ in range(iterations):
-        grown = np.empty_like(out)
-        _dilate(out, grown)
-        out = grown
+    (``scipy.ndimage.binary_dilation(mask, np.ones((3, 3)), iterations)``): one dilation by the
+    square of side ``2 iterations + 1``, the same set, since the image is a rectangle."""
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    if iterations < 1:
+        return mask.copy()
+    out = np.empty_like(mask)
+    _dilate(mask, int(iterations), out)
     return out

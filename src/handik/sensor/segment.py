@@ -38,6 +38,7 @@ from handik.sensor.morphology import (
     far_side_of_jumps,
     far_side_of_jumps_reference,
     fill_holes,
+    label,
 )
 
 
@@ -233,7 +234,7 @@ def _nearest_blob(
     # a one-pixel erosion cuts the thin bridges that noisy edges make between objects; the
     # chosen component gets its rim (and the pixels around dropouts) back afterwards
     core = erode(band & ~far) if fast else ndi.binary_erosion(band & ~far, structure=np.ones((3, 3)))
-    labels, n = ndi.label(core, structure=np.ones((3, 3)))
+    labels, n = label(core) if fast else ndi.label(core, structure=np.ones((3, 3)))
     if n == 0:
         return None
     areas = _label_sums(area, labels, n)
@@ -289,7 +290,7 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     outside = np.zeros_like(blob)
     offset = points - centre  # |offset| summed in np.linalg.norm's order, without its overhead
     outside[rows, cols] = np.sqrt(offset[:, 0] ** 2 + offset[:, 1] ** 2 + offset[:, 2] ** 2) > 1.6 * palm_radius
-    labels, n = ndi.label(outside, structure=np.ones((3, 3)))
+    labels, n = label(outside) if cfg.path == "fast" else ndi.label(outside, structure=np.ones((3, 3)))
     if n == 0:
         return blob, (int(cv), int(cu)), 0
     piece_area = _label_sums(area, labels, n)
@@ -309,7 +310,7 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     keep = np.zeros_like(blob)
     keep[rows, cols] = (points - centre) @ direction <= palm_radius + cfg.forearm_keep_m
     # what is cut off must not come back as a separate island: keep the palm's component
-    labels, _ = ndi.label(keep, structure=np.ones((3, 3)))
+    labels, _ = label(keep) if cfg.path == "fast" else ndi.label(keep, structure=np.ones((3, 3)))
     keep = labels == labels[cv, cu]
     return keep, (int(cv), int(cu)), int(blob.sum() - keep.sum())
 
