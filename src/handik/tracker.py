@@ -74,13 +74,26 @@ class TrackerConfig:
     rigid_rounds, rounds, iterations_per_round : int
         Rigid ICP rounds, then non-rigid ICP rounds (correspondences recomputed at each) of
         damped Gauss-Newton iterations.
+    damping, subspace_damping : float
+        The paper's diagonal damping ``D`` of the frame-to-frame fits in the full space (the
+        ``full`` method and every refinement; m^2 per rad^2, the energy being a mean over
+        points, see :class:`handik.solve.ik.IKConfig`) and in a synergy subspace (per
+        coefficient of its orthonormal basis). It holds what the data barely constrain (a
+        hidden finger) near the previous frame's estimate instead of letting the few points on
+        it throw it around; a well-seen joint, with a curvature of 1e-4 to 1e-2, is hardly
+        slowed. A subspace coefficient moves several joints at once and so takes more. Chosen
+        by ``benchmarks/damping.py`` over noise seeds, with and without Kinect-like noise
+        (``docs/evaluation.md``): against the 1e-9 before, every method's mean joint-angle
+        error went down. It also keeps the normal equations well conditioned, so the fast and
+        the reference path no longer part by rounding on the benchmark. The fits from scratch
+        (the search) keep the solver's own negligible damping: they start far from the answer.
     refine_rounds : int
         Rounds of the full-DoF refinement (``pca-refine`` and ``adaptive``).
     use_normals : bool
         Match targets only to model points with a compatible normal, using normals estimated
         from the depth image. Off by default: with normals estimated from noisy, quantised
-        depth it made every method worse on the benchmark (full 9.75 against 7.86 degrees,
-        pca-6 19.1 against 13.4, adaptive 3+3 22.2 against 13.6).
+        depth it made every method worse on the benchmark (full 7.74 against 7.02 degrees,
+        pca-6 23.5 against 10.5, adaptive 3+3 25.7 against 11.4).
     reinitialise : bool
         When a frame's fit looks lost (mean point distance above ``lost_distance_m``, more
         than ``lost_unexplained_fraction`` of the points farther than
@@ -124,6 +137,8 @@ class TrackerConfig:
     rigid_rounds: int = 2
     rounds: int = 16
     iterations_per_round: int = 2
+    damping: float = 1e-5
+    subspace_damping: float = 3e-4
     refine_rounds: int = 4
     use_normals: bool = False
     reinitialise: bool = False
@@ -152,14 +167,18 @@ class TrackerConfig:
             raise ValueError(f"n_correctives must be in 1..{20 - self.n_components}, got {self.n_correctives}")
         if self.hand_scale is not None and not (np.isfinite(self.hand_scale) and self.hand_scale > 0):
             raise ValueError(f"hand_scale must be a positive number, got {self.hand_scale}")
+        for name in ("damping", "subspace_damping"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
         if self.calibrate_frames < 0:
             raise ValueError(f"calibrate_frames must be 0 (off) or more, got {self.calibrate_frames}")
 
-    def _per_frame(self, rounds: int, rigid_rounds: int) -> IKConfig:
+    def _per_frame(self, rounds: int, rigid_rounds: int, damping: float) -> IKConfig:
         # frame-to-frame fits start close: looser tolerances, correspondences gated at 5 cm
         return IKConfig(
             max_rounds=rigid_rounds + rounds,
             iterations_per_round=self.iterations_per_round,
+            damping=damping,
             rigid_rounds=rigid_rounds,
             base_rounds=0,
             step_tolerance=1e-6,
@@ -168,10 +187,13 @@ class TrackerConfig:
         )
 
     def ik_config(self) -> IKConfig:
-        return self._per_frame(self.rounds, self.rigid_rounds)
+        """The frame-to-frame fit, in the method's space."""
+        damping = self.damping if self.method == "full" else self.subspace_damping
+        return self._per_frame(self.rounds, self.rigid_rounds, damping)
 
     def refine_config(self) -> IKConfig:
-        return self._per_frame(self.refine_rounds, 0)
+        """The full-DoF refinement of a subspace fit."""
+        return self._per_frame(self.refine_rounds, 0, self.damping)
 
     def initialise_config(self) -> IKConfig:
         view_cos = self.search.view_cos  # see SearchConfig: the camera saw the side of the hand facing it
