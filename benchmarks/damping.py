@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/damping.py [--pairs 1e-9/1e-9,1e-5/3e-4] [--seeds 0,1,2]
 [--scenario benchmark] [--scenario-seed 0] [--noisy] [--step 2]`` (prints; no asserts; about 10 s per seed and
-pair on 2 cores, clean). Each pair is ``damping/subspace_damping`` of
+pair on 2 cores with the default sensor noise). Each pair is ``damping/subspace_damping`` of
 :class:`handik.tracker.TrackerConfig`: the paper's ``D`` in the full space (the ``full`` method
 and every refinement) and per coefficient of a synergy subspace. ``--noisy`` renders with
 Kinect-like noise (6 mm at 1 m, 5 % dropout) and keeps 64 points, as in ``docs/evaluation.md``.

@@ -50,7 +50,9 @@ def main() -> None:
     frame = int(beyond[0])
     config = replace(PAPER_METHODS[args.method], path="reference")
     systems = []
-    solver = IKSolver(model, config.ik_config(), "reference")
+    # the full-space system (of the refinement, for a subspace method), with its damping
+    full_space = config.ik_config() if args.method == "full" else config.refine_config()
+    solver = IKSolver(model, full_space, "reference")
     original = np.linalg.solve
 
     def keep(A, b):

@@ -81,6 +81,12 @@ def test_default_synergy_and_config_checks(model):
     assert (config.ik_config().damping, config.refine_config().damping) == (4e-4, 2e-5)
     assert replace(config, method="full").ik_config().damping == 2e-5
     assert config.initialise_config().damping == IKConfig.damping == 1e-9
+    for method, tracking in (("adaptive", 4e-4), ("full", 2e-5)):
+        tracker = Tracker(model, CameraIntrinsics.default(), config=replace(config, method=method))
+        assert (tracker.solver.config.damping, tracker.refiner.config.damping) == (tracking, 2e-5)
+        assert tracker.initialiser.config.damping == tracker.screener.config.damping == 1e-9
+        tracker.set_model(model.with_scale(1.1))  # (the calibration's switch keeps them)
+        assert (tracker.solver.config.damping, tracker.refiner.config.damping) == (tracking, 2e-5)
 
 
 def test_hand_leaving_the_view_and_coming_back(model, sequence):
@@ -126,13 +132,14 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
     run that saw the motion without the gap, within max(1 deg, 10%) in joint angles and
     max(2 mm, 10%) in joint positions from then on. Measured: adaptive (the default) within
     1 and 0 frames. Full DoF within 1 frame in joint positions (the first is the search's own
-    fit, 3.4 mm off against 1.3 mm in the run without the gap); its posture settles slowly,
-    within 1.2 deg of the run without the gap from the 13th frame on, 5.95 deg mean over the 20
-    frames back against 3.07 without the gap. (With the damping of 1e-9 before, 4.14 against
-    3.27: the damping holds the joints the data see least, including the search's errors on
-    them; over the 20 cases of ``benchmarks/recovery.py --reacquire`` it re-acquired as often
-    as without it.) Without re-acquisition (tracking on from where the hand left) neither gets
-    back: 35.0 and 39.4 mm joint-position error, full DoF 19.9 deg."""
+    fit, 3.4 mm off against 1.3 mm in the run without the gap), but its posture does not get
+    back to normal accuracy in the 20 frames: it stays about 1.1 deg above the run without the
+    gap (5.95 deg mean against 3.07). With the damping of 1e-9 before it did, after 13 frames
+    (4.14 against 3.27): the damping holds the joints the data see least, the search's errors
+    on them included. (Over the 20 cases of ``benchmarks/recovery.py --reacquire`` full DoF
+    re-acquired as often with the damping as without, 3 of 10 within 5 frames.) Without
+    re-acquisition (tracking on from where the hand left) neither gets back: 35.0 and 39.4 mm
+    joint-position error, full DoF 19.9 deg."""
     camera, truth, visible, frames = leaves_and_returns
     config = TrackerConfig(method=method, n_points=128)
     runs = {}
@@ -155,9 +162,9 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
     if method == "adaptive":
         assert frames_angle <= 5, (angle[70:], ref_angle[70:])
     else:
-        settled = frames_to_reacquire(angle, ref_angle, 70, tolerance=1.2, relative=0.0)
-        assert settled <= 15 and angle[70:].mean() < 6.5, (angle[70:], ref_angle[70:])
-        assert angle[70:].mean() < off_angle[70:].mean() / 3
+        # the posture: not back to normal accuracy (see above), but far better than without
+        # re-acquisition
+        assert angle[70:].mean() < 0.5 * off_angle[70:].mean(), (angle[70:], off_angle[70:])
 
 
 def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):

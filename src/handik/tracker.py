@@ -78,15 +78,19 @@ class TrackerConfig:
         The paper's diagonal damping ``D`` of the frame-to-frame fits in the full space (the
         ``full`` method and every refinement; m^2 per rad^2, the energy being a mean over
         points, see :class:`handik.solve.ik.IKConfig`) and in a synergy subspace (per
-        coefficient of its orthonormal basis). It holds what the data barely constrain (a
-        hidden finger) near the previous frame's estimate instead of letting the few points on
-        it throw it around; a well-seen joint, with a curvature of 1e-4 to 1e-2, is hardly
-        slowed. A subspace coefficient moves several joints at once and so takes more. Chosen
-        by ``benchmarks/damping.py`` over noise seeds, with and without Kinect-like noise
-        (``docs/evaluation.md``): against the 1e-9 before, every method's mean joint-angle
-        error went down. It also keeps the normal equations well conditioned, so the fast and
-        the reference path no longer part by rounding on the benchmark. The fits from scratch
-        (the search) keep the solver's own negligible damping: they start far from the answer.
+        coefficient of its orthonormal basis, the six pose coordinates included). It is a
+        temporal prior on what the data constrain least: the curvature of a DIP joint is
+        typically below 4e-6 and of a PIP joint 2-3e-5 (fitted from the true pose, benchmark),
+        so the damping holds those near the previous frame's estimate instead of letting the
+        few points on them throw them around; MCP and abduction joints and the pose (1e-4 to
+        6e-2) are hardly slowed. A subspace coefficient moves several joints at once and so
+        takes more. Chosen by ``benchmarks/damping.py`` over noise seeds, with and without
+        Kinect-like noise (``docs/evaluation.md``): against the 1e-9 before, the mean
+        joint-angle error went down for every method in every condition checked but one (full
+        DoF on the noisy benchmark, 0.4 degrees up). It also keeps the normal equations well
+        conditioned, so the fast and the reference path no longer part by rounding on the
+        benchmark. The fits from scratch (the search) keep the solver's own negligible
+        damping: they start far from the answer.
     refine_rounds : int
         Rounds of the full-DoF refinement (``pca-refine`` and ``adaptive``).
     use_normals : bool

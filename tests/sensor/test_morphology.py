@@ -65,7 +65,7 @@ def test_bad_masks_are_refused():
         distance_transform(np.ones((4, 4), dtype=bool))
     with pytest.raises(ValueError, match="must be 2-D"):
         distance_transform(np.zeros(4, dtype=bool))
-    for function in (fill_holes, label):
+    for function in (fill_holes, label, dilate):
         with pytest.raises(ValueError, match="must be 2-D"):
             function(np.zeros(4, dtype=bool))
 

@@ -67,7 +67,8 @@ def test_fast_and_reference_paths_agree(model, space, setting):
     """Same decisions, same result: theta to 1e-9 on seeded problems (a poor start with the
     coarse-to-fine rounds, and the tracker's per-frame setting on noisy points)."""
     rng = np.random.default_rng(7)
-    config = IKConfig() if setting == "recovery" else TrackerConfig().ik_config()
+    tracking = TrackerConfig(method="full" if space == "full" else "pca")  # the damping of the space
+    config = IKConfig() if setting == "recovery" else tracking.ik_config()
     subspace = subspaces()[space]
     for _ in range(3):
         if setting == "recovery":

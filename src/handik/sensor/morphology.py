@@ -283,10 +283,13 @@ def _dilate(mask, radius, out):
 
 
 def dilate(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
-    """Binary dilation by the full 3x3 square, ``iterations`` times
+    """Binary dilation of a 2-D mask by the full 3x3 square, ``iterations`` >= 1 times
     (``scipy.ndimage.binary_dilation(mask, np.ones((3, 3)), iterations)``): one dilation by the
-    square of side ``2 iterations + 1``, the same set, since the image is a rectangle."""
+    square of side ``2 iterations + 1``, the same set, since the image is a rectangle.
+    (``iterations`` < 1 returns a copy; SciPy would dilate until nothing changes.)"""
     mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    if mask.ndim != 2:
+        raise ValueError(f"mask must be 2-D, got shape {mask.shape}")
     if iterations < 1:
         return mask.copy()
     out = np.empty_like(mask)

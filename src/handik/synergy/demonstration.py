@@ -78,12 +78,14 @@ def learn_from_recordings(
     """Track each recording (one demonstrated movement each) with the adaptive method in the
     synergies learned so far, learning ``n_correctives`` new ones from it (``handik learn``).
 
-    The refinement runs longer than in tracking (``refine_rounds``) and without tracking's
-    damping of the full space (``TrackerConfig.damping``, which holds weakly seen joints where
-    they were): it is where the new movement's information comes from while the subspace
-    cannot yet express it, so it must follow what the data show. (With the damping, the
-    pinky synergy learned in ``tests/synergy/test_demonstration.py`` came out 13.8 degrees
-    from the demonstrated direction, against 3.9 without.)"""
+    The refinement runs longer than in tracking (``refine_rounds``): it is where the new
+    movement's information comes from while the subspace cannot yet express it. Both fits
+    keep the solver's own negligible damping, not tracking's (``TrackerConfig.damping`` and
+    ``subspace_damping``, which hold weakly seen joints where they were): a demonstration must
+    be followed where the data show it. (With tracking's dampings, the synergies learned in
+    ``tests/synergy/test_demonstration.py`` came out 13.8 degrees (pinky) and 33.5 (index)
+    from the demonstrated directions, against 7.7 and 39.4 without; with the subspace's alone,
+    3.9 and 64.5.)"""
     from handik.hand.model import HandModel
     from handik.sensor.recording import Recording
     from handik.solve.ik import IKConfig
@@ -97,7 +99,8 @@ def learn_from_recordings(
         rec = Recording(path)
         config = TrackerConfig(method="adaptive", n_components=anchor.shape[1], n_correctives=n_correctives,
                                buffer_size=buffer_size, adapt_before_full=True, n_points=points,
-                               refine_rounds=refine_rounds, damping=IKConfig.damping)  # fmt: skip
+                               refine_rounds=refine_rounds, damping=IKConfig.damping,
+                               subspace_damping=IKConfig.damping)  # fmt: skip
         start = rec.ground_truth[0] if rec.ground_truth is not None else None
         if start is None:
             start = model.zero_pose()
