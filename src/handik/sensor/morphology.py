@@ -69,11 +69,10 @@ def _squared_edt(mask):
         for u in range(w):
             if g[r + 1, u] + 1 < g[r, u]:
                 g[r, u] = g[r + 1, u] + 1
-    n = w
-    f = np.empty(n)
-    d = np.empty(n)
-    v = np.empty(n, dtype=np.int64)
-    z = np.empty(n + 1)
+    f = np.empty(w)
+    d = np.empty(w)
+    v = np.empty(w, dtype=np.int64)
+    z = np.empty(w + 1)
     for r in range(h):  # rows: the lower envelope of the column distances' parabolas
         for q in range(w):
             f[q] = _FAR if g[r, q] >= far else float(g[r, q] * g[r, q])
@@ -184,7 +183,7 @@ def label(mask: np.ndarray) -> tuple[np.ndarray, int]:
     if mask.ndim != 2:
         raise ValueError(f"mask must be 2-D, got shape {mask.shape}")
     labels = np.empty(mask.shape, dtype=np.int32)
-    # at most one provisional label per pixel of a row-start or isolated run: h * w bounds it
+    # at most one provisional label per True pixel (index 0 unused)
     parent = np.empty(mask.size + 1, dtype=np.int32)
     count = _label8(mask, labels, parent)
     return labels, count
