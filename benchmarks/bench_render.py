@@ -10,10 +10,10 @@ import time
 import numpy as np
 
 from handik.hand.model import HandModel
+from handik.preprocess.segment import segment_hand
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise, render_hand
-from handik.sensor.scenarios import scenario
-from handik.sensor.segment import segment_hand
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
 
 
 def median_ms(fn, items) -> float:

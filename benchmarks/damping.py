@@ -20,9 +20,8 @@ import numpy as np
 from handik.evaluate.experiments import PAPER_METHODS, prepare_synthetic, run_method
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise
-from handik.sensor.scenarios import scenario
-from handik.tracker import default_synergy
+from handik.synthetic.render import SensorNoise
+from handik.synthetic.scenarios import scenario
 
 
 def main() -> None:
@@ -41,14 +40,13 @@ def main() -> None:
     model, camera = HandModel.default(), CameraIntrinsics.default()
     truth = scenario(args.scenario, model, args.scenario_seed).theta[:: args.step]
     noise = SensorNoise(axial_sigma_m_at_1m=0.006, dropout=0.05) if args.noisy else None
-    synergy = default_synergy()
     errors = {}  # (pair, method) -> per seed
     for seed in seeds:
         frames = prepare_synthetic(truth, model, camera, noise, n_points=64 if args.noisy else 256, seed=seed)
         for damping, subspace_damping in pairs:
             for method in methods:
                 config = replace(PAPER_METHODS[method], damping=damping, subspace_damping=subspace_damping)
-                run = run_method(method, config, frames, model, synergy.basis, synergy.mean)
+                run = run_method(method, config, frames, model)
                 errors.setdefault((damping, subspace_damping, method), []).append(run.summary.joint_error_deg)
     print(f"{args.scenario} (scenario seed {args.scenario_seed}), every {args.step}. frame, "
           f"{'noisy, 64' if args.noisy else 'default noise, 256'} points, noise seeds {args.seeds}: "

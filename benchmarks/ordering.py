@@ -23,9 +23,9 @@ from handik.hand.kinematics import capsules
 from handik.hand.layout import FINGERS, N_POSE
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.scenarios import benchmark_parts, scenario
 from handik.solve.subspace import Subspace
-from handik.tracker import default_synergy
+from handik.synergy.pca import SynergyModel
+from handik.synthetic.scenarios import benchmark_parts, scenario
 
 VISIBILITY = ((0.0, 0.005, "hidden (<0.5% of points)"), (0.005, 0.05, "glimpsed (0.5-5%)"), (0.05, 1.01, "seen (>5%)"))
 
@@ -50,12 +50,12 @@ def main() -> None:
     args = parser.parse_args()
     model, camera = HandModel.default(), CameraIntrinsics.default()
     truth = scenario(args.scenario, model).theta[:: args.step]
-    synergy = default_synergy()
+    synergy = SynergyModel.default()
     seeds = [int(s) for s in args.seeds.split(",")]
     means: dict[str, list[float]] = {}
     for n, seed in enumerate(seeds):
         frames = prepare_synthetic(truth, model, camera, n_points=args.points, seed=seed)
-        runs = run_experiment(frames, model, None, None, n_points=args.points)
+        runs = run_experiment(frames, model, n_points=args.points)
         for label, run in runs.items():
             means.setdefault(label, []).append(run.summary.joint_error_deg)
         if n > 0:
@@ -68,7 +68,7 @@ def main() -> None:
             for label, run in runs.items():
                 print(f"{label:<22}" + "".join(f"{run.joint_error_deg[a:b].mean():15.2f}" for _, a, b in parts))
             for l in (3, 6):
-                space = Subspace.from_posture_basis(synergy.basis[:, :l], synergy.mean)
+                space = Subspace.from_posture_basis(synergy.components_[:l].T, synergy.mean_)
                 error = np.degrees(np.abs(space.project(truth)[:, N_POSE:] - truth[:, N_POSE:])).mean(axis=1)
                 print(f"{f'projection pca-{l}':<22}" + "".join(f"{error[a:b].mean():15.2f}" for _, a, b in parts))
         share = finger_shares(model, frames, truth)

@@ -21,10 +21,10 @@ from dataclasses import replace
 import numba
 import numpy as np
 
-from handik.evaluate.speed import METHOD_CONFIGS, benchmark_frames
+from handik.bench.track import METHOD_CONFIGS, benchmark_frames
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.solve.ik_kernel import STAGES
+from handik.solve.lm import STAGES
 from handik.tracker import Tracker
 
 

@@ -1,4 +1,4 @@
-"""Recovery and hand size (issue 7): the figures of ``docs/recovery.md``.
+"""Recovery and hand size: the figures of ``docs/recovery.md``.
 
 Run: ``python benchmarks/recovery.py [--initialise] [--reacquire] [--scale] [--quick]`` (all
 three without a flag; ``--quick``: fewer frames and cases).
@@ -28,26 +28,26 @@ import numpy as np
 from handik.evaluate.experiments import prepare_synthetic
 from handik.evaluate.metrics import joint_angle_error_deg, keypoint_errors_mm
 from handik.evaluate.recovery import frames_to_reacquire, leave_and_return, track_prepared
-from handik.geometry.rotations import rotvec_to_matrix
+from handik.geometry.rotations import angle_between
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.scenarios import scenario
 from handik.solve.initialise import AXES_ONLY, SearchConfig, initialise
-from handik.tracker import Tracker, TrackerConfig, default_synergy
+from handik.synergy.pca import SynergyModel
+from handik.synthetic.scenarios import scenario
+from handik.tracker import Tracker, TrackerConfig
 
 SCENARIOS = ("single-finger", "spread", "thumb-touch", "natural", "occlusion")
 GAP = 30
 
 
 def rotation_error_deg(theta: np.ndarray, truth: np.ndarray) -> float:
-    R = rotvec_to_matrix(theta[3:6]).T @ rotvec_to_matrix(truth[3:6])
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+    return float(np.degrees(angle_between(theta[3:6], truth[3:6])))
 
 
 def bench_initialise(model, camera, quick: bool) -> None:
     print("\n## Fits from scratch (256 points; starting postures: database mean, flat, posture 30 frames earlier)")
     print(f"{'scenario':14s} {'starts':>12s} {'pose found':>11s} {'joint error (deg)':>18s} {'ms':>6s}")
-    mean = default_synergy().mean
+    mean = SynergyModel.default().mean_
     tracker = Tracker(model, camera, config=TrackerConfig(method="full"))
     plain = Tracker(model, camera, config=TrackerConfig(method="full", search=AXES_ONLY)).initialiser
     for name in SCENARIOS[:2] if quick else SCENARIOS:

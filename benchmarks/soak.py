@@ -15,8 +15,8 @@ import numpy as np
 
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise, render_hand
-from handik.sensor.scenarios import scenario
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
 from handik.tracker import Tracker, TrackerConfig
 
 
@@ -45,7 +45,7 @@ def main() -> None:
     for i in range(args.frames):
         depth = SensorNoise().apply(render_hand(model, truth[i % len(truth)], camera), camera, rng)
         result = tracker.process(depth)
-        statuses[result.status] = statuses.get(result.status, 0) + 1
+        statuses[str(result.status)] = statuses.get(str(result.status), 0) + 1
         nans += int(not np.all(np.isfinite(result.theta)))
         if i in (0, 99) or (i + 1) % 1000 == 0:
             print(f"{i + 1:7d} {rss_mb():8.1f} {time.perf_counter() - start:7.0f}", flush=True)

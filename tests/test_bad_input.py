@@ -1,5 +1,5 @@
 """Property-based checks: corrupted files and frames give a clear error or a skipped frame,
-never a crash or a hang (issue 7)."""
+never a crash or a hang."""
 
 import json
 
@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from handik.io.theta_csv import read_theta_csv
+from handik.io.pose_csv import read_theta_csv
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import read_depth_png, write_depth_png
 from handik.tracker import Tracker, TrackerConfig

@@ -8,10 +8,12 @@ from handik.evaluate.metrics import joint_angle_error_deg, keypoint_errors_mm
 from handik.evaluate.recovery import frames_to_reacquire, leave_and_return, track_prepared
 from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise, render_hand
-from handik.sensor.scenarios import scenario
 from handik.solve.ik import IKConfig
-from handik.tracker import METHODS, Tracker, TrackerConfig, default_synergy, track_frames
+from handik.solve.initialise import SearchConfig
+from handik.synergy.pca import SynergyModel
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
+from handik.tracker import BACKENDS, METHODS, Status, Tracker, TrackerConfig
 
 
 @pytest.fixture(scope="module")
@@ -52,21 +54,21 @@ def test_no_hand_keeps_the_last_estimate(model, sequence):
 
 def test_adaptive_tracker_feeds_its_model(model, sequence):
     camera, truth, depth = sequence
-    config = TrackerConfig(method="adaptive", buffer_size=5, adapt_before_full=True, s_min=0.0)
+    config = TrackerConfig(method="adaptive", buffer_size=5, adapt_before_full=True, s_min_rad=0.0)
     tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
     results = [tracker.process(d) for d in depth[:12]]
     assert sum(r.adapted for r in results) == 12
     assert tracker.adaptive.n_active_ == 3
     space = tracker.subspace()
     assert space.dim == 6 + 3 + 3
-    P = tracker.adaptive.anchor_
-    C = tracker.adaptive.correctives_
+    P = tracker.adaptive.anchor_.components_.T
+    C = tracker.adaptive.components_.T
     np.testing.assert_allclose(P.T @ C, 0.0, atol=1e-10)
 
 
 def test_default_synergy_and_config_checks(model):
-    synergy = default_synergy()
-    assert synergy.basis.shape == (20, 20)
+    synergy = SynergyModel.default()
+    assert synergy.components_.shape == (20, 20) and synergy is SynergyModel.default()  # computed once
     with pytest.raises(ValueError, match="method must be one of"):
         TrackerConfig(method="magic")
     with pytest.raises(ValueError, match=r"n_correctives must be in 1\.\.17"):
@@ -89,6 +91,7 @@ def test_default_synergy_and_config_checks(model):
         assert (tracker.solver.config.damping, tracker.refiner.config.damping) == (tracking, 2e-5)
 
 
+@pytest.mark.slow
 def test_hand_leaving_the_view_and_coming_back(model, sequence):
     """No-hand frames keep the estimate; the first frame back is fitted by the search (status
     "reinitialised"), later ones are tracked; with re-initialisation of lost frames on and every
@@ -127,19 +130,14 @@ def _errors(model, results, truth):
 
 @pytest.mark.parametrize("method", ["adaptive", "full"])
 def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, method):
-    """Issue 7: the hand leaves the view for 30 frames and comes back elsewhere. The tracker
-    reports no-hand, then re-acquires: "normal accuracy" is the error on the same frames of a
-    run that saw the motion without the gap, within max(1 deg, 10%) in joint angles and
-    max(2 mm, 10%) in joint positions from then on. Measured: adaptive (the default) within
-    1 and 0 frames. Full DoF within 1 frame in joint positions (the first is the search's own
-    fit, 3.4 mm off against 1.3 mm in the run without the gap), but its posture does not get
-    back to normal accuracy in the 20 frames: it stays about 1.1 deg above the run without the
-    gap (5.95 deg mean against 3.07). With the damping of 1e-9 before it did, after 13 frames
-    (4.14 against 3.27): the damping holds the joints the data see least, the search's errors
-    on them included. (Over the 20 cases of ``benchmarks/recovery.py --reacquire`` full DoF
-    re-acquired as often with the damping as without, 3 of 10 within 5 frames.) Without
-    re-acquisition (tracking on from where the hand left) neither gets back: 35.0 and 39.4 mm
-    joint-position error, full DoF 19.9 deg."""
+    """The hand leaves the view for 30 frames and comes back elsewhere. The tracker reports
+    no-hand, then re-acquires: back at "normal accuracy" (the error on the same frames of a run
+    that saw the motion without the gap, within max(1 deg, 10%) in joint angles and max(2 mm,
+    10%) in joint positions from then on) within 5 frames, the definition of re-acquired in
+    ``docs/recovery.md``. Full DoF's posture does not get back to normal accuracy (it stays
+    about 1 deg above the run without the gap, ``docs/recovery.md``), so for it the promise
+    checked is a posture far better than without re-acquisition. Without re-acquisition
+    (tracking on from where the hand left) neither gets back."""
     camera, truth, visible, frames = leaves_and_returns
     config = TrackerConfig(method=method, n_points=128)
     runs = {}
@@ -156,7 +154,7 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
     off_angle, off_position = _errors(model, runs["off"], truth)
     frames_angle = frames_to_reacquire(angle, ref_angle, 70, tolerance=1.0)
     frames_position = frames_to_reacquire(position, ref_position, 70, tolerance=2.0)
-    assert frames_position <= (1 if method == "full" else 0), (position[70:], ref_position[70:])
+    assert frames_position <= 5, (position[70:], ref_position[70:])
     assert frames_to_reacquire(off_position, ref_position, 70, tolerance=2.0) is None
     assert off_position[70:].mean() > 30.0
     if method == "adaptive":
@@ -169,13 +167,13 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
 
 def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):
     camera, truth, visible, frames = leaves_and_returns
-    config = TrackerConfig(method="adaptive", n_points=128, buffer_size=5, adapt_before_full=True, s_min=0.0)
+    config = TrackerConfig(method="adaptive", n_points=128, buffer_size=5, adapt_before_full=True, s_min_rad=0.0)
     tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
-    anchor = tracker.adaptive.anchor_.copy()
+    anchor = tracker.adaptive.anchor_.components_.copy()
     results = track_prepared(tracker, frames, visible)
-    assert tracker.adaptive.n_samples_seen_ == sum(r.status == "ok" for r in results) == 59
+    assert tracker.adaptive.n_samples_seen_ == sum(r.status == Status.OK for r in results) == 59
     assert not results[70].adapted and results[71].adapted
-    np.testing.assert_array_equal(tracker.adaptive.anchor_, anchor)
+    np.testing.assert_array_equal(tracker.adaptive.anchor_.components_, anchor)
 
 
 def test_implausible_jumps_count_as_lost(model, sequence):
@@ -199,16 +197,30 @@ def test_implausible_jumps_count_as_lost(model, sequence):
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_fast_and_reference_paths_track_alike(model, sequence, method):
-    """The whole pipeline (segmentation, IK, refinement, adaptation) on both paths: the same
+def test_fast_and_reference_backends_track_alike(model, sequence, method):
+    """The whole pipeline (segmentation, IK, refinement, adaptation) on both backends: the same
     theta to 1e-9 over ten frames."""
     camera, truth, depth = sequence
     config = TrackerConfig(method=method, n_points=128, n_correctives=3, buffer_size=4)
     runs = {}
-    for path in ("fast", "reference"):
-        tracker = Tracker(model, camera, config=replace(config, path=path), initial_theta=truth[0])
-        runs[path] = np.array([tracker.process(d).theta for d in depth[:10]])
+    for name, backend in BACKENDS.items():
+        tracker = Tracker(model, camera, config=config, initial_theta=truth[0], backend=backend)
+        runs[name] = np.array([r.theta for r in tracker.track(depth[:10])])
     np.testing.assert_allclose(runs["fast"], runs["reference"], rtol=0, atol=1e-9)
+
+
+def test_fast_and_reference_backends_start_alike(model, sequence):
+    """A first frame fitted from scratch (the search, matching with the view rule's normals) on
+    both backends: the same theta to 1e-9 (four starts, the principal-axis frames, to keep the
+    reference backend quick)."""
+    camera, _, depth = sequence
+    config = TrackerConfig(method="full", n_points=128, search=SearchConfig(shifts_m=(0.0,), rolls_deg=(0.0,),
+                                                                            pitches_deg=(0.0,), keep=4))  # fmt: skip
+    fits = {name: Tracker(model, camera, config=config, backend=b).process(depth[0]) for name, b in BACKENDS.items()}
+    assert fits["fast"].status == fits["reference"].status == Status.INITIALISED
+    np.testing.assert_allclose(fits["fast"].theta, fits["reference"].theta, rtol=0, atol=1e-9)
+    with pytest.raises(ValueError, match=r"backend must be handik\.tracker\.FAST or REFERENCE"):
+        Tracker(model, camera, backend="fast")
 
 
 def test_two_threads_give_the_same_results_as_one(model, sequence):
@@ -216,10 +228,10 @@ def test_two_threads_give_the_same_results_as_one(model, sequence):
     out = {}
     for threads in (1, 2):
         tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
-        out[threads] = [r.theta for r in track_frames(tracker, depth[:8], threads=threads)]
+        out[threads] = [r.theta for r in tracker.track(depth[:8], threads=threads)]
     np.testing.assert_array_equal(np.array(out[1]), np.array(out[2]))
     with pytest.raises(ValueError, match="threads must be 1 or 2"):
-        list(track_frames(tracker, depth[:1], threads=3))
+        list(tracker.track(depth[:1], threads=3))
 
 
 @pytest.fixture(scope="module")
@@ -233,11 +245,11 @@ def two_hand_sizes(model):
 
 @pytest.mark.parametrize("method", ["full", "adaptive"])
 def test_hand_scale_calibration(model, two_hand_sizes, method):
-    """Issue 7: a hand 15% larger than the default, tracked with the default model and
-    calibrated on the first 10 frames: the joint-angle error of the frames after calibration is
-    within 10% of the default-size case. Measured (frames 10-39): full 2.14 deg at the default
-    size, 6.83 uncalibrated, 2.25 calibrated (scale 1.149); adaptive 4.28, 3.22 and 4.29 (1.150).
-    The default-size hand calibrates to 1.000 with the same error."""
+    """A hand 15% larger than the default, tracked with the default model and calibrated on the
+    first 10 frames, and a default-size hand calibrated the same way: the scale within 0.005 of
+    the truth and the joint-angle error of the frames after calibration within 10% of the
+    default-size case tracked at its true size (what the calibration promises,
+    ``docs/recovery.md``). Uncalibrated, full DoF tracks the large hand far worse."""
     camera, truth, frames = two_hand_sizes
     errors, trackers, results = {}, {}, {}
     for key, scale, calibrate in (
@@ -248,11 +260,11 @@ def test_hand_scale_calibration(model, two_hand_sizes, method):
     ):
         config = TrackerConfig(method=method, n_points=128, calibrate_frames=calibrate)
         trackers[key] = tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
-        anchor = None if tracker.adaptive is None else tracker.adaptive.anchor_.copy()
+        anchor = None if tracker.adaptive is None else tracker.adaptive.anchor_.components_.copy()
         results[key] = track_prepared(tracker, frames[scale])
         errors[key] = joint_angle_error_deg(np.array([r.theta for r in results[key]]), truth)[10:].mean()
         if anchor is not None:
-            np.testing.assert_array_equal(tracker.adaptive.anchor_, anchor)
+            np.testing.assert_array_equal(tracker.adaptive.anchor_.components_, anchor)
     for key, scale in (("default calib", 1.0), ("large calib", 1.15)):
         tracker = trackers[key]
         assert abs(tracker.calibration.scale - scale) < 0.005, tracker.calibration.scale
@@ -260,7 +272,7 @@ def test_hand_scale_calibration(model, two_hand_sizes, method):
         assert results[key][9].reason == f"hand scale calibrated to {tracker.calibration.scale:.3f} on 10 frames"
         assert "calibrate" in results[key][9].timings_ms and {r.status for r in results[key]} == {"ok"}
     assert errors["large calib"] <= 1.1 * errors["default"], errors
-    assert errors["default calib"] <= 1.02 * errors["default"], errors
+    assert errors["default calib"] <= 1.1 * errors["default"], errors
     if method == "full":
         assert errors["large"] > 3.0 * errors["default"], errors
 

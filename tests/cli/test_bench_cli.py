@@ -1,11 +1,13 @@
 import json
 
+import pytest
 from click.testing import CliRunner
 
 from handik.cli.bench import bench
 from handik.synergy.eigen import BACKENDS
 
 
+@pytest.mark.slow
 def test_bench_pca_json_has_every_backend_and_size():
     result = CliRunner().invoke(bench, ["pca", "--json", "--repeats", "3", "--sizes", "20,50"])
     assert result.exit_code == 0, result.output
@@ -25,19 +27,21 @@ def test_bench_pca_table_and_bad_sizes():
     assert bad.exit_code == 2 and "expected comma-separated integers" in bad.output
 
 
+@pytest.mark.slow
 def test_bench_track_json_has_the_documented_keys():
     args = ["track", "--json", "--methods", "adaptive,full", "--k", "64", "--resolutions", "160x120",
             "--frames", "3", "--warmup", "1", "--threads", "1"]  # fmt: skip
     result = CliRunner().invoke(bench, args)
     assert result.exit_code == 0, result.output
     rows = json.loads(result.output)
-    assert [(r["method"], r["path"]) for r in rows] == [
+    assert [(r["method"], r["backend"]) for r in rows] == [
         ("adaptive", "fast"), ("adaptive", "reference"), ("full", "fast"), ("full", "reference")
     ]  # fmt: skip
     for r in rows:
-        assert {"fps", "ms_per_stage", "k", "method", "resolution", "path"} <= set(r)
+        assert {"fps", "ms_per_stage", "k", "method", "resolution", "backend"} <= set(r)
         assert r["k"] == 64 and r["resolution"] == "160x120" and r["fps"] > 0 and r["frames"] == 3
-        assert {"preprocess", "track", "refine", "adapt", "correspondences", "energy"} <= set(r["ms_per_stage"])
+        stages = {"preprocess", "track", "refine", "adapt", "correspondences", "normal_equations", "solve", "energy"}
+        assert stages == set(r["ms_per_stage"])
     fast, reference = rows[0], rows[1]
     assert (
         fast["joint_error_deg"] == reference["joint_error_deg"]
@@ -47,11 +51,13 @@ def test_bench_track_json_has_the_documented_keys():
 
 def test_bench_track_table_and_bad_options():
     args = ["track", "--methods", "pca", "--k", "64", "--resolutions", "160x120", "--frames", "2", "--warmup", "0",
-            "--paths", "fast"]  # fmt: skip
+            "--backends", "fast"]  # fmt: skip
     result = CliRunner().invoke(bench, args)
     assert result.exit_code == 0, result.output
     assert "pca" in result.output and "fps" in result.output
-    for option, value, message in (("--methods", "sparse", "unknown method"), ("--resolutions", "big", "WIDTHxHEIGHT"),
-                                   ("--paths", "gpu", "fast and/or reference"), ("--k", "x", "integers")):  # fmt: skip
+    assert "correspondences normal_equations" in result.output  # whole names in the header
+    bad_options = (("--methods", "sparse", "unknown method"), ("--resolutions", "big", "WIDTHxHEIGHT"),
+                   ("--backends", "gpu", "fast and/or reference"), ("--k", "x", "integers"))  # fmt: skip
+    for option, value, message in bad_options:
         bad = CliRunner().invoke(bench, ["track", option, value])
         assert bad.exit_code == 2 and message in bad.output, bad.output

@@ -6,9 +6,9 @@ from click.testing import CliRunner
 
 from handik.cli import main as main_module
 from handik.cli.postures import parse_column_map, postures
+from handik.io.pose_csv import write_pose_csv
 from handik.synergy.corpus import default_postures
 from handik.synergy.pca import SynergyModel
-from handik.synergy.postures import write_csv
 
 FINGERFIST = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "postures" / "fingerfist.txt"
 
@@ -26,14 +26,15 @@ def test_info_default_prints_the_spectrum_and_errors():
     rows = _table(result.output)
     assert [row[0] for row in rows] == ["1", "2", "3", "4", "5", "6"]
     model = SynergyModel.fit(default_postures())
-    assert rows[0][1:3] == [f"{100 * model.explained_variance_ratio[0]:.2f}"] * 2
-    assert rows[4][2] == f"{100 * model.cumulative_variance_ratio[4]:.2f}"
+    assert rows[0][1:3] == [f"{100 * model.explained_variance_ratio_[0]:.2f}"] * 2
+    assert rows[4][2] == f"{100 * model.cumulative_variance_ratio_[4]:.2f}"
     assert "Principal angles" not in result.output
 
 
 def test_info_compares_a_file_with_the_default(tmp_path):
     path = tmp_path / "p.csv"
-    write_csv(path, default_postures(seed=5)[:2000])  # another draw of the same generator
+    drawn = default_postures(seed=5)[:2000]
+    write_pose_csv(path, np.hstack([np.zeros((len(drawn), 6)), drawn]))  # another draw of the same generator
     result = CliRunner().invoke(postures, ["info", str(path), "--max-components", "3"])
     assert result.exit_code == 0, result.output
     rows = _table(result.output)
@@ -48,8 +49,8 @@ def test_build_writes_a_loadable_model(tmp_path):
     result = CliRunner().invoke(postures, ["build", "default", "--components", "3", "--out", str(out)])
     assert result.exit_code == 0, result.output
     model = SynergyModel.load(out)
-    assert model.n_components == 3 and model.source == "default" and model.n_samples == 6000
-    assert f"explaining {100 * model.cumulative_variance_ratio[2]:.2f} % of the variance" in result.output
+    assert model.n_components_ == 3 and model.source == "default" and model.n_samples_ == 6000
+    assert f"explaining {100 * model.cumulative_variance_ratio_[2]:.2f} % of the variance" in result.output
 
 
 def test_glove_column_map_and_its_errors(tmp_path):

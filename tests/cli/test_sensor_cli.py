@@ -1,16 +1,17 @@
 import numpy as np
+import pytest
 
 from handik.cli.main import main
-from handik.io.theta_csv import write_theta_csv
+from handik.io.pose_csv import write_pose_csv
 from handik.sensor.recording import Recording
-from handik.sensor.scenarios import scenario
+from handik.synthetic.scenarios import scenario
 
 
 def test_synth_scenario_and_csv(tmp_path, capsys, model):
     assert main(["synth", "--list"]) == 0
     assert "benchmark" in capsys.readouterr().out
     theta = scenario("fast", model).theta[:5]
-    write_theta_csv(tmp_path / "gt.csv", theta)
+    write_pose_csv(tmp_path / "gt.csv", theta)
     assert (
         main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec"), "--width", "160", "--height", "120"])
         == 0
@@ -31,6 +32,7 @@ def test_synth_errors(tmp_path, capsys):
     assert main(["synth", "--scenario", "nope", "--out", str(tmp_path / "x")]) == 2
 
 
+@pytest.mark.slow
 def test_segment_writes_overlays(tmp_path, capsys):
     assert main(["synth", "--scenario", "fast", "--out", str(tmp_path / "rec"), "--noise", "none"]) == 0
     capsys.readouterr()
@@ -43,7 +45,7 @@ def test_segment_writes_overlays(tmp_path, capsys):
 def test_segment_fit_prints_the_fit_and_draws_the_model(tmp_path, capsys, model):
     """--fit: each frame fitted from scratch; the mean point distance per frame, and the
     fitted hand's outline (green) in the overlay."""
-    write_theta_csv(tmp_path / "gt.csv", scenario("spread", model).theta[[0, 40]])
+    write_pose_csv(tmp_path / "gt.csv", scenario("spread", model).theta[[0, 40]])
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     capsys.readouterr()
     assert main(["segment", str(tmp_path / "rec"), "--fit", "--points", "200", "--out", str(tmp_path / "ov")]) == 0

@@ -9,10 +9,11 @@ import pytest
 from handik.cli.main import main
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
-from handik.sensor.render import SensorNoise
-from handik.sensor.scenarios import scenario
 from handik.sensor.sources import FolderSource, write_npz
-from handik.sensor.synth import synthesize
+from handik.synthetic.render import SensorNoise
+from handik.synthetic.scenarios import scenario
+from handik.synthetic.synth import synthesize
+from handik.tracker import TrackerConfig
 
 FRAMES = 5
 TRACK = ["--method", "full", "--points", "64", "--no-reinitialise"]
@@ -122,7 +123,8 @@ def test_fps_line_rewrites_itself_on_stderr(capsys):
 
 
 def test_realsense_recording_tracks_like_the_folder(folder, folder_csv, tmp_path):
-    from handik.sensor.realsense import RealSenseUnavailable, recorder_suffix, write_realsense_recording
+    from handik.sensor.realsense import RealSenseUnavailable, recorder_suffix
+    from handik.sensor.realsense_writer import write_realsense_recording
 
     try:
         suffix = recorder_suffix()
@@ -211,7 +213,7 @@ def test_outputs_follow_the_tracked_hand_size(folder, tmp_path, model):
 
 
 def test_a_sink_that_fails_to_close_does_not_leak_the_others(folder, tmp_path):
-    from handik.evaluate.tracking import track_source
+    from handik.run.track import track_source
 
     closed = []
 
@@ -219,7 +221,7 @@ def test_a_sink_that_fails_to_close_does_not_leak_the_others(folder, tmp_path):
         def __init__(self, name, fail):
             self.name, self.fail = name, fail
 
-        def write(self, frame, result, keypoints, points):
+        def write(self, frame, result, keypoints):
             pass
 
         def close(self):
@@ -228,7 +230,8 @@ def test_a_sink_that_fails_to_close_does_not_leak_the_others(folder, tmp_path):
                 raise OSError(f"{self.name}: disk full")
 
     with pytest.raises(OSError, match="first: disk full"):
-        track_source(folder, tmp_path / "r.csv", "full", points=64, sinks=[Sink("first", True), Sink("second", False)])
+        config = TrackerConfig(method="full", n_points=64)
+        track_source(folder, tmp_path / "r.csv", config, sinks=[Sink("first", True), Sink("second", False)])
     assert closed == ["first", "second"]
 
 

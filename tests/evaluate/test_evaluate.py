@@ -7,10 +7,11 @@ from handik.cli.main import main
 from handik.evaluate.experiments import PAPER_METHODS, prepare_synthetic, run_experiment
 from handik.evaluate.metrics import joint_angle_error_deg, keypoint_errors_mm, summarise
 from handik.evaluate.report import write_report
-from handik.hand.keypoints import KEYPOINT_NAMES, keypoints
+from handik.hand.keypoints import keypoints
+from handik.hand.layout import KEYPOINT_NAMES
 from handik.io.results import FRAME_COLUMNS
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.scenarios import scenario
+from handik.synthetic.scenarios import scenario
 
 
 def test_keypoints_follow_the_joints(model):
@@ -44,7 +45,7 @@ def test_metrics_literal_values(model):
 def small_runs(model):
     truth = scenario("fast", model).theta[::4]
     frames = prepare_synthetic(truth, model, CameraIntrinsics.default(), seed=0)
-    return frames, run_experiment(frames, model, None, None)
+    return frames, run_experiment(frames, model)
 
 
 def test_every_paper_method_runs_and_reports(model, small_runs, tmp_path):
@@ -65,9 +66,9 @@ def test_every_paper_method_runs_and_reports(model, small_runs, tmp_path):
 def test_track_cli_matches_the_in_memory_evaluation(model, small_runs, tmp_path, capsys):
     """A recording written by handik synth and tracked by handik track gives the same errors."""
     frames, runs = small_runs
-    from handik.io.theta_csv import write_theta_csv
+    from handik.io.pose_csv import write_pose_csv
 
-    write_theta_csv(tmp_path / "gt.csv", frames.truth)
+    write_pose_csv(tmp_path / "gt.csv", frames.truth)
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     for method, label in (("full", "full"), ("adaptive", "adaptive-3+3")):
         out = tmp_path / f"{method}.csv"
@@ -95,32 +96,31 @@ def test_evaluate_a_recording_gives_the_in_memory_errors(model, small_runs, tmp_
     the recording's own frames), and a broken frame is only one frame less."""
     frames, _ = small_runs
     from handik.evaluate.experiments import prepare_recording
-    from handik.io.theta_csv import write_theta_csv
+    from handik.io.pose_csv import write_pose_csv
     from handik.sensor.recording import Recording
 
-    write_theta_csv(tmp_path / "gt.csv", frames.truth)
+    write_pose_csv(tmp_path / "gt.csv", frames.truth)
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     capsys.readouterr()
     assert main(["evaluate", str(tmp_path / "rec"), "--ground-truth", str(tmp_path / "gt.csv"), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     rec = Recording(tmp_path / "rec")
-    expected = run_experiment(prepare_recording(rec, frames.truth), model, None, None)
+    expected = run_experiment(prepare_recording(rec, frames.truth), model)
     for label, run in expected.items():
         assert data[label]["joint_error_deg"] == pytest.approx(run.summary.joint_error_deg, rel=1e-9)
     (rec.depth_files[3]).write_bytes(b"not a png")
     prepared = prepare_recording(Recording(tmp_path / "rec"), frames.truth)
-    assert (
-        prepared.status[3].startswith("skipped:") and sum(s == "ok" for s in prepared.status) == len(frames.truth) - 1
-    )
+    reasons = [s.reason for s in prepared.segmentations]
+    assert reasons[3].startswith("skipped:") and reasons.count("") == len(frames.truth) - 1
     assert main(["evaluate", str(tmp_path / "rec"), "--json"]) == 0  # its own ground_truth.csv
     assert main(["evaluate", "--ground-truth", str(tmp_path / "gt.csv")]) == 2
 
 
 def test_track_skips_a_broken_frame_and_keeps_the_others(model, tmp_path, capsys):
     truth = scenario("fast", model).theta[:6]
-    from handik.io.theta_csv import write_theta_csv
+    from handik.io.pose_csv import write_pose_csv
 
-    write_theta_csv(tmp_path / "gt.csv", truth)
+    write_pose_csv(tmp_path / "gt.csv", truth)
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     (tmp_path / "rec" / "000003.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
     capsys.readouterr()
@@ -141,10 +141,10 @@ def test_track_skips_a_broken_frame_and_keeps_the_others(model, tmp_path, capsys
 def test_track_writes_keypoints_and_streams_udp(model, tmp_path, capsys):
     import socket
 
-    from handik.io.theta_csv import write_theta_csv
+    from handik.io.pose_csv import write_pose_csv
 
     truth = scenario("fast", model).theta[:4]
-    write_theta_csv(tmp_path / "gt.csv", truth)
+    write_pose_csv(tmp_path / "gt.csv", truth)
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     receiver.bind(("127.0.0.1", 0))
@@ -156,7 +156,7 @@ def test_track_writes_keypoints_and_streams_udp(model, tmp_path, capsys):
     messages = [json.loads(receiver.recv(65536)) for _ in range(4)]
     receiver.close()
     assert [m["frame"] for m in messages] == [0, 1, 2, 3]
-    from handik.io.theta_csv import read_theta_csv
+    from handik.io.pose_csv import read_theta_csv
 
     _, theta = read_theta_csv(out)
     rows = [line.split(",") for line in kp.read_text().splitlines()]
@@ -168,6 +168,7 @@ def test_track_writes_keypoints_and_streams_udp(model, tmp_path, capsys):
         np.testing.assert_allclose(messages[i]["theta"], theta[i], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_a_valid_csv_of_every_finished_frame(model, tmp_path):
     import os
     import signal
@@ -175,9 +176,9 @@ def test_a_killed_run_leaves_a_valid_csv_of_every_finished_frame(model, tmp_path
     import sys
     import time
 
-    from handik.io.theta_csv import read_theta_csv, write_theta_csv
+    from handik.io.pose_csv import read_theta_csv, write_pose_csv
 
-    write_theta_csv(tmp_path / "gt.csv", scenario("benchmark", model).theta[:200])
+    write_pose_csv(tmp_path / "gt.csv", scenario("benchmark", model).theta[:200])
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     out = tmp_path / "r.csv"
     proc = subprocess.Popen(

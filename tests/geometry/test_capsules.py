@@ -34,6 +34,7 @@ def test_kernel_equals_numpy_reference_on_10000_points(hand_capsules):
     np.testing.assert_allclose(signed_distances(queries, starts, ends, radii), d2, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_reference_agrees_with_brute_force_surface_sampling(hand_capsules):
     """Outside the union, the distance is that to the nearest of many union-surface samples."""
     starts, ends, radii = hand_capsules
@@ -127,6 +128,7 @@ def test_surface_samples_are_area_uniform():
     np.testing.assert_allclose(np.bincount(seg) / 40_000, share, atol=0.01)
 
 
+@pytest.mark.slow
 def test_segment_distances_against_brute_force():
     rng = np.random.default_rng(8)
     p0, p1, q0, q1 = rng.normal(size=(4, 200, 3))

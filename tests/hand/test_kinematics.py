@@ -4,9 +4,9 @@ import pytest
 from handik.hand.kinematics import (
     capsules,
     forward_kinematics,
-    forward_kinematics_reference,
     joint_positions,
     kinematics,
+    kinematics_reference,
 )
 
 
@@ -24,10 +24,10 @@ def test_batched_fk_equals_a_loop_of_single_calls(model, random_thetas, batch):
 def test_kernel_equals_the_numpy_reference(model, random_thetas):
     thetas = random_thetas(50)
     np.testing.assert_allclose(
-        forward_kinematics(model, thetas), forward_kinematics_reference(model, thetas), atol=1e-14
+        forward_kinematics(model, thetas), kinematics_reference(model, thetas).frames, atol=1e-14
     )
     np.testing.assert_allclose(
-        forward_kinematics(model, thetas[0]), forward_kinematics_reference(model, thetas[0]), atol=1e-14
+        forward_kinematics(model, thetas[0]), kinematics_reference(model, thetas[0]).frames, atol=1e-14
     )
 
 

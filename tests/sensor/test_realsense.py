@@ -1,5 +1,5 @@
 """The RealSense path without hardware: frames written through librealsense's software device and
-recorder, played back through the RealSense source (issue 8).
+recorder, played back through the RealSense source.
 
 Skipped, with the reason, where pyrealsense2 or the system libusb it loads is missing.
 """
@@ -19,20 +19,17 @@ try:
 except RealSenseUnavailable as exc:
     pytest.skip(str(exc), allow_module_level=True)
 
-from handik.evaluate.tracking import track_source
+from handik.run.track import track_source
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.realsense import (
-    RealSenseCamera,
-    RealSensePlayback,
-    count_depth_frames,
-    recorder_suffix,
-    write_realsense_recording,
-)
+from handik.sensor.realsense import RealSenseCamera, RealSensePlayback, recorder_suffix
+from handik.sensor.realsense_writer import write_realsense_recording
 from handik.sensor.recording import Recording
-from handik.sensor.render import SensorNoise
-from handik.sensor.scenarios import scenario
+from handik.sensor.rosbag import count_depth_frames
 from handik.sensor.sources import open_source
-from handik.sensor.synth import synthesize
+from handik.synthetic.render import SensorNoise
+from handik.synthetic.scenarios import scenario
+from handik.synthetic.synth import synthesize
+from handik.tracker import TrackerConfig
 
 DATA = Path(__file__).parent / "data"
 FRAMES = 6
@@ -66,10 +63,10 @@ def test_playback_gives_the_recorded_frames_bit_for_bit(recorded):
 
 @pytest.mark.parametrize("method", ["full", "adaptive"])
 def test_playback_tracks_like_the_folder(recorded, tmp_path, method):
-    """The issue's acceptance test: the same frames through the RealSense path and from the
-    folder give the same per-frame estimates and errors."""
+    """The same frames through the RealSense input and from the folder give the same per-frame
+    estimates and errors."""
     rec, _, bag = recorded
-    options = dict(method=method, points=64, reinitialise=False)
+    options = dict(config=TrackerConfig(method=method, n_points=64, reinitialise=False))
     folder_run = track_source(rec.path, tmp_path / "folder.csv", **options)
     bag_run = track_source(bag, tmp_path / "bag.csv", ground_truth=rec.ground_truth, **options)
     theta_folder = np.array([r.theta for r in folder_run.results])
@@ -153,13 +150,14 @@ def test_live_camera_path_through_a_real_time_playback(recorded, tmp_path):
     frames = []
 
     class Keep:  # a sink that keeps the frames it sees
-        def write(self, frame, result, keypoints, points):
+        def write(self, frame, result, keypoints):
             frames.append(frame)
 
         def close(self):
             pass
 
-    run = track_source(camera, tmp_path / "live.csv", method="full", points=64, max_frames=3, sinks=[Keep()])
+    config = TrackerConfig(method="full", n_points=64)
+    run = track_source(camera, tmp_path / "live.csv", config, max_frames=3, sinks=[Keep()])
     camera.close()
     assert len(run.results) == 3 and run.summary()["source"] == "realsense-camera"
     assert len((tmp_path / "live.csv").read_text().splitlines()) == 4

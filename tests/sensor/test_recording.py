@@ -3,9 +3,9 @@ import pytest
 
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording, natural_key, read_depth_png, write_depth_png, write_recording
-from handik.sensor.render import SensorNoise
-from handik.sensor.scenarios import scenario
-from handik.sensor.synth import render_sequence, synthesize
+from handik.synthetic.render import SensorNoise
+from handik.synthetic.scenarios import scenario
+from handik.synthetic.synth import render_sequence, synthesize
 
 
 def test_synth_round_trip(model, tmp_path):

@@ -9,10 +9,10 @@ import pytest
 
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
-from handik.sensor.render import SensorNoise
-from handik.sensor.scenarios import scenario
 from handik.sensor.sources import FolderSource, NpzSource, open_source, write_npz
-from handik.sensor.synth import synthesize
+from handik.synthetic.render import SensorNoise
+from handik.synthetic.scenarios import scenario
+from handik.synthetic.synth import synthesize
 
 
 @pytest.fixture(scope="module")
@@ -156,10 +156,10 @@ def test_open_source_errors(tmp_path, folder):
 
 
 def test_ground_truth_csv_replaces_the_folders_own(folder, tmp_path):
-    from handik.io.theta_csv import write_theta_csv
+    from handik.io.pose_csv import write_pose_csv
 
     other = np.tile(np.linspace(0, 1, 26), (4, 1))
-    write_theta_csv(tmp_path / "gt.csv", other)
+    write_pose_csv(tmp_path / "gt.csv", other)
     np.testing.assert_array_equal(open_source(folder, ground_truth=tmp_path / "gt.csv").ground_truth, other)
 
 
@@ -189,7 +189,7 @@ def test_realsense_url_errors(url, message):
 
 def test_importing_handik_does_not_import_pyrealsense2():
     code = (
-        "import sys, handik, handik.sensor.sources, handik.sensor.realsense, handik.evaluate.tracking, "
+        "import sys, handik, handik.sensor.sources, handik.sensor.realsense, handik.run.track, "
         "handik.cli.track, handik.cli.main; assert 'pyrealsense2' not in sys.modules, 'imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

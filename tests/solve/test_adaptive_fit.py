@@ -1,4 +1,4 @@
-"""Issue 5: a posture outside the anchor space is fitted much better after adaptation."""
+"""A posture outside the anchor space is fitted much better after adaptation (paper section 5)."""
 
 import numpy as np
 
@@ -7,12 +7,12 @@ from handik.hand.kinematics import capsules
 from handik.solve.ik import IKSolver
 from handik.solve.subspace import Subspace
 from handik.synergy.adaptive import AdaptiveSynergy
-from handik.tracker import default_synergy
+from handik.synergy.pca import SynergyModel
 
 
 def test_adaptive_subspace_fits_what_the_anchor_cannot(model):
-    synergy = default_synergy().truncated(3)
-    P, mu = synergy.basis, synergy.mean
+    synergy = SynergyModel.default().truncated(3)
+    P, mu = synergy.components_.T, synergy.mean_
     # a movement the anchor does not contain: the ring finger bending on its own
     ring = np.zeros(20)
     ring[13:16] = [0.8, 1.0, 0.6]
@@ -21,7 +21,7 @@ def test_adaptive_subspace_fits_what_the_anchor_cannot(model):
     rng = np.random.default_rng(0)
     amounts = rng.uniform(0.3, 1.2, size=400)
     postures = mu + amounts[:, None] * outside + 0.01 * rng.normal(size=(400, 20))
-    adaptive = AdaptiveSynergy(P, mu, n_correctives=3, buffer_size=250).fit(postures)
+    adaptive = AdaptiveSynergy(synergy, n_correctives=3, buffer_size=250).fit(postures)
     assert adaptive.n_active_ == 3
 
     truth = model.zero_pose()
@@ -31,7 +31,7 @@ def test_adaptive_subspace_fits_what_the_anchor_cannot(model):
     start[6:] = mu
     solver = IKSolver(model)
     pca = solver.solve(targets, start, normals, subspace=Subspace.from_posture_basis(P, mu))
-    C = adaptive.correctives_[:, : adaptive.n_active_]
+    C = adaptive.components_[: adaptive.n_active_].T
     adapted = solver.solve(targets, start, normals, subspace=Subspace.from_posture_basis(np.hstack([P, C]), mu))
     pca_err = np.rad2deg(np.abs(pca.theta[6:] - truth[6:]).mean())
     adapted_err = np.rad2deg(np.abs(adapted.theta[6:] - truth[6:]).mean())

@@ -3,8 +3,8 @@ import pytest
 
 from handik.evaluate.experiments import prepare_synthetic
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.scenarios import scenario
 from handik.solve.calibrate import ScaleConfig, calibrate_scale
+from handik.synthetic.scenarios import scenario
 
 
 @pytest.fixture(scope="module")

@@ -1,14 +1,15 @@
 import numpy as np
 import pytest
 
+from handik.bench.fit import fit_trials
 from handik.geometry.capsules import sample_capsule_surface
 from handik.geometry.rotations import rotvec_to_matrix
 from handik.hand.collision import random_posture, self_penetration
 from handik.hand.kinematics import capsules
-from handik.solve.benchmark import fit_trials
 from handik.solve.ik import IKConfig, IKSolver, apply_step, solve_ik
 
 
+@pytest.mark.slow
 def test_recovers_random_poses_from_perturbed_starts():
     """The acceptance experiment: 95 of 100 seeded trials to < 0.1 mm and < 0.5 degree.
 
@@ -85,17 +86,6 @@ def test_apply_step_composes_the_orientation():
     )
 
 
-@pytest.mark.parametrize("mode", ["all", "visible"])
-def test_model_to_data_modes_fit_too(model, mode):
-    rng = np.random.default_rng(7)
-    truth = random_posture(model, rng)
-    targets, _, normals = sample_capsule_surface(*capsules(model, truth), 1000, rng)
-    start = truth.copy()
-    start[6:] = model.clip_to_limits(start + 0.1)[6:]
-    result = IKSolver(model, IKConfig(model_to_data=mode)).solve(targets, start, normals)
-    assert result.mean_distance_m < 2e-4
-
-
 def test_invalid_input_is_rejected(model):
     solver = IKSolver(model)
     with pytest.raises(ValueError, match=r"targets must have shape \(k, 3\)"):
@@ -106,8 +96,8 @@ def test_invalid_input_is_rejected(model):
         solver.solve(np.full((4, 3), np.nan), model.zero_pose())
     with pytest.raises(ValueError, match="target_normals must have shape"):
         solver.solve(np.zeros((4, 3)), model.zero_pose(), np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="model_to_data must be"):
-        IKSolver(model, IKConfig(model_to_data="some"))
+    with pytest.raises(ValueError, match=r"loop must be handik\.solve\.lm\.COMPILED or INTERPRETED"):
+        IKSolver(model, loop="fast")
 
 
 def test_no_targets_returns_the_start(model):

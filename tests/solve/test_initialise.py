@@ -2,14 +2,15 @@ import numpy as np
 import pytest
 
 from handik.evaluate.experiments import prepare_synthetic
-from handik.geometry.rotations import rotvec_to_matrix
+from handik.geometry.rotations import angle_between, rotvec_to_matrix
+from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
-from handik.sensor.render import SensorNoise, render_hand
-from handik.sensor.scenarios import scenario
-from handik.sensor.segment import SegmentConfig, segment_hand
 from handik.solve.initialise import AXES_ONLY, SearchConfig, initialise, pose_candidates, view_normals
-from handik.tracker import Tracker, TrackerConfig, default_synergy
+from handik.synergy.pca import SynergyModel
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
+from handik.tracker import Tracker, TrackerConfig
 
 
 def test_candidates_cover_both_ambiguities(model):
@@ -29,7 +30,7 @@ def test_tracker_starts_by_itself(model):
     """Without a given pose the first frame is fitted from scratch (status "initialised")."""
     camera = CameraIntrinsics.default()
     truth = model.zero_pose(0.45)
-    truth[6:] = default_synergy().mean
+    truth[6:] = SynergyModel.default().mean_
     depth = SensorNoise().apply(render_hand(model, truth, camera), camera, np.random.default_rng(1))
     tracker = Tracker(model, camera, config=TrackerConfig(method="full"))
     first = tracker.process(depth)
@@ -38,24 +39,37 @@ def test_tracker_starts_by_itself(model):
     assert tracker.process(depth).status == "ok"
 
 
+@pytest.mark.slow
 def test_real_frames_fit_from_scratch(model, shared_data):
-    """Each real RealSense frame on its own: the fit starts automatically. Measured with the
-    search: 2.1-3.3 mm (the four principal-axis frames alone: 2.5-3.3 mm)."""
-    solver = Tracker(model, CameraIntrinsics.default(), config=TrackerConfig(method="full")).initialiser
-    distances = []
+    """Each real RealSense frame on its own: the fit starts automatically, and what it finds is
+    a fit the tracker itself would not call lost (its mean point distance and unexplained
+    share below ``TrackerConfig``'s lost thresholds).
+
+    Regression record, not a promise: the search gave 2.1-3.3 mm on these 19 frames when it
+    was written (the four principal-axis frames alone: 2.5-3.3 mm); a worst frame more than
+    25 % above that fails, so a change that makes the search worse is seen.
+    """
+    config = TrackerConfig(method="full")
+    tracker = Tracker(model, CameraIntrinsics.default(), config=config)
+    distances, unexplained = [], []
     for name in ("sr305-open-hand", "sr305-spread-fingers"):
         rec = Recording(shared_data / "depth" / name)
         for i in range(len(rec)):
             seg = segment_hand(rec.depth(i), rec.camera, SegmentConfig(n_points=512))
-            distances.append(initialise(solver, seg.points, default_synergy().mean).fit.mean_distance_m * 1e3)
-    print("mean point-to-surface distance per frame (mm):", np.round(distances, 2))
-    assert max(distances) <= 3.5
+            fit = initialise(tracker.initialiser, seg.points, SynergyModel.default().mean_).fit
+            distances.append(fit.mean_distance_m)
+            far = np.abs(tracker.solver.distances(fit.theta, seg.points)) > config.unexplained_distance_m
+            unexplained.append(far.mean())
+    print("mean point-to-surface distance per frame (mm):", np.round(np.array(distances) * 1e3, 2))
+    assert max(distances) < config.lost_distance_m
+    assert max(unexplained) < config.lost_unexplained_fraction
+    recorded_worst_mm = 3.3
+    assert max(distances) * 1e3 <= 1.25 * recorded_worst_mm
 
 
 def _pose_errors(theta, truth):
     """Wrist distance (mm) and orientation difference (degrees) between two thetas (26,)."""
-    turn = rotvec_to_matrix(theta[3:6]).T @ rotvec_to_matrix(truth[3:6])
-    angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1.0) / 2.0, -1.0, 1.0)))
+    angle = np.degrees(angle_between(theta[3:6], truth[3:6]))
     return np.linalg.norm(theta[:3] - truth[:3]) * 1e3, angle
 
 
@@ -69,7 +83,7 @@ def test_search_finds_the_pose_where_the_principal_axes_alone_do_not(model):
     frames = prepare_synthetic(truth, model, camera, n_points=128)
     tracker = Tracker(model, camera, config=TrackerConfig(method="full"))
     plain = Tracker(model, camera, config=TrackerConfig(method="full", search=AXES_ONLY)).initialiser
-    mean = default_synergy().mean
+    mean = SynergyModel.default().mean_
     for points, true_theta in zip(frames.points, truth, strict=True):
         first = initialise(plain, points, mean, search=AXES_ONLY)
         assert len(first.candidates) == 4

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
+from handik.bench.fit import perturbed_start
 from handik.geometry.capsules import sample_capsule_surface
 from handik.hand.kinematics import capsules
-from handik.solve.benchmark import perturbed_start
 from handik.solve.ik import IKSolver
 from handik.solve.subspace import Subspace
 

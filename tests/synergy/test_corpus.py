@@ -65,6 +65,6 @@ def test_couplings_are_visible_in_the_data():
 def test_spectrum_is_that_of_natural_postures():
     model = SynergyModel.fit(default_corpus().postures)
     # about 90 % in few components, as the paper reports for real databases (SMRB14: six)
-    np.testing.assert_allclose(model.explained_variance_ratio[0], 0.740, rtol=0, atol=0.01)
-    assert model.cumulative_variance_ratio[5] > 0.9
-    assert model.cumulative_variance_ratio[0] < 0.85  # more than one synergy
+    np.testing.assert_allclose(model.explained_variance_ratio_[0], 0.740, rtol=0, atol=0.01)
+    assert model.cumulative_variance_ratio_[5] > 0.9
+    assert model.cumulative_variance_ratio_[0] < 0.85  # more than one synergy

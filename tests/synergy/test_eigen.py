@@ -4,8 +4,8 @@ references."""
 import numpy as np
 import pytest
 
+from handik.bench.pca import planted_stream, principal_angle, random_anchor
 from handik.synergy.adaptive import CorrectiveBasis
-from handik.synergy.benchmark import planted_stream, principal_angle, random_anchor
 from handik.synergy.eigen import (
     BACKENDS,
     _jacobi_eigh,

@@ -9,6 +9,7 @@ from handik.hand.collision import self_penetration
 from handik.hand.kinematics import forward_kinematics
 from handik.hand.layout import FINGERS, POSTURE_NAMES
 from handik.hand.model import HandModel
+from handik.io.pose_csv import write_pose_csv
 from handik.synergy.bvh import read_bvh
 from handik.synergy.corpus import default_postures
 from handik.synergy.postures import (
@@ -17,7 +18,6 @@ from handik.synergy.postures import (
     read_glove,
     read_text26,
     resolve_format,
-    write_csv,
 )
 
 FINGERFIST = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "postures" / "fingerfist.txt"
@@ -121,13 +121,13 @@ def test_csv_round_trip_is_exact(tmp_path, rng):
     postures = rng.uniform(-1.0, 1.0, (5, 20))
     pose = rng.normal(size=(5, 6))
     first = tmp_path / "a.csv"
-    write_csv(first, postures, pose, frames=np.array([3, 4, 5, 9, 10]))
+    write_pose_csv(first, np.hstack([pose, postures]), frames=np.array([3, 4, 5, 9, 10]))
     data = read_csv(first)
     np.testing.assert_array_equal(data.postures, postures)
     np.testing.assert_array_equal(data.pose, pose)
     assert data.frames.tolist() == [3, 4, 5, 9, 10]
     second = tmp_path / "b.csv"
-    write_csv(second, data.postures, data.pose, data.frames)
+    write_pose_csv(second, data.theta(), data.frames)
     assert second.read_bytes() == first.read_bytes()
     assert first.read_text().splitlines()[0].startswith("frame,tx,ty,tz,rx,ry,rz,thumb_cmc_abd,")
 
@@ -145,17 +145,20 @@ def test_csv_with_only_posture_columns_and_extra_columns(tmp_path):
 def test_csv_errors(tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text("frame," + ",".join(POSTURE_NAMES[:-1]) + "\n")
-    with pytest.raises(ValueError, match=r"bad\.csv: header lacks the posture columns pinky_dip_flex"):
+    with pytest.raises(ValueError, match=r"bad\.csv: missing columns pinky_dip_flex"):
         read_csv(path)
     header = "frame," + ",".join(POSTURE_NAMES)
     path.write_text(header + "\n0," + ",".join(["0"] * 20) + "\n1," + ",".join(["0"] * 19) + "\n")
-    with pytest.raises(ValueError, match=r"bad\.csv: row 3 has 20 columns, the header 21"):
+    with pytest.raises(ValueError, match=r"bad\.csv: line 3 has 20 fields, the header has 21"):
         read_csv(path)
     path.write_text(header + "\n0," + ",".join(["0"] * 5 + ["oops"] + ["0"] * 14) + "\n")
-    with pytest.raises(ValueError, match=r"row 2, column index_mcp_flex: 'oops' is not a number"):
+    with pytest.raises(ValueError, match=r"line 2, column index_mcp_flex: not a number"):
         read_csv(path)
-    with pytest.raises(ValueError, match=r"postures must have shape \(n, 20\)"):
-        write_csv(path, np.zeros((3, 26)))
+    path.write_text(header + "\n0," + ",".join(["0"] * 5 + ["4.0"] + ["0"] * 14) + "\n")
+    with pytest.raises(ValueError, match=r"row 2, column index_mcp_flex: 4 is more than pi"):
+        read_csv(path)
+    with pytest.raises(ValueError, match=r"theta must have shape \(n, 26\)"):
+        write_pose_csv(path, np.zeros((3, 20)))
 
 
 # -- BVH ----------------------------------------------------------------------------------------

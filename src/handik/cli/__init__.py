@@ -1,0 +1,1 @@
+"""The ``handik`` command line: one module per command, imported when it runs."""

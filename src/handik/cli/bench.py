@@ -58,7 +58,7 @@ def pca(as_json: bool, repeats: int, sizes: str, blas_threads: int) -> None:
     else:
         threads = "library default"
 
-    from handik.synergy.benchmark import BATCH_BUDGET_S, bench_pca
+    from handik.bench.pca import BATCH_BUDGET_S, bench_pca
 
     results = bench_pca(sizes=sizes_n, repeats=repeats)
     if as_json:
@@ -89,31 +89,31 @@ def _resolution(text: str) -> tuple[int, int]:
 
 @bench.command()
 @click.option("--json", "as_json", is_flag=True,
-              help="Print a JSON list of {fps, ms_per_stage, k, method, resolution, path, ...}.")  # fmt: skip
+              help="Print a JSON list of {fps, ms_per_stage, k, method, resolution, backend, ...}.")  # fmt: skip
 @click.option("--methods", default="full,pca,pca-refine,adaptive", show_default=True, help="Comma-separated.")
 @click.option("--k", "ks", default="256,512,1024", show_default=True, help="Target points per frame, comma-separated.")
 @click.option("--resolutions", default="320x240,640x480", show_default=True, help="Comma-separated.")
-@click.option("--paths", default="fast,reference", show_default=True,
+@click.option("--backends", default="fast,reference", show_default=True,
               help="fast (compiled kernels), reference (plain NumPy/SciPy), or both.")  # fmt: skip
 @click.option("--frames", default=300, show_default=True, type=click.IntRange(min=2), help="Timed frames per run.")
 @click.option("--reference-frames", default=None, type=click.IntRange(min=2),
-              help="Timed frames on the reference path (default: --frames; it is about 50x slower).")  # fmt: skip
+              help="Timed frames on the reference backend (default: --frames; it is about 40x slower).")  # fmt: skip
 @click.option("--warmup", default=10, show_default=True, type=click.IntRange(min=0), help="Untimed frames first.")
 @click.option("--threads", default=1, show_default=True, type=click.IntRange(1, 2),
               help="1: one core; 2: segment the next frame while tracking the current one.")  # fmt: skip
-def track(as_json, methods, ks, resolutions, paths, frames, reference_frames, warmup, threads) -> None:
+def track(as_json, methods, ks, resolutions, backends, frames, reference_frames, warmup, threads) -> None:
     """Frames per second and milliseconds per stage of the whole tracking pipeline, on the fast
-    and the reference path in the same run (the benchmark scenario, rendered with noise)."""
-    from handik.evaluate.speed import METHOD_CONFIGS, bench_track
+    and the reference backend in the same run (the benchmark scenario, rendered with noise)."""
+    from handik.bench.track import METHOD_CONFIGS, bench_track
 
     method_list = [m for m in methods.split(",") if m]
     unknown = [m for m in method_list if m not in METHOD_CONFIGS]
     if unknown:
         raise click.BadParameter(f"unknown method {unknown[0]!r}; choose from {', '.join(METHOD_CONFIGS)}",
                                  param_hint="--methods")  # fmt: skip
-    path_list = [p for p in paths.split(",") if p]
-    if not path_list or any(p not in ("fast", "reference") for p in path_list):
-        raise click.BadParameter(f"expected fast and/or reference, got {paths!r}", param_hint="--paths")
+    backend_list = [b for b in backends.split(",") if b]
+    if not backend_list or any(b not in ("fast", "reference") for b in backend_list):
+        raise click.BadParameter(f"expected fast and/or reference, got {backends!r}", param_hint="--backends")
     try:
         k_list = [int(k) for k in ks.split(",")]
     except ValueError:
@@ -123,39 +123,59 @@ def track(as_json, methods, ks, resolutions, paths, frames, reference_frames, wa
     def progress(label: str) -> None:
         click.echo(f"  {label} ...", err=True)
 
-    results = bench_track(method_list, k_list, res_list, path_list, frames, reference_frames, warmup, threads,
+    results = bench_track(method_list, k_list, res_list, backend_list, frames, reference_frames, warmup, threads,
                           None if as_json else progress)  # fmt: skip
     if as_json:
         click.echo(json.dumps([r.to_dict() for r in results]))
         return
-    from handik.evaluate.speed import TRACKER_STAGES
+    from handik.bench.track import TRACKER_STAGES
+    from handik.solve.lm import STAGES
 
-    inner = ["correspondences", "normal_equations", "solve", "energy"]
     click.echo(f"Tracking speed on {_machine()}, {threads} thread(s); median over {frames} frames after {warmup}")
-    header = f"{'method':<11}{'k':>5} {'resolution':>10} {'path':>9} {'fps':>8} " + "".join(
+    header = f"{'method':<11}{'k':>5} {'resolution':>10} {'backend':>9} {'fps':>8} " + "".join(
         f"{s:>11}" for s in TRACKER_STAGES
-    ) + "  | IK: " + " ".join(f"{s[:12]:>12}" for s in inner)  # fmt: skip
+    ) + "  | IK: " + " ".join(f"{s:>16}" for s in STAGES)  # fmt: skip
     click.echo(header)
-    fast = {(r.method, r.k, r.resolution): r for r in results if r.path == "fast"}
+    fast = {(r.method, r.k, r.resolution): r for r in results if r.backend == "fast"}
     for r in results:
-        row = f"{r.method:<11}{r.k:>5} {r.resolution:>10} {r.path:>9} {r.fps:8.1f} "
+        row = f"{r.method:<11}{r.k:>5} {r.resolution:>10} {r.backend:>9} {r.fps:8.1f} "
         row += "".join(f"{r.ms_per_stage[s]:11.3f}" for s in TRACKER_STAGES) + "  |     "
-        row += " ".join(f"{_stage(r.ms_per_stage, s):12.3f}" for s in inner)
+        row += " ".join(f"{r.ms_per_stage[s]:16.3f}" for s in STAGES)
         click.echo(row)
     ratios = [
         f"{r.method} k={r.k} {r.resolution}: {fast[r.method, r.k, r.resolution].fps / r.fps:.1f}x"
         for r in results
-        if r.path == "reference" and (r.method, r.k, r.resolution) in fast
+        if r.backend == "reference" and (r.method, r.k, r.resolution) in fast
     ]
     if ratios:
         click.echo("\nFast / reference: " + ", ".join(ratios))
-    click.echo("Stages in ms (median per frame); IK stages: mean per frame from an instrumented pass "
-               "(reference path: normal equations and solve together).")  # fmt: skip
+    click.echo("Stages in ms (median per frame); IK stages: mean per frame from an instrumented pass.")
 
 
-def _stage(stages: dict, name: str) -> float:
-    # the reference path times the normal equations and the solve together
-    return stages.get(name, stages.get(f"{name}_and_solve", float("nan")))
+@bench.command()
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list of {kernel, us, calls}.")
+@click.option("--k", "ks", default="256,512,1024", show_default=True, help="Target points, comma-separated.")
+@click.option("--repeats", default=200, show_default=True, type=click.IntRange(min=1), help="Timed calls per kernel.")
+def kernels(as_json: bool, ks: str, repeats: int) -> None:
+    """Median microseconds of each numerical kernel beside its NumPy specification (forward
+    kinematics, closest points, normal equations) and of one IK fit."""
+    try:
+        k_list = [int(k) for k in ks.split(",")]
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated integers, got {ks!r}", param_hint="--k") from None
+    if min(k_list) < 1:
+        raise click.BadParameter("target points must be at least 1", param_hint="--k")
+    from handik.bench.kernels import bench_kernels
+
+    results = bench_kernels(k_list, repeats)
+    if as_json:
+        click.echo(json.dumps([{"kernel": r.kernel, "us": r.us, "calls": r.calls} for r in results]))
+        return
+    click.echo(f"Kernel timings on {_machine()}; median over {repeats} calls (the IK fit: over {results[-1].calls})")
+    click.echo(f"{'kernel':<52} {'median':>14}")
+    for r in results:
+        value = f"{r.us / 1e3:10.2f} ms" if r.us >= 1e4 else f"{r.us:10.1f} us"
+        click.echo(f"{r.kernel:<52} {value:>14}")
 
 
 def _machine() -> str:

@@ -7,7 +7,7 @@ import time
 import click
 import numpy as np
 
-from handik.solve.benchmark import FitTrial, fit_trials
+from handik.bench.fit import FitTrial, fit_trials
 
 
 @click.command()
@@ -28,7 +28,7 @@ def demo(trials: int, points: int, start_error_deg: float, start_offset_m: float
 def run_fitting_demo(
     trials: int, points: int, start_error_deg: float, start_offset_m: float, seed: int
 ) -> list[FitTrial]:
-    """Run :func:`handik.solve.benchmark.fit_trials` and print one line per trial and a summary."""
+    """Run :func:`handik.bench.fit.fit_trials` and print one line per trial and a summary."""
     if trials < 1 or points < 10:
         raise ValueError("--trials must be at least 1 and --points at least 10")
     click.echo(

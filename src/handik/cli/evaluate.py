@@ -18,7 +18,7 @@ def run_evaluation(
     quiet: bool,
     axial_sigma_m_at_1m: float = 0.0015,
     dropout: float = 0.01,
-    path: str = "fast",
+    backend: str = "fast",
     recording: Path | None = None,
     ground_truth: Path | None = None,
 ) -> dict:
@@ -28,14 +28,15 @@ def run_evaluation(
     from handik.evaluate.report import results_json, summary_table, write_report
     from handik.hand.model import HandModel
     from handik.sensor.camera import CameraIntrinsics
-    from handik.sensor.render import SensorNoise
-    from handik.sensor.scenarios import scenario
+    from handik.synthetic.render import SensorNoise
+    from handik.synthetic.scenarios import scenario
+    from handik.tracker import BACKENDS
 
     model = HandModel.default()
     say = (lambda *a, **k: None) if quiet else click.echo
     t0 = time.perf_counter()
     if recording is not None:
-        from handik.io.theta_csv import read_theta_csv
+        from handik.io.pose_csv import read_theta_csv
         from handik.sensor.recording import Recording
 
         rec = Recording(recording)
@@ -48,15 +49,9 @@ def run_evaluation(
             raise ValueError(f"{rec.path}: no ground_truth.csv; give one with --ground-truth FILE")
         title = f"handik evaluation: {rec.path.name}"
         say(f"segmenting {len(rec)} frames of {rec.path} ({camera.width}x{camera.height}, k={points})")
-        frames = prepare_recording(rec, truth, points, seed)
-        frames.truth, frames.points, frames.normals = (
-            frames.truth[::step],
-            frames.points[::step],
-            frames.normals[::step],
-        )
-        frames.depth, frames.status = frames.depth[::step], frames.status[::step]
+        frames = prepare_recording(rec, truth, points, seed).every(step)
         setup = {"recording": str(rec.path), "frames": len(frames.truth), "frame step": step, "target points": points,
-                 "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "path": path}  # fmt: skip
+                 "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "backend": backend}  # fmt: skip
     else:
         camera = CameraIntrinsics.default()
         truth = scenario(scenario_name, model).theta[::step]
@@ -69,9 +64,9 @@ def run_evaluation(
         frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed)
         setup = {"scenario": scenario_name, "frames": len(truth), "frame step": step, "target points": points,
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "seed": seed,
-                 "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout, "path": path}  # fmt: skip
+                 "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout, "backend": backend}  # fmt: skip
     say(f"tracking with every method ({time.perf_counter() - t0:.0f} s so far)")
-    runs = run_experiment(frames, model, None, None, n_points=points, path=path)
+    runs = run_experiment(frames, model, n_points=points, backend=BACKENDS[backend])
     say("")
     say(summary_table(runs))
     if out is not None:
@@ -93,15 +88,15 @@ def run_evaluation(
 @click.option("--seed", default=0, show_default=True)
 @click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, help="Depth noise at 1 m (grows with z^2).")
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
-@click.option("--path", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
-              help="Tracker kernels: compiled, or the plain NumPy reference (same results, much slower).")  # fmt: skip
+@click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
+              help="Tracker kernels: compiled, or plain NumPy/SciPy (the same results, much slower).")  # fmt: skip
 def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json, seed, axial_sigma_m_at_1m, dropout,
-             path) -> None:  # fmt: skip
+             backend) -> None:  # fmt: skip
     """Track a synthetic scenario (or RECORDING with its ground truth) with every method of the
     paper and compare the errors."""
     if ground_truth is not None and recording is None:
         raise click.UsageError("--ground-truth needs a RECORDING")
-    results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, path,
+    results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, backend,
                              recording, ground_truth)  # fmt: skip
     if as_json:
         click.echo(json.dumps(results, indent=2))

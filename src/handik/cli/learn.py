@@ -23,16 +23,15 @@ def learn(recordings, out, correctives, buffer_size, initial) -> None:
     """Learn one synergy per RECORDING (each one demonstrated movement) and save them to --out."""
     import numpy as np
 
-    from handik.synergy.demonstration import learn_from_recordings
-    from handik.tracker import default_synergy
+    from handik.hand.layout import N_POSTURE, POSTURE_NAMES
+    from handik.run.learn import learn_from_recordings
+    from handik.synergy.pca import SynergyModel
 
-    start = np.zeros(20) if initial == "flat" else default_synergy().mean
+    start = np.zeros(N_POSTURE) if initial == "flat" else SynergyModel.default().mean_
     synergy = learn_from_recordings(recordings, start, correctives, buffer_size)
     synergy.save(out)
-    click.echo(f"learned {synergy.n_components} synergies from {len(recordings)} recordings; saved to {out}")
-    for k in range(synergy.n_components):
-        top = np.argsort(-np.abs(synergy.basis[:, k]))[:3]
-        from handik.hand.layout import POSTURE_NAMES
-
-        names = ", ".join(f"{POSTURE_NAMES[i]} {synergy.basis[i, k]:+.2f}" for i in top)
-        click.echo(f"  synergy {k + 1}: variance {synergy.variances[k]:.4f} rad^2; mostly {names}")
+    click.echo(f"learned {synergy.n_components_} synergies from {len(recordings)} recordings; saved to {out}")
+    for k, direction in enumerate(synergy.components_):
+        top = np.argsort(-np.abs(direction))[:3]
+        names = ", ".join(f"{POSTURE_NAMES[i]} {direction[i]:+.2f}" for i in top)
+        click.echo(f"  synergy {k + 1}: variance {synergy.explained_variance_[k]:.4f} rad^2; mostly {names}")

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import click
 
+from handik.hand.layout import N_POSTURE
+
 _FORMATS = ("auto", "text26", "csv", "bvh", "glove")
 
 
@@ -98,7 +100,7 @@ def postures() -> None:
 
 @postures.command()
 @_reader_options
-@click.option("--max-components", default=6, show_default=True, type=click.IntRange(1, 20),
+@click.option("--max-components", default=6, show_default=True, type=click.IntRange(1, N_POSTURE),
               help="Rows of the spectrum table.")  # fmt: skip
 def info(file, format_, clip, units, flexion_sign, abduction_sign, column_map, variable, handedness, rest_frame,
          max_components) -> None:  # fmt: skip
@@ -113,14 +115,14 @@ def info(file, format_, clip, units, flexion_sign, abduction_sign, column_map, v
     result = compare_spectra(
         data.postures, None if is_default else default_postures(), max_components, 3, data.source, "default"
     )
-    ratio = 100.0 * result.model.explained_variance_ratio
-    cumulative = 100.0 * result.model.cumulative_variance_ratio
+    ratio = 100.0 * result.model.explained_variance_ratio_
+    cumulative = 100.0 * result.model.cumulative_variance_ratio_
     if is_default:
         click.echo(f"{'':4}{'variance %':>12}{'cumulative %':>14}   reconstruction error deg")
         click.echo(f"{'l':>4}{'':12}{'':14}{'mean':>9}{'rms':>8}{'max':>8}")
     else:
-        ref_ratio = 100.0 * result.reference.explained_variance_ratio
-        ref_cumulative = 100.0 * result.reference.cumulative_variance_ratio
+        ref_ratio = 100.0 * result.reference.explained_variance_ratio_
+        ref_cumulative = 100.0 * result.reference.cumulative_variance_ratio_
         click.echo(f"{'':4}{'variance %':>18}{'cumulative %':>18}   reconstruction error deg (file)")
         click.echo(f"{'l':>4}{'file':>9}{'default':>9}{'file':>9}{'default':>9}{'mean':>9}{'rms':>8}{'max':>8}")
     for e in result.errors:
@@ -136,7 +138,7 @@ def info(file, format_, clip, units, flexion_sign, abduction_sign, column_map, v
 
 @postures.command()
 @_reader_options
-@click.option("--components", "-l", required=True, type=click.IntRange(1, 20), help="Anchor dimension l.")
+@click.option("--components", "-l", required=True, type=click.IntRange(1, N_POSTURE), help="Anchor dimension l.")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="Model file to write (.npz).")
 def build(file, format_, clip, units, flexion_sign, abduction_sign, column_map, variable, handedness, rest_frame,
           components, out) -> None:  # fmt: skip
@@ -149,7 +151,7 @@ def build(file, format_, clip, units, flexion_sign, abduction_sign, column_map, 
     model = SynergyModel.fit(data.postures, components, source=data.source)
     model.save(out)
     error = reconstruction_errors(model, data.postures, components)[-1]
-    explained = 100 * model.cumulative_variance_ratio[components - 1]
+    explained = 100 * model.cumulative_variance_ratio_[components - 1]
     click.echo(
         f"Wrote {out}: {components} of 20 components explaining {explained:.2f} % of the variance of "
         f"{len(data)} postures; reconstruction error mean {error.mean_abs_deg:.2f} deg, max {error.max_abs_deg:.1f} deg"

@@ -20,9 +20,9 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
     """Segment the hand in each frame of RECORDING; print what was kept, write overlays to --out."""
     import numpy as np
 
-    from handik.sensor.overlay import write_overlay
+    from handik.preprocess.overlay import write_overlay
+    from handik.preprocess.segment import SegmentConfig, segment_hand
     from handik.sensor.recording import Recording
-    from handik.sensor.segment import SegmentConfig, segment_hand
 
     rec = Recording(recording)
     config = SegmentConfig(max_depth_m=max_depth_m, hand_depth_m=hand_depth_m, n_points=points)
@@ -30,7 +30,7 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
         out.mkdir(parents=True, exist_ok=True)
     if fit:
         from handik.hand.model import HandModel
-        from handik.sensor.render import render_hand
+        from handik.synthetic.render import render_hand
         from handik.tracker import Tracker, TrackerConfig
 
         model = HandModel.default()
@@ -38,16 +38,16 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
     click.echo(header + (f" {'fit mm':>7}" if fit else ""))
     for i, path in enumerate(rec.depth_files):
         depth = rec.depth(i)
-        result = segment_hand(depth, rec.camera, config, rec.color(i))
+        result = segment_hand(depth, rec.camera, config, rec.colour(i))
         P = result.points
         span = float(np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))) if len(P) > 1 else 0.0
-        status = result.status if result.status == "ok" else f"{result.status} ({result.reason})"
+        status = "ok" if result.found else f"no-hand ({result.reason})"
         line = (
             f"{path.name:<16} {status:<8} {int(result.mask.sum()):8d} {result.forearm_pixels:10d} "
             f"{len(P):6d} {span * 100:8.1f}"
         )
         model_mask = None
-        if fit and result.status == "ok":
+        if fit and result.found:
             # every frame on its own: a new tracker, whose first frame is fitted from scratch
             tracker = Tracker(model, rec.camera, config=TrackerConfig(method="full", n_points=points))
             fitted = tracker.track_points(result.points)

@@ -27,7 +27,7 @@ import click
 def synth(postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
           axial_sigma_m_at_1m, dropout, hand_scale, seed) -> None:  # fmt: skip
     """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out."""
-    from handik.sensor.scenarios import DESCRIPTIONS
+    from handik.synthetic.scenarios import DESCRIPTIONS
 
     if list_only:
         for name, text in DESCRIPTIONS.items():
@@ -41,11 +41,11 @@ def synth(postures, out, scenario, list_only, width, height, fx, fy, cx, cy, dep
     import numpy as np
 
     from handik.hand.model import HandModel
-    from handik.io.theta_csv import read_theta_csv
+    from handik.io.pose_csv import read_theta_csv
     from handik.sensor.camera import CameraIntrinsics
-    from handik.sensor.render import SensorNoise
-    from handik.sensor.scenarios import scenario as make_scenario
-    from handik.sensor.synth import synthesize
+    from handik.synthetic.render import SensorNoise
+    from handik.synthetic.scenarios import scenario as make_scenario
+    from handik.synthetic.synth import synthesize
 
     model = HandModel.default(scale=hand_scale)
     theta = make_scenario(scenario, model).theta if scenario else read_theta_csv(postures)[1]

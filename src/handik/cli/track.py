@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-METHOD_CHOICES = ("full", "pca", "pca-refine", "adaptive")
+from handik.tracker import METHODS
 
 
 class FpsLine:
@@ -33,7 +33,7 @@ class FpsLine:
 
 @click.command()
 @click.argument("source")
-@click.option("--method", type=click.Choice(METHOD_CHOICES), default="adaptive", show_default=True)
+@click.option("--method", type=click.Choice(METHODS), default="adaptive", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="Per-frame CSV.")
 @click.option("--summary", type=click.Path(dir_okay=False, path_type=Path), help="JSON summary.")
 @click.option("--components", default=None, type=int, help="Anchor components l [3 adaptive, 6 pca].")
@@ -80,14 +80,20 @@ def track(source, method, out, summary, components, correctives, points, init, g
     RealSense input needs pip install "handik[realsense]". A camera runs until Ctrl-C or
     --max-frames; every finished frame is in --out either way.
     """
-    from handik.evaluate.tracking import track_source
+    from handik.files import write_json_atomic
     from handik.hand.model import HandModel
-    from handik.io.results import write_json_atomic
-    from handik.io.sinks import BVHSink, ViewerSink
+    from handik.run.sinks import BVHSink, ViewerSink
+    from handik.run.track import track_source
     from handik.sensor.sources import open_source
+    from handik.tracker import TrackerConfig
 
     started = time.perf_counter()
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
+    if components is None:
+        components = 6 if method in ("pca", "pca-refine") else 3
+    config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
+                           reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
+                           reacquire=reacquire)  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:
@@ -100,14 +106,12 @@ def track(source, method, out, summary, components, correctives, points, init, g
             sink.close()
         frames.close()
         raise
-    options = dict(method=method, components=components, correctives=correctives, points=points, init=init,
-                   reinitialise=reinitialise, keypoints_csv=keypoints_csv, stream=stream,
-                   max_frames=max_frames, model=model, sinks=sinks, hand_scale=hand_scale,
-                   calibrate_frames=calibrate_frames, reacquire=reacquire)  # fmt: skip
+    options = dict(config=config, model=model, init=init, keypoints_csv=keypoints_csv, stream=stream,
+                   max_frames=max_frames, sinks=sinks)  # fmt: skip
     handed_over = False  # from then on track_source closes the sinks
     try:
         if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
-            from handik.warmup import warm_up
+            from handik.run.warmup import warm_up
 
             click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
         handed_over = True

@@ -13,11 +13,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from handik.evaluate.metrics import ErrorSummary, joint_angle_error_deg, summarise
+from handik.hand.layout import N_PARAMS
 from handik.hand.model import HandModel
+from handik.preprocess.segment import Segmentation, SegmentConfig, segment_hand
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise, render_hand
-from handik.sensor.segment import SegmentConfig, segment_hand
-from handik.tracker import FrameResult, Tracker, TrackerConfig
+from handik.synergy.pca import SynergyModel
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.tracker import FAST, Backend, FrameResult, Tracker, TrackerConfig
 
 # The paper's comparison (section 6.1 and 6.2): label -> tracker settings.
 PAPER_METHODS: dict[str, TrackerConfig] = {
@@ -31,14 +33,31 @@ PAPER_METHODS: dict[str, TrackerConfig] = {
 
 @dataclass
 class PreparedFrames:
-    """Target points per frame of a sequence, with what produced them."""
+    """A sequence segmented once, for every method to track.
 
-    truth: np.ndarray  # (n, 26)
-    points: list  # of (k, 3)
-    normals: list  # of (k, 3)
-    depth: list  # of (H, W) metric depth (kept for figures)
+    Attributes
+    ----------
+    truth : ndarray, shape (n, 26)
+    segmentations : list of Segmentation
+        One per frame (``found`` false where there is no hand, or the frame was unreadable).
+    depth : list of ndarray, each (H, W)
+        The metric depth images (kept for figures).
+    camera : CameraIntrinsics
+    """
+
+    truth: np.ndarray
+    segmentations: list[Segmentation]
+    depth: list
     camera: CameraIntrinsics
-    status: list  # segmentation status per frame
+
+    @property
+    def points(self) -> list[np.ndarray]:
+        """The target points (k, 3) of each frame (none where no hand was found)."""
+        return [s.points for s in self.segmentations]
+
+    def every(self, step: int) -> PreparedFrames:
+        """Every ``step``-th frame."""
+        return PreparedFrames(self.truth[::step], self.segmentations[::step], self.depth[::step], self.camera)
 
 
 def prepare_synthetic(
@@ -53,14 +72,11 @@ def prepare_synthetic(
     noise = SensorNoise() if noise is None else noise
     rng = np.random.default_rng(seed)
     config = SegmentConfig(n_points=n_points, seed=seed)
-    out = PreparedFrames(np.asarray(truth), [], [], [], camera, [])
+    out = PreparedFrames(np.asarray(truth), [], [], camera)
     for pose in out.truth:
         depth = noise.apply(render_hand(model, pose, camera), camera, rng)
-        seg = segment_hand(depth, camera, config)
-        out.points.append(seg.points)
-        out.normals.append(seg.normals)
+        out.segmentations.append(segment_hand(depth, camera, config))
         out.depth.append(depth)
-        out.status.append(seg.status)
     return out
 
 
@@ -69,26 +85,22 @@ def prepare_recording(recording, truth: np.ndarray, n_points: int = 256, seed: i
     truth ``truth`` (n, 26). A frame that cannot be read counts as one without a hand (status
     ``skipped: ...``), so the methods still see every other frame."""
     truth = np.asarray(truth, dtype=np.float64)
-    if truth.ndim != 2 or truth.shape != (len(recording), 26):
+    if truth.ndim != 2 or truth.shape != (len(recording), N_PARAMS):
         raise ValueError(
             f"{recording.path}: ground truth has shape {truth.shape}, the recording {len(recording)} frames"
         )
     config = SegmentConfig(n_points=n_points, seed=seed)
-    out = PreparedFrames(truth, [], [], [], recording.camera, [])
+    out = PreparedFrames(truth, [], [], recording.camera)
+    shape = (recording.camera.height, recording.camera.width)
     for i in range(len(recording)):
         try:
-            depth, colour = recording.depth(i), recording.color(i)
+            depth, colour = recording.depth(i), recording.colour(i)
         except ValueError as exc:
-            out.points.append(np.zeros((0, 3)))
-            out.normals.append(np.zeros((0, 3)))
-            out.depth.append(np.zeros((recording.camera.height, recording.camera.width)))
-            out.status.append(f"skipped: {exc}")
+            out.segmentations.append(Segmentation(f"skipped: {exc}", np.zeros(shape, dtype=bool)))
+            out.depth.append(np.zeros(shape))
             continue
-        seg = segment_hand(depth, recording.camera, config, colour)
-        out.points.append(seg.points)
-        out.normals.append(seg.normals)
+        out.segmentations.append(segment_hand(depth, recording.camera, config, colour))
         out.depth.append(depth)
-        out.status.append(seg.status)
     return out
 
 
@@ -122,18 +134,14 @@ def run_method(
     config: TrackerConfig,
     frames: PreparedFrames,
     model: HandModel,
-    anchor: np.ndarray,
-    posture_mean: np.ndarray,
+    synergy: SynergyModel | None = None,
+    backend: Backend = FAST,
 ) -> MethodRun:
-    """Track prepared frames with one method, from the first frame's true pose."""
-    tracker = Tracker(model, frames.camera, anchor, posture_mean, config, initial_theta=frames.truth[0])
-    results = []
+    """Track prepared frames with one method, from the first frame's true pose (``synergy``:
+    the anchor's PCA, default :meth:`SynergyModel.default`)."""
+    tracker = Tracker(model, frames.camera, synergy, config, initial_theta=frames.truth[0], backend=backend)
     t0 = time.perf_counter()
-    for points, normals, status in zip(frames.points, frames.normals, frames.status, strict=True):
-        if status != "ok" or len(points) == 0:
-            results.append(tracker.no_hand("segmentation"))  # the tracker re-acquires after it
-            continue
-        results.append(tracker.track_points(points, normals))
+    results = list(tracker.track(frames.segmentations))
     seconds = time.perf_counter() - t0
     theta = np.array([r.theta for r in results])
     constraint = np.array([r.constraint_error_mm for r in results])
@@ -145,20 +153,17 @@ def run_method(
 def run_experiment(
     frames: PreparedFrames,
     model: HandModel,
-    anchor: np.ndarray,
-    posture_mean: np.ndarray,
+    synergy: SynergyModel | None = None,
     methods: dict[str, TrackerConfig] | None = None,
     n_points: int | None = None,
-    path: str | None = None,
+    backend: Backend = FAST,
 ) -> dict[str, MethodRun]:
-    """Every method of ``methods`` (default :data:`PAPER_METHODS`) on the same frames
-    (``path``: the trackers' kernels, ``"fast"`` or ``"reference"``)."""
+    """Every method of ``methods`` (default :data:`PAPER_METHODS`) on the same frames, on the
+    trackers' ``backend``."""
     methods = PAPER_METHODS if methods is None else methods
     runs = {}
     for label, config in methods.items():
         if n_points is not None:
             config = replace(config, n_points=n_points)
-        if path is not None:
-            config = replace(config, path=path)
-        runs[label] = run_method(label, config, frames, model, anchor, posture_mean)
+        runs[label] = run_method(label, config, frames, model, synergy, backend)
     return runs

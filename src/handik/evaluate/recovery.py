@@ -1,4 +1,4 @@
-"""Recovery experiments: a hand that leaves the view and comes back elsewhere (issue 7).
+"""Recovery experiments: a hand that leaves the view and comes back elsewhere.
 
 :func:`leave_and_return` turns a ground-truth motion into one in which the hand leaves the
 view for ``gap`` frames and returns moved and turned; :func:`frames_to_reacquire` counts the
@@ -12,6 +12,7 @@ import numpy as np
 
 from handik.evaluate.experiments import PreparedFrames
 from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
+from handik.preprocess.segment import Segmentation
 from handik.tracker import FrameResult, Tracker
 
 
@@ -101,13 +102,9 @@ def frames_to_reacquire(
 
 def track_prepared(tracker: Tracker, frames: PreparedFrames, visible: np.ndarray | None = None) -> list[FrameResult]:
     """Track prepared frames (see :func:`handik.evaluate.experiments.prepare_synthetic`); a frame
-    that is not ``visible`` (n,) bool, or whose segmentation found no hand, is a frame without a
-    hand for the tracker (:meth:`Tracker.no_hand`)."""
-    visible = np.ones(len(frames.points), dtype=bool) if visible is None else np.asarray(visible, dtype=bool)
-    results = []
-    for points, normals, status, seen in zip(frames.points, frames.normals, frames.status, visible, strict=True):
-        if not seen or status != "ok" or len(points) == 0:
-            results.append(tracker.no_hand("out of view" if not seen else "segmentation"))
-        else:
-            results.append(tracker.track_points(points, normals))
-    return results
+    that is not ``visible`` (n,) bool is a frame without a hand for the tracker."""
+    segmentations = frames.segmentations
+    if visible is not None:
+        hidden = Segmentation("out of view", np.zeros(frames.depth[0].shape, dtype=bool))
+        segmentations = [s if seen else hidden for s, seen in zip(segmentations, visible, strict=True)]
+    return list(tracker.track(segmentations))

@@ -111,7 +111,7 @@ def plot_hard_frame(runs: dict[str, MethodRun], frames: PreparedFrames, model: H
     plt = _plt()
     errors = np.mean([run.joint_error_deg for run in runs.values()], axis=0)
     frame = int(np.argmax(errors))
-    points = frames.points[frame]
+    points = frames.segmentations[frame].points
     uv = frames.camera.project(points)
     panels = [("ground truth", frames.truth[frame], "black")] + [
         (f"{label}\n{run.joint_error_deg[frame]:.1f} deg", run.results[frame].theta, COLOURS.get(label, "grey"))

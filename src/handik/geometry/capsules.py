@@ -124,6 +124,84 @@ def closest_points_into(queries, starts, ends, radii, segment_ids, points, dista
         distances[i] = d
 
 
+@numba.njit(cache=True)
+def closest_points_blocked(targets, starts, ends, radii, seg, surface, dist, normals, query_normals, min_cos, n_blocks):
+    """Closest points of the union of capsules, into ``seg, surface, dist, normals``.
+
+    Without the normal test this is :func:`closest_point_one`'s arithmetic reordered to loop
+    over the points inside the loop over capsules, which the compiler vectorises. With
+    ``n_blocks > 1`` the targets are split into that many blocks on numba's threads.
+    """
+    k = targets.shape[0]
+    if min_cos > -1.0:
+        for i in range(k):
+            s, d = closest_point_one(targets[i], starts, ends, radii, surface[i], normals[i], query_normals[i], min_cos)
+            seg[i] = s
+            dist[i] = d
+    elif n_blocks <= 1:
+        _closest_points_block(targets, starts, ends, radii, seg, surface, dist, normals, 0, k)
+    else:
+        _closest_points_parallel(targets, starts, ends, radii, seg, surface, dist, normals, n_blocks)
+
+
+@numba.njit(cache=True, parallel=True)
+def _closest_points_parallel(targets, starts, ends, radii, seg, surface, dist, normals, n_blocks):
+    k = targets.shape[0]
+    size = (k + n_blocks - 1) // n_blocks
+    for b in numba.prange(n_blocks):
+        lo, hi = b * size, min(k, (b + 1) * size)
+        _closest_points_block(targets, starts, ends, radii, seg, surface, dist, normals, lo, hi)
+
+
+@numba.njit(cache=True)
+def _closest_points_block(targets, starts, ends, radii, seg, surface, dist, normals, lo, hi):
+    n = hi - lo
+    if n <= 0:
+        return
+    qx = np.ascontiguousarray(targets[lo:hi, 0])
+    qy = np.ascontiguousarray(targets[lo:hi, 1])
+    qz = np.ascontiguousarray(targets[lo:hi, 2])
+    best = np.full(n, np.inf)
+    best_s = np.zeros(n, dtype=np.int64)
+    bx = np.zeros(n)
+    by = np.zeros(n)
+    bz = np.zeros(n)
+    for s in range(starts.shape[0]):
+        ax = starts[s, 0]
+        ay = starts[s, 1]
+        az = starts[s, 2]
+        dx = ends[s, 0] - ax
+        dy = ends[s, 1] - ay
+        dz = ends[s, 2] - az
+        L2 = dx * dx + dy * dy + dz * dz
+        r = radii[s]
+        for i in range(n):
+            t = 0.0
+            if L2 > 0.0:
+                t = ((qx[i] - ax) * dx + (qy[i] - ay) * dy + (qz[i] - az) * dz) / L2
+                t = min(max(t, 0.0), 1.0)
+            cx = ax + t * dx
+            cy = ay + t * dy
+            cz = az + t * dz
+            ex = qx[i] - cx
+            ey = qy[i] - cy
+            ez = qz[i] - cz
+            d = np.sqrt(ex * ex + ey * ey + ez * ez) - r
+            better = d < best[i]
+            best[i] = d if better else best[i]
+            best_s[i] = s if better else best_s[i]
+            bx[i] = cx if better else bx[i]
+            by[i] = cy if better else by[i]
+            bz[i] = cz if better else bz[i]
+    for i in range(n):
+        j = lo + i
+        surface[j, 0], surface[j, 1], surface[j, 2], normals[j, 0], normals[j, 1], normals[j, 2] = surface_point(
+            qx[i], qy[i], qz[i], bx[i], by[i], bz[i], best_s[i], starts, ends, radii
+        )
+        seg[j] = best_s[i]
+        dist[j] = best[i]
+
+
 @numba.njit(cache=True, parallel=True)
 def signed_distances_into(queries, starts, ends, radii, distances):
     """Signed distance of each query (k, 3) to the union of capsules, into ``distances`` (k,)."""
@@ -200,8 +278,10 @@ def closest_points(queries: np.ndarray, starts: np.ndarray, ends: np.ndarray, ra
     return segment_ids, points, distances, normals
 
 
-def closest_points_reference(queries, starts, ends, radii):
-    """Plain NumPy version of :func:`closest_points` (same arguments and results)."""
+def closest_points_reference(queries, starts, ends, radii, query_normals=None, min_cos: float = -2.0):
+    """Plain NumPy :func:`closest_points` (same arguments and results), the specification of the
+    kernels; with ``query_normals`` (k, 3) and ``min_cos > -1`` the normal test of
+    :func:`closest_point_one` (the closest compatible capsule where there is one)."""
     starts, ends, radii = _check_capsules(starts, ends, radii)
     q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
     d = ends - starts  # (S, 3)
@@ -210,8 +290,15 @@ def closest_points_reference(queries, starts, ends, radii):
         t = np.einsum("ksa,sa->ks", q[:, None, :] - starts[None], d) / L2
     t = np.where(L2 > 0, np.clip(t, 0.0, 1.0), 0.0)
     axis_points = starts[None] + t[..., None] * d[None]  # (k, S, 3)
-    dist = np.linalg.norm(q[:, None, :] - axis_points, axis=-1) - radii[None]
+    offsets = q[:, None, :] - axis_points
+    length = np.sqrt(np.einsum("ksa,ksa->ks", offsets, offsets))
+    dist = length - radii[None]
     seg = np.argmin(dist, axis=1)
+    if query_normals is not None and min_cos > -1.0:
+        qn = np.asarray(query_normals, dtype=np.float64).reshape(-1, 3)
+        ok = (length >= AXIS_EPS) & (np.einsum("ksa,ka->ks", offsets, qn) >= min_cos * length)
+        compatible = np.argmin(np.where(ok, dist, np.inf), axis=1)
+        seg = np.where(ok.any(axis=1), compatible, seg)
     rows = np.arange(q.shape[0])
     c = axis_points[rows, seg]
     e = q - c
@@ -297,7 +384,7 @@ def sample_capsule_surface(starts, ends, radii, n: int, rng: np.random.Generator
         )
         p = centre + r[:, None] * normal
         if union:
-            _, _, dist, _ = closest_points_reference(p, starts, ends, radii)
+            _, _, dist, _ = closest_points(p, starts, ends, radii)
             keep = dist >= -1e-12  # on its own surface and inside no other capsule
         else:
             keep = np.ones(m, dtype=bool)

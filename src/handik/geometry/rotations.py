@@ -153,6 +153,21 @@ def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
     return out.reshape(R.shape[:-2] + (3,))
 
 
+def rotation_angle(R: np.ndarray) -> np.ndarray:
+    """Angle (radians, in [0, pi]) of rotation matrices ``(..., 3, 3)``, shape ``(...)``.
+
+    Through :func:`matrix_to_rotvec`'s quaternion, so accurate near 0 and near pi, where
+    ``arccos((trace(R) - 1) / 2)`` loses half the digits (at 1e-8 rad it returns 0).
+    """
+    return np.linalg.norm(matrix_to_rotvec(R), axis=-1)
+
+
+def angle_between(rotvec_a: np.ndarray, rotvec_b: np.ndarray) -> np.ndarray:
+    """Angle (radians) of the rotation from ``rotvec_a`` to ``rotvec_b`` (each (..., 3)), shape (...)."""
+    Ra, Rb = rotvec_to_matrix(rotvec_a), rotvec_to_matrix(rotvec_b)
+    return rotation_angle(np.swapaxes(Ra, -1, -2) @ Rb)
+
+
 def compose_rotvec(increment: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     """Rotation vector of ``exp([increment]_x) @ exp([rotvec]_x)``: a rotation applied on the left.
 

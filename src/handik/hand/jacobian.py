@@ -11,8 +11,10 @@ For a point ``p`` rigidly attached to a segment of joint ``j``:
   through ``o_d``, contributes ``a_d x (p - o_d)``.
 
 The dense Jacobian (:func:`point_jacobian`) is for tests and tools. The solvers use
-:func:`normal_equations_into`, which accumulates ``J^T W J`` and ``J^T W r`` point by point:
-each point touches the six pose columns and at most four posture columns of its own finger.
+:func:`normal_equations_moments` (the fast path), which builds ``J^T W J`` and ``J^T W r`` from
+a few sums over the points of each joint; :func:`normal_equations_into` accumulates them point
+by point (each point touches the six pose columns and at most four posture columns of its own
+finger), and :func:`normal_equations_reference` from the dense Jacobian (the specification).
 """
 
 from __future__ import annotations
@@ -184,6 +186,209 @@ def normal_equations_into(
             s = JtJ[a, b] + JtJ[b, a]
             JtJ[a, b] = s
             JtJ[b, a] = s
+    return energy
+
+
+N_MOMENTS = 44  # per joint: see normal_equations_moments
+
+
+@numba.njit(cache=True)
+def normal_equations_moments(frames, dof_axes_w, dof_origins, chain_dofs, point_joints, local_points, targets,
+                             weights, local_normals, plane_weight, moments, JtJ, Jtr):  # fmt: skip
+    """:func:`handik.hand.jacobian.normal_equations_into` from per-joint moments of the points.
+
+    Every Jacobian column of a point ``p`` on joint ``j`` is an affine function of ``p`` (and its
+    point-to-plane row a linear function of the Plücker coordinates ``(n, p x n)``): with
+    ``p' = p - o_j`` (``o_j`` the joint's origin, which keeps the sums small) the column is
+    ``J_c = a_c x p' + b_c`` (translation: ``a = 0, b = e``; orientation: ``a = e, b = e x
+    (o_j - wrist)``; a revolute DoF with world axis ``a`` through ``o``: ``b = a x (o_j - o)``).
+    So ``J^T W Q J`` and ``J^T W Q r`` of all the points of a joint follow from a few sums over
+    them: ``sum w``, ``sum w p'``, ``sum w p' p'^T``, ``sum w r``, ``sum w p' x r``, and the
+    6x6 second moment and residual-weighted sum of ``(n, p' x n)``. One pass over the points
+    accumulates those (``moments`` (16, 44) is the workspace); the blocks are then assembled
+    per joint, about a quarter of the arithmetic of the point-by-point kernel. Same arguments
+    and result as that kernel (to rounding).
+    """
+    moments[:, :] = 0.0
+    energy = 0.0
+    for i in range(local_points.shape[0]):
+        w = weights[i]
+        if w <= 0.0:
+            continue
+        j = point_joints[i]
+        F = frames[j]
+        q = local_points[i]
+        m = local_normals[i]
+        px = F[0, 0] * q[0] + F[0, 1] * q[1] + F[0, 2] * q[2]
+        py = F[1, 0] * q[0] + F[1, 1] * q[1] + F[1, 2] * q[2]
+        pz = F[2, 0] * q[0] + F[2, 1] * q[1] + F[2, 2] * q[2]
+        nx = F[0, 0] * m[0] + F[0, 1] * m[1] + F[0, 2] * m[2]
+        ny = F[1, 0] * m[0] + F[1, 1] * m[1] + F[1, 2] * m[2]
+        nz = F[2, 0] * m[0] + F[2, 1] * m[1] + F[2, 2] * m[2]
+        rx = targets[i, 0] - F[0, 3] - px
+        ry = targets[i, 1] - F[1, 3] - py
+        rz = targets[i, 2] - F[2, 3] - pz
+        rn = nx * rx + ny * ry + nz * rz
+        energy += 0.5 * w * (rx * rx + ry * ry + rz * rz + plane_weight * rn * rn)
+        M = moments[j]
+        M[0] += w
+        M[1] += w * px
+        M[2] += w * py
+        M[3] += w * pz
+        M[4] += w * px * px
+        M[5] += w * px * py
+        M[6] += w * px * pz
+        M[7] += w * py * py
+        M[8] += w * py * pz
+        M[9] += w * pz * pz
+        M[10] += w * rx
+        M[11] += w * ry
+        M[12] += w * rz
+        M[13] += w * (py * rz - pz * ry)
+        M[14] += w * (pz * rx - px * rz)
+        M[15] += w * (px * ry - py * rx)
+        if plane_weight > 0.0:
+            v0 = nx
+            v1 = ny
+            v2 = nz
+            v3 = py * nz - pz * ny
+            v4 = pz * nx - px * nz
+            v5 = px * ny - py * nx
+            wp = w * plane_weight
+            M[16] += wp * v0 * v0
+            M[17] += wp * v0 * v1
+            M[18] += wp * v0 * v2
+            M[19] += wp * v0 * v3
+            M[20] += wp * v0 * v4
+            M[21] += wp * v0 * v5
+            M[22] += wp * v1 * v1
+            M[23] += wp * v1 * v2
+            M[24] += wp * v1 * v3
+            M[25] += wp * v1 * v4
+            M[26] += wp * v1 * v5
+            M[27] += wp * v2 * v2
+            M[28] += wp * v2 * v3
+            M[29] += wp * v2 * v4
+            M[30] += wp * v2 * v5
+            M[31] += wp * v3 * v3
+            M[32] += wp * v3 * v4
+            M[33] += wp * v3 * v5
+            M[34] += wp * v4 * v4
+            M[35] += wp * v4 * v5
+            M[36] += wp * v5 * v5
+            wr = wp * rn
+            M[37] += wr * v0
+            M[38] += wr * v1
+            M[39] += wr * v2
+            M[40] += wr * v3
+            M[41] += wr * v4
+            M[42] += wr * v5
+    JtJ[:, :] = 0.0
+    Jtr[:] = 0.0
+    A = np.zeros((10, 3))  # a_c per column
+    B = np.zeros((10, 3))  # b_c per column
+    idx = np.empty(10, dtype=np.int64)
+    S2 = np.empty((3, 3))
+    Q = np.empty((6, 6))
+    QL = np.empty((10, 6))
+    S2a = np.empty((10, 3))
+    axs = np.empty((10, 3))
+    wx = frames[0, 0, 3]
+    wy = frames[0, 1, 3]
+    wz = frames[0, 2, 3]
+    for j in range(moments.shape[0]):
+        M = moments[j]
+        s0 = M[0]
+        if s0 <= 0.0:
+            continue
+        ox = frames[j, 0, 3]
+        oy = frames[j, 1, 3]
+        oz = frames[j, 2, 3]
+        A[:, :] = 0.0
+        B[:, :] = 0.0
+        for c in range(3):
+            idx[c] = c
+            B[c, c] = 1.0
+            idx[3 + c] = 3 + c
+            A[3 + c, c] = 1.0
+        # e_c x (o_j - wrist)
+        ux = ox - wx
+        uy = oy - wy
+        uz = oz - wz
+        B[3, 1] = -uz
+        B[3, 2] = uy
+        B[4, 0] = uz
+        B[4, 2] = -ux
+        B[5, 0] = -uy
+        B[5, 1] = ux
+        n = 6
+        for slot in range(chain_dofs.shape[1]):
+            d = chain_dofs[j, slot]
+            if d < 0:
+                break
+            a0 = dof_axes_w[d, 0]
+            a1 = dof_axes_w[d, 1]
+            a2 = dof_axes_w[d, 2]
+            ux = ox - dof_origins[d, 0]
+            uy = oy - dof_origins[d, 1]
+            uz = oz - dof_origins[d, 2]
+            A[n, 0] = a0
+            A[n, 1] = a1
+            A[n, 2] = a2
+            B[n, 0] = a1 * uz - a2 * uy
+            B[n, 1] = a2 * ux - a0 * uz
+            B[n, 2] = a0 * uy - a1 * ux
+            idx[n] = d
+            n += 1
+        S2[0, 0] = M[4]
+        S2[0, 1] = S2[1, 0] = M[5]
+        S2[0, 2] = S2[2, 0] = M[6]
+        S2[1, 1] = M[7]
+        S2[1, 2] = S2[2, 1] = M[8]
+        S2[2, 2] = M[9]
+        trace = M[4] + M[7] + M[9]
+        s1x = M[1]
+        s1y = M[2]
+        s1z = M[3]
+        t = 16
+        for a in range(6):
+            for b in range(a, 6):
+                Q[a, b] = M[t]
+                Q[b, a] = M[t]
+                t += 1
+        for c in range(n):
+            for a in range(3):
+                S2a[c, a] = S2[a, 0] * A[c, 0] + S2[a, 1] * A[c, 1] + S2[a, 2] * A[c, 2]
+            # a_c x s1
+            axs[c, 0] = A[c, 1] * s1z - A[c, 2] * s1y
+            axs[c, 1] = A[c, 2] * s1x - A[c, 0] * s1z
+            axs[c, 2] = A[c, 0] * s1y - A[c, 1] * s1x
+            for a in range(6):
+                QL[c, a] = (
+                    Q[a, 0] * B[c, 0] + Q[a, 1] * B[c, 1] + Q[a, 2] * B[c, 2]
+                    + Q[a, 3] * A[c, 0] + Q[a, 4] * A[c, 1] + Q[a, 5] * A[c, 2]
+                )  # fmt: skip
+            Jtr[idx[c]] += (
+                A[c, 0] * M[13] + A[c, 1] * M[14] + A[c, 2] * M[15]
+                + B[c, 0] * M[10] + B[c, 1] * M[11] + B[c, 2] * M[12]
+                + B[c, 0] * M[37] + B[c, 1] * M[38] + B[c, 2] * M[39]
+                + A[c, 0] * M[40] + A[c, 1] * M[41] + A[c, 2] * M[42]
+            )  # fmt: skip
+        for c in range(n):
+            for e in range(c, n):
+                aa = A[c, 0] * A[e, 0] + A[c, 1] * A[e, 1] + A[c, 2] * A[e, 2]
+                value = (
+                    aa * trace
+                    - (A[c, 0] * S2a[e, 0] + A[c, 1] * S2a[e, 1] + A[c, 2] * S2a[e, 2])
+                    + (B[c, 0] * axs[e, 0] + B[c, 1] * axs[e, 1] + B[c, 2] * axs[e, 2])
+                    + (B[e, 0] * axs[c, 0] + B[e, 1] * axs[c, 1] + B[e, 2] * axs[c, 2])
+                    + s0 * (B[c, 0] * B[e, 0] + B[c, 1] * B[e, 1] + B[c, 2] * B[e, 2])
+                    + (B[e, 0] * QL[c, 0] + B[e, 1] * QL[c, 1] + B[e, 2] * QL[c, 2]
+                       + A[e, 0] * QL[c, 3] + A[e, 1] * QL[c, 4] + A[e, 2] * QL[c, 5])
+                )  # fmt: skip
+                JtJ[idx[c], idx[e]] += value
+                if e != c:
+                    JtJ[idx[e], idx[c]] += value
     return energy
 
 

@@ -9,13 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from handik.hand.kinematics import capsules, forward_kinematics
-from handik.hand.layout import FINGERS, JOINT_NAMES
+from handik.hand.layout import FINGERS, JOINT_NAMES, N_KEYPOINTS
 from handik.hand.model import HandModel
-
-KEYPOINT_NAMES: tuple[str, ...] = ("wrist",) + tuple(
-    name for finger in FINGERS for name in (*(j for j in JOINT_NAMES if j.startswith(finger + "_")), f"{finger}_tip")
-)
-N_KEYPOINTS = 21
 
 
 def keypoints(model: HandModel, theta: np.ndarray) -> np.ndarray:
@@ -33,6 +28,3 @@ def keypoints(model: HandModel, theta: np.ndarray) -> np.ndarray:
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
         out[..., 4 + 4 * f, :] = ends[..., s, :] + radii[s] * axis
     return out
-
-
-assert len(KEYPOINT_NAMES) == N_KEYPOINTS

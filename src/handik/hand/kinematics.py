@@ -1,8 +1,8 @@
 """Forward kinematics: ``theta`` -> joint frames, capsules, and the world axes of every DoF.
 
 One numba kernel does a single pose; the batched functions run it over any leading axes, so a
-single call and a batch share the same code (and :func:`forward_kinematics_reference` is an
-independent plain-NumPy version that the tests compare against).
+single call and a batch share the same code. :func:`kinematics_reference` is an independent
+plain-NumPy version: the specification the tests compare the kernel against.
 """
 
 from __future__ import annotations
@@ -79,6 +79,22 @@ def fk_into(theta, parents, offsets, rest_rotations, joint_dofs, dof_axes, frame
         F[3, 1] = 0.0
         F[3, 2] = 0.0
         F[3, 3] = 1.0
+
+
+@numba.njit(cache=True)
+def world_capsules_into(frames, segment_joints, segment_starts, segment_ends, starts, ends):
+    """Capsule axis endpoints in the camera frame, into ``starts, ends`` (S, 3), from the joint
+    frames (16, 4, 4) and the endpoints in the joint frames (S, 3) (the kernel of :func:`capsules`)."""
+    for s in range(segment_joints.shape[0]):
+        F = frames[segment_joints[s]]
+        for a in range(3):
+            starts[s, a] = (
+                F[a, 0] * segment_starts[s, 0] + F[a, 1] * segment_starts[s, 1] + F[a, 2] * segment_starts[s, 2]
+                + F[a, 3]
+            )  # fmt: skip
+            ends[s, a] = (
+                F[a, 0] * segment_ends[s, 0] + F[a, 1] * segment_ends[s, 1] + F[a, 2] * segment_ends[s, 2] + F[a, 3]
+            )
 
 
 @numba.njit(cache=True)
@@ -177,69 +193,36 @@ def capsules(model: HandModel, theta: np.ndarray, frames: np.ndarray | None = No
     return transform_points(F, a.segment_starts), transform_points(F, a.segment_ends), a.segment_radii
 
 
-def forward_kinematics_reference(model: HandModel, theta: np.ndarray) -> np.ndarray:
-    """Plain NumPy forward kinematics (vectorised over the batch), the tests' reference.
-
-    Composes the 4x4 matrices of the module docstring of :mod:`handik.hand.model` literally.
-
-    Parameters
-    ----------
-    theta : ndarray, shape (..., 26)
-
-    Returns
-    -------
-    ndarray, shape (..., 16, 4, 4)
-    """
-    theta = _as_theta(theta)
-    a = model.arrays
-    batch = theta.shape[:-1]
-
-    def homogeneous(R, t):
-        T = np.zeros(R.shape[:-2] + (4, 4))
-        T[..., :3, :3] = R
-        T[..., :3, 3] = t
-        T[..., 3, 3] = 1.0
-        return T
-
-    frames = np.empty(batch + (N_JOINTS, 4, 4))
-    frames[..., 0, :, :] = homogeneous(rotvec_to_matrix(theta[..., 3:6]), theta[..., 0:3])
-    for j in range(1, N_JOINTS):
-        T = frames[..., a.parents[j], :, :] @ homogeneous(a.rest_rotations[j], a.offsets[j])
-        for d in a.joint_dofs[j]:
-            if d >= 0:
-                R = rotvec_to_matrix(a.dof_axes[d] * theta[..., d, None])
-                T = T @ homogeneous(R, np.zeros(3))
-        frames[..., j, :, :] = T
-    return frames
-
-
 def kinematics_reference(model: HandModel, theta: np.ndarray) -> Kinematics:
-    """Plain NumPy :func:`kinematics` of one pose (26,): frames, world DoF axes and origins.
+    """Plain NumPy :func:`kinematics` of ``theta`` (..., 26), vectorised over the batch: the
+    specification the kernel is tested against, and what the reference backend runs.
 
-    The reference path of the solvers (``IKSolver(path="reference")``); composes the same
-    matrices as :func:`forward_kinematics_reference` and reads each DoF's axis off the frame
-    it rotates in.
+    Composes the transforms of :mod:`handik.hand.model`'s docstring literally and reads each
+    DoF's axis off the frame it rotates in.
     """
     theta = _as_theta(theta)
-    if theta.shape != (N_PARAMS,):
-        raise ValueError(f"theta must have shape ({N_PARAMS},), got {theta.shape}")
     a = model.arrays
-    frames = np.empty((N_JOINTS, 4, 4))
-    axes = np.zeros((N_PARAMS, 3))
-    origins = np.zeros((N_PARAMS, 3))
-    frames[0] = np.eye(4)
-    frames[0, :3, :3] = rotvec_to_matrix(theta[3:6])
-    frames[0, :3, 3] = theta[0:3]
+    return kinematics_arrays_reference(theta, a.parents, a.offsets, a.rest_rotations, a.joint_dofs, a.dof_axes)
+
+
+def kinematics_arrays_reference(theta, parents, offsets, rest_rotations, joint_dofs, dof_axes) -> Kinematics:
+    """:func:`kinematics_reference` on the model's arrays (see :class:`handik.hand.model.KinematicArrays`)."""
+    batch = theta.shape[:-1]
+    frames = np.zeros(batch + (N_JOINTS, 4, 4))
+    frames[..., 3, 3] = 1.0
+    axes = np.zeros(batch + (N_PARAMS, 3))
+    origins = np.zeros(batch + (N_PARAMS, 3))
+    frames[..., 0, :3, :3] = rotvec_to_matrix(theta[..., 3:6])
+    frames[..., 0, :3, 3] = theta[..., 0:3]
     for j in range(1, N_JOINTS):
-        P = frames[a.parents[j]]
-        R = P[:3, :3] @ a.rest_rotations[j]
-        origin = P[:3, :3] @ a.offsets[j] + P[:3, 3]
-        for d in a.joint_dofs[j]:
+        parent = frames[..., parents[j], :, :]
+        R = parent[..., :3, :3] @ rest_rotations[j]
+        origin = parent[..., :3, :3] @ offsets[j] + parent[..., :3, 3]
+        for d in joint_dofs[j]:
             if d >= 0:
-                axes[d] = R @ a.dof_axes[d]
-                origins[d] = origin
-                R = R @ rotvec_to_matrix(a.dof_axes[d] * theta[d])
-        frames[j] = np.eye(4)
-        frames[j, :3, :3] = R
-        frames[j, :3, 3] = origin
+                axes[..., d, :] = R @ dof_axes[d]
+                origins[..., d, :] = origin
+                R = R @ rotvec_to_matrix(dof_axes[d] * theta[..., d, None])
+        frames[..., j, :3, :3] = R
+        frames[..., j, :3, 3] = origin
     return Kinematics(frames, axes, origins)

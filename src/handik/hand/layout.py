@@ -7,10 +7,13 @@
 - ``theta[6:26]`` the 20 posture angles (radians), thumb first, then index, middle, ring,
   pinky; flexion is positive towards the palm, the zero posture is the flat open hand.
 
-These names are also the column names of every CSV the project reads or writes.
+These names are also the column names of every CSV the project reads or writes; the joint
+and keypoint names are those of every skeleton the project writes.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "pinky")
 
@@ -29,9 +32,7 @@ N_POSE = 6
 N_POSTURE = 20
 N_PARAMS = N_POSE + N_POSTURE
 
-TRANSLATION = slice(0, 3)
-ROTATION = slice(3, 6)
-POSTURE = slice(6, 26)
+POSTURE = slice(N_POSE, N_PARAMS)  # theta[POSTURE]: the 20 posture angles
 
 # Joint names, parents before children: the wrist/palm, then three joints per digit.
 JOINT_NAMES: tuple[str, ...] = ("wrist",) + tuple(
@@ -41,7 +42,13 @@ JOINT_NAMES: tuple[str, ...] = ("wrist",) + tuple(
 )
 N_JOINTS = 16
 
-assert len(PARAM_NAMES) == N_PARAMS and len(JOINT_NAMES) == N_JOINTS
+# The 21 standard hand keypoints: the wrist, then per digit its three joints and its tip.
+KEYPOINT_NAMES: tuple[str, ...] = ("wrist",) + tuple(
+    name for finger in FINGERS for name in (*(j for j in JOINT_NAMES if j.startswith(finger + "_")), f"{finger}_tip")
+)
+N_KEYPOINTS = 21
+
+assert len(PARAM_NAMES) == N_PARAMS and len(JOINT_NAMES) == N_JOINTS and len(KEYPOINT_NAMES) == N_KEYPOINTS
 
 
 def param_index(name: str) -> int:
@@ -50,3 +57,15 @@ def param_index(name: str) -> int:
         return PARAM_NAMES.index(name)
     except ValueError:
         raise KeyError(f"unknown parameter {name!r}; expected one of {', '.join(PARAM_NAMES)}") from None
+
+
+def subspace_basis(posture_basis):
+    """``M = blockdiag(I_6, B)`` (paper eq. 3), shape (26, 6 + l), of a posture basis ``B`` (20, l):
+    the pose passes through, the posture angles are spanned by the columns of ``B``."""
+    B = np.asarray(posture_basis, dtype=np.float64)
+    if B.ndim != 2 or B.shape[0] != N_POSTURE:
+        raise ValueError(f"a posture basis must have shape ({N_POSTURE}, l), got {B.shape}")
+    M = np.zeros((N_PARAMS, N_POSE + B.shape[1]))
+    M[:N_POSE, :N_POSE] = np.eye(N_POSE)
+    M[N_POSE:, N_POSE:] = B
+    return M

@@ -1,1 +1,1 @@
-"""File formats: pose CSVs, recordings' companions, outputs."""
+"""File formats and outputs: pose CSVs, per-frame results, BVH, the rerun viewer."""

@@ -2,7 +2,7 @@
 
 - per-frame CSV: ``frame``, the 26 theta columns, ``status``, ``reason``,
   ``constraint_error_mm`` (flushed after every row);
-- JSON summary, written atomically (to a temporary file, then renamed).
+- the 21 keypoints per frame, and one JSON message per frame over UDP.
 """
 
 from __future__ import annotations
@@ -10,8 +10,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -61,27 +59,13 @@ class FrameCSVWriter(_FlushedCSV):
         self._row([frame, *values, status, reason, error])
 
 
-def write_json_atomic(path: str | Path, data: dict) -> None:
-    """Write ``data`` as JSON to ``path`` so that readers never see a half-written file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 class KeypointCSVWriter(_FlushedCSV):
     """Per-frame 3D keypoints (metres, camera frame): ``frame, status``, then ``<name>_x,
     <name>_y, <name>_z`` for the 21 keypoints of :data:`handik.hand.keypoints.KEYPOINT_NAMES`;
     flushed after every row."""
 
     def __init__(self, path: str | Path) -> None:
-        from handik.hand.keypoints import KEYPOINT_NAMES
+        from handik.hand.layout import KEYPOINT_NAMES
 
         super().__init__(path, ["frame", "status", *(f"{n}_{a}" for n in KEYPOINT_NAMES for a in "xyz")])
 

@@ -41,10 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
-from handik.hand.keypoints import KEYPOINT_NAMES
 from handik.hand.keypoints import keypoints as hand_keypoints
 from handik.hand.kinematics import capsules as hand_capsules
-from handik.hand.layout import FINGERS, N_PARAMS, POSTURE, POSTURE_NAMES
+from handik.hand.layout import FINGERS, KEYPOINT_NAMES, N_PARAMS, POSTURE, POSTURE_NAMES
 from handik.hand.model import HandModel
 
 INSTALL_HINT = 'the viewer needs the rerun SDK: pip install "handik[viewer]"'

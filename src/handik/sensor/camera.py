@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handik.io.jsonfile import read_json, write_json
+from handik.files import read_json, write_json
 
 _FIELDS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
 

@@ -3,8 +3,9 @@
 - :class:`RealSensePlayback`: a recording, ``.db3`` (ROS 2 bag) or ``.bag`` (ROS 1 bag), played
   back every frame, as fast as the tracker takes them (``set_real_time(False)``);
 - :class:`RealSenseCamera`: a live camera (``realsense://`` or ``realsense://SERIAL``);
-- :func:`write_realsense_recording`: frames you make, written through librealsense's software
-  device and recorder, so the RealSense path can be tested without hardware.
+- :func:`handik.sensor.realsense_writer.write_realsense_recording`: frames you make, written
+  through librealsense's software device and recorder, so the RealSense path can be tested
+  without hardware.
 
 Which format the recorder writes depends on the librealsense version: up to 2.57 a ROS 1
 ``.bag`` whatever the file is called; from 2.58 a ROS 2 ``.db3`` (SQLite) file, and it refuses
@@ -25,12 +26,9 @@ from __future__ import annotations
 import gc
 import queue
 import re
-import sqlite3
-import struct
 import threading
 import time
 import warnings
-from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import parse_qs, urlparse
@@ -38,7 +36,8 @@ from urllib.parse import parse_qs, urlparse
 import numpy as np
 
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.sources import REALSENSE_SCHEME, Frame, FrameSource
+from handik.sensor.frames import REALSENSE_SCHEME, Frame, FrameSource
+from handik.sensor.rosbag import count_depth_frames
 
 INSTALL_HINT = 'pip install "handik[realsense]", and the system libusb (Debian/Ubuntu: apt-get install libusb-1.0-0)'
 
@@ -236,93 +235,6 @@ def _counts_to_metres(counts: np.ndarray, camera: CameraIntrinsics, where: str) 
     return camera.to_metres(counts)
 
 
-# -- counting frames in the file's index ------------------------------------------------------
-
-_DEPTH_TOPIC = re.compile(r"^/device_\d+/sensor_(\d+)/Depth_(\d+)/image/data")
-
-
-def count_depth_frames(path: str | Path, sensor_index: int = 0, stream_index: int = 0) -> int | None:
-    """Depth frames in a RealSense recording, from its index (no frame is decoded).
-
-    Topics are ``/device_0/sensor_S/Depth_K/image/data`` (``.../compressedDepth`` in ROS 2
-    files). Returns None when the file has no usable index (a ROS 1 bag whose recording was cut
-    short) or the depth topic is not found.
-    """
-    path = Path(path)
-    with open(path, "rb") as f:
-        magic = f.read(16)
-    if magic.startswith(b"#ROSBAG V2.0\n"):
-        counts = _rosbag1_topic_counts(path)
-    elif magic.startswith(b"SQLite format 3\x00"):
-        counts = _rosbag2_topic_counts(path)
-    else:
-        return None
-    if counts is None:
-        return None
-    depth = {}
-    for topic, n in counts.items():
-        match = _DEPTH_TOPIC.match(topic)
-        if match:
-            key = (int(match[1]), int(match[2]))
-            depth[key] = depth.get(key, 0) + n
-    if (sensor_index, stream_index) in depth:
-        return depth[sensor_index, stream_index]
-    return next(iter(depth.values())) if len(depth) == 1 else None
-
-
-def _rosbag2_topic_counts(path: Path) -> dict[str, int] | None:
-    try:
-        with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
-            rows = db.execute(
-                "SELECT topics.name, COUNT(*) FROM messages JOIN topics ON messages.topic_id = topics.id "
-                "GROUP BY topics.name"
-            ).fetchall()
-    except sqlite3.Error:
-        return None
-    return dict(rows)
-
-
-def _rosbag1_topic_counts(path: Path) -> dict[str, int] | None:
-    """Messages per topic of a ROS 1 bag (format 2.0) from its connection and chunk-info records."""
-
-    def record(f):
-        """``(header fields, data)`` of the next record, None at the end of the file."""
-        size = f.read(4)
-        if len(size) < 4:
-            return None
-        raw = f.read(struct.unpack("<I", size)[0])
-        fields, at = {}, 0
-        while at < len(raw):
-            (n,) = struct.unpack_from("<I", raw, at)
-            name, _, value = raw[at + 4 : at + 4 + n].partition(b"=")
-            fields[name] = value
-            at += 4 + n
-        (data_size,) = struct.unpack("<I", f.read(4))
-        return fields, f.read(data_size)
-
-    try:
-        with open(path, "rb") as f:
-            f.readline()
-            header, _ = record(f)
-            if header.get(b"op") != b"\x03":
-                return None
-            (index_pos,) = struct.unpack("<Q", header[b"index_pos"])
-            if index_pos == 0:  # the index is written when the recording is closed
-                return None
-            f.seek(index_pos)
-            topics, counts = {}, Counter()
-            while (rec := record(f)) is not None:
-                fields, data = rec
-                if fields.get(b"op") == b"\x07":  # connection: conn id -> topic
-                    topics[struct.unpack("<I", fields[b"conn"])[0]] = fields[b"topic"].decode()
-                elif fields.get(b"op") == b"\x06":  # chunk info: (conn id, message count) pairs
-                    for conn, n in struct.iter_unpack("<II", data):
-                        counts[conn] += n
-    except (OSError, struct.error, KeyError, UnicodeDecodeError, TypeError):
-        return None
-    return {topics[c]: n for c, n in counts.items() if c in topics}
-
-
 # -- live cameras -----------------------------------------------------------------------------
 
 
@@ -418,93 +330,3 @@ class RealSenseCamera(FrameSource):
                 self._pipeline.stop()
             except RuntimeError:
                 pass
-
-
-# -- writing recordings without hardware ------------------------------------------------------
-
-
-def write_realsense_recording(
-    path: str | Path,
-    depth_counts: np.ndarray,
-    camera: CameraIntrinsics,
-    depth_unit_m: float | None = None,
-    fps: float = 30.0,
-    real_time: bool = False,
-) -> Path:
-    """Write depth frames to a RealSense recording through librealsense's software device.
-
-    Parameters
-    ----------
-    path : path
-        Ending in :func:`recorder_suffix` (``.db3`` for librealsense >= 2.58, else ``.bag``).
-    depth_counts : ndarray of uint16, shape (n, H, W)
-        Raw counts in units of ``depth_unit_m``, 0 = no measurement.
-    camera : CameraIntrinsics
-        The pinhole intrinsics recorded for the depth stream.
-    depth_unit_m : float, optional
-        Metres per count (default ``camera.depth_unit_m``), recorded as the depth units option.
-    fps : float
-        Frame rate: frame ``i`` gets the timestamp ``i / fps`` seconds and frame number ``i``.
-    real_time : bool
-        Hand the frames over at ``fps`` (sleeping in between). The recorder files each frame
-        under the time it arrived, and a real-time playback (a pipeline, as from a camera)
-        follows those times; without pacing the whole recording spans a few milliseconds.
-    """
-    rs = import_pyrealsense2()
-    path = Path(path)
-    depth_counts = np.asarray(depth_counts)
-    if depth_counts.dtype != np.uint16 or depth_counts.ndim != 3 or len(depth_counts) == 0:
-        raise ValueError(
-            f"depth counts must be uint16 of shape (n, H, W), got {depth_counts.dtype} {depth_counts.shape}"
-        )
-    if depth_counts.shape[1:] != (camera.height, camera.width):
-        raise ValueError(
-            f"depth frames are {depth_counts.shape[1:]}, the intrinsics say ({camera.height}, {camera.width})"
-        )
-    suffix = recorder_suffix()
-    if path.suffix.lower() != suffix:
-        version = ".".join(map(str, librealsense_version()))
-        raise ValueError(f"{path}: librealsense {version} records {suffix} files; name the file *{suffix}")
-    unit = camera.depth_unit_m if depth_unit_m is None else float(depth_unit_m)
-    height, width = camera.height, camera.width
-
-    intrinsics = rs.intrinsics()
-    intrinsics.width, intrinsics.height = width, height
-    intrinsics.fx, intrinsics.fy, intrinsics.ppx, intrinsics.ppy = camera.fx, camera.fy, camera.cx, camera.cy
-    intrinsics.model = rs.distortion.none
-    intrinsics.coeffs = [0.0] * 5
-    stream = rs.video_stream()
-    stream.type, stream.index, stream.uid = rs.stream.depth, 0, 0
-    stream.width, stream.height, stream.fps, stream.bpp = width, height, round(fps), 2
-    stream.fmt = rs.format.z16
-    stream.intrinsics = intrinsics
-
-    device = rs.software_device()
-    device.register_info(rs.camera_info.name, "handik software depth camera")
-    sensor = device.add_sensor("Depth")
-    profile = sensor.add_video_stream(stream).as_video_stream_profile()
-    sensor.add_read_only_option(rs.option.depth_units, unit)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    recorder = rs.recorder(str(path), device)
-    sink = rs.frame_queue(1)  # the recorder writes every frame before the sink sees it
-    sensor.open(profile)
-    sensor.start(sink)
-    started = time.perf_counter()
-    for i, counts in enumerate(depth_counts):
-        if real_time:
-            time.sleep(max(0.0, started + i / fps - time.perf_counter()))
-        frame = rs.software_video_frame()
-        frame.pixels = np.ascontiguousarray(counts)  # copied by pyrealsense2
-        frame.bpp, frame.stride = 2, width * 2
-        frame.timestamp = i * 1000.0 / fps  # milliseconds
-        frame.domain = rs.timestamp_domain.hardware_clock
-        frame.frame_number = i
-        frame.profile = profile
-        sensor.on_video_frame(frame)
-    sensor.stop()
-    sensor.close()
-    recorder.pause()
-    # the file is finished (a ROS 1 bag gets its index) when the recorder is destroyed
-    del frame, sink, recorder, profile, sensor, device
-    gc.collect()
-    return path

@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from handik.io.theta_csv import read_theta_csv, write_theta_csv
+from handik.io.pose_csv import read_theta_csv, write_pose_csv
 from handik.sensor.camera import CameraIntrinsics
 
 INTRINSICS = "intrinsics.json"
 GROUND_TRUTH = "ground_truth.csv"
+COLOUR_FOLDER = "color"  # the folder's name in the recording format (DESIGN.md)
 
 
 def natural_key(name: str) -> list:
@@ -103,19 +104,19 @@ class Recording:
         """Depth in metres (H, W) of frame ``index`` (0 = no measurement)."""
         return self.camera.to_metres(self.raw(index))
 
-    def color(self, index: int) -> np.ndarray | None:
-        """The colour image (H, W, 3) uint8 of frame ``index`` from ``color/``, if there is one."""
-        path = self.path / "color" / self.depth_files[index].name
+    def colour(self, index: int) -> np.ndarray | None:
+        """The RGB image (H, W, 3) uint8 of frame ``index`` from ``color/``, if there is one."""
+        path = self.path / COLOUR_FOLDER / self.depth_files[index].name
         if not path.exists():
             return None
         try:
             with Image.open(path) as image:
-                rgb = np.array(image.convert("RGB"))
+                colour = np.array(image.convert("RGB"))
         except (OSError, SyntaxError) as exc:
             raise ValueError(f"{path}: cannot read colour image ({exc})") from exc
-        if rgb.shape[:2] != (self.camera.height, self.camera.width):
+        if colour.shape[:2] != (self.camera.height, self.camera.width):
             raise ValueError(f"{path}: colour image size differs from the depth image")
-        return rgb
+        return colour
 
     def mask(self, index: int) -> np.ndarray | None:
         """The hand mask (H, W) bool of frame ``index`` from ``mask/`` (any non-zero pixel is
@@ -163,5 +164,5 @@ def write_recording(
     if ground_truth is not None:
         if len(ground_truth) != len(files):
             raise ValueError(f"{len(ground_truth)} ground-truth rows for {len(files)} frames")
-        write_theta_csv(out / GROUND_TRUTH, ground_truth)
+        write_pose_csv(out / GROUND_TRUTH, ground_truth)
     return files

@@ -13,9 +13,9 @@
 The RealSense sources need the optional ``pyrealsense2`` (``pip install "handik[realsense]"``),
 imported only when such a source is opened.
 
-Iterating a source yields one :class:`Frame` per frame. A frame that cannot be read does not
-end the iteration: its ``depth`` is the ``ValueError`` saying why (naming the file or frame), so
-the caller can report it and go on.
+Iterating a source yields one :class:`handik.sensor.frames.Frame` per frame. A frame that
+cannot be read does not end the iteration: its ``depth`` is the ``ValueError`` saying why
+(naming the file or frame), so the caller can report it and go on.
 """
 
 from __future__ import annotations
@@ -23,113 +23,16 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
+from handik.io.pose_csv import read_theta_csv
 from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.frames import REALSENSE_SCHEME, Frame, FrameSource, check_depth
+from handik.sensor.realsense import RealSenseCamera, RealSensePlayback
 from handik.sensor.recording import INTRINSICS, Recording
 
-REALSENSE_SCHEME = "realsense://"
 REALSENSE_SUFFIXES = (".bag", ".db3")
-
-
-class Frame(NamedTuple):
-    """One frame of a :class:`FrameSource`.
-
-    Attributes
-    ----------
-    index : int
-        0, 1, 2, ... in the order the source delivers frames (the row of the ground truth).
-    depth : ndarray, shape (H, W), or ValueError
-        Metric depth (float64 metres, 0 = no measurement), or the error that made the frame
-        unreadable.
-    colour : ndarray of uint8, shape (H, W, 3), or None
-        Colour registered to the depth image, where the source has one.
-    timestamp_s : float or None
-        Capture time in seconds (the device's clock for RealSense), where the source has one.
-    mask : ndarray of bool, shape (H, W), or None
-        The hand's pixels, where the source provides them (a recording folder's ``mask/``);
-        segmentation then looks only there.
-    """
-
-    index: int
-    depth: np.ndarray | ValueError
-    colour: np.ndarray | None = None
-    timestamp_s: float | None = None
-    mask: np.ndarray | None = None
-
-    @property
-    def ok(self) -> bool:
-        return not isinstance(self.depth, ValueError)
-
-
-class FrameSource:
-    """Base class of the frame sources; use as a context manager or call :meth:`close`.
-
-    Attributes
-    ----------
-    name : str
-        What the source is, for messages and summaries (a path or a ``realsense://`` URL).
-    kind : str
-        ``folder``, ``npz``, ``realsense-playback`` or ``realsense-camera``.
-    camera : CameraIntrinsics
-        The depth camera, with its depth unit.
-    length : int or None
-        Number of frames, None where it is not known in advance (a live camera).
-    ground_truth : ndarray, shape (length, 26), or None
-    is_live : bool
-        True for a camera: frames arrive in real time and the stream has no end.
-    fps : float or None
-        Frame rate, where the source knows it (a RealSense stream's, an ``.npz``'s timestamps).
-    """
-
-    name: str = ""
-    kind: str = ""
-    camera: CameraIntrinsics
-    length: int | None = None
-    ground_truth: np.ndarray | None = None
-    is_live: bool = False
-    fps: float | None = None
-
-    def __iter__(self) -> Iterator[Frame]:
-        raise NotImplementedError
-
-    def close(self) -> None:
-        """Release files and devices (idempotent)."""
-
-    def attach_ground_truth(self, theta: np.ndarray, source: str = "ground truth") -> None:
-        """Use ``theta`` (n, 26) as the ground truth; ``n`` must match a known length."""
-        theta = np.asarray(theta, dtype=np.float64)
-        if theta.ndim != 2 or theta.shape[1] != 26:
-            raise ValueError(f"{source}: ground truth must have shape (n, 26), got {theta.shape}")
-        if self.length is not None and len(theta) != self.length:
-            raise ValueError(f"{source}: {len(theta)} ground-truth rows for {self.length} frames of {self.name}")
-        self.ground_truth = theta
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-def check_depth(depth_m: np.ndarray, camera: CameraIntrinsics, where: str) -> np.ndarray:
-    """``depth_m`` (H, W) as float64 metres, or ``ValueError`` naming ``where`` and the problem.
-
-    Shape must match the intrinsics; NaN counts as no measurement (0), infinite or negative
-    values make the frame unreadable (they are not a sensor's output).
-    """
-    depth = np.asarray(depth_m, dtype=np.float64)
-    if depth.shape != (camera.height, camera.width):
-        raise ValueError(
-            f"{where}: depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})"
-        )
-    if np.isinf(depth).any():
-        raise ValueError(f"{where}: depth contains infinite values")
-    if (depth < 0).any():
-        raise ValueError(f"{where}: depth contains negative values")
-    return np.nan_to_num(depth, nan=0.0)
 
 
 # -- recording folders ------------------------------------------------------------------------
@@ -152,7 +55,7 @@ class FolderSource(FrameSource):
         for i in range(len(self.recording)):
             try:
                 depth = check_depth(self.recording.depth(i), self.camera, str(self.recording.depth_files[i]))
-                colour = self.recording.color(i)
+                colour = self.recording.colour(i)
                 mask = self.recording.mask(i)
             except ValueError as exc:  # the file names itself in the message
                 yield Frame(i, exc)
@@ -327,8 +230,6 @@ def open_source(spec: str | Path, ground_truth: str | Path | np.ndarray | None =
     """
     text = str(spec)
     if text.startswith(REALSENSE_SCHEME):
-        from handik.sensor.realsense import RealSenseCamera
-
         source = RealSenseCamera.from_url(text)
     else:
         path = Path(spec)
@@ -343,8 +244,6 @@ def open_source(spec: str | Path, ground_truth: str | Path | np.ndarray | None =
         elif path.suffix.lower() == ".npz":
             source = NpzSource(path)
         elif path.suffix.lower() in REALSENSE_SUFFIXES:
-            from handik.sensor.realsense import RealSensePlayback
-
             source = RealSensePlayback(path)
         else:
             raise ValueError(
@@ -353,8 +252,6 @@ def open_source(spec: str | Path, ground_truth: str | Path | np.ndarray | None =
     if ground_truth is not None:
         try:
             if isinstance(ground_truth, (str, Path)):
-                from handik.io.theta_csv import read_theta_csv
-
                 source.attach_ground_truth(read_theta_csv(ground_truth)[1], str(ground_truth))
             else:
                 source.attach_ground_truth(ground_truth)

@@ -1,6 +1,2 @@
-"""Solvers: inverse kinematics on point correspondences."""
-
-from handik.solve.ik import IKConfig, IKResult, IKSolver, apply_step, solve_ik
-from handik.solve.subspace import Subspace
-
-__all__ = ["IKConfig", "IKResult", "IKSolver", "Subspace", "apply_step", "solve_ik"]
+"""Solvers: inverse kinematics on point correspondences (one Levenberg-Marquardt loop), linear
+subspaces, the from-scratch search and the hand-size calibration."""

@@ -8,9 +8,7 @@ objective is the mean point-to-surface distance over all of them. A grid over th
 brackets the minimum, golden-section search refines it. Full DoF (not the tracker's subspace),
 because a posture the subspace cannot express would otherwise be absorbed by the scale.
 
-Measured (``python benchmarks/recovery.py --scale``, ``docs/recovery.md``): on 10 frames the
-scale of a default-size hand comes out at 0.995-1.001 and that of a hand 15% larger at
-1.149-1.155, in about 0.3 s.
+How well it finds a hand's size: ``docs/recovery.md``.
 """
 
 from __future__ import annotations
@@ -19,7 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handik.hand.layout import N_PARAMS
 from handik.hand.model import HandModel
+from handik.solve import lm
 from handik.solve.ik import IKConfig, IKSolver
 
 GOLDEN = (5.0**0.5 - 1.0) / 2.0
@@ -90,7 +90,7 @@ def calibrate_scale(
     points: list,
     thetas: np.ndarray,
     config: ScaleConfig | None = None,
-    path: str = "fast",
+    loop: lm.Loop = lm.COMPILED,
 ) -> ScaleCalibration:
     """The global scale of ``model`` that fits the frames best.
 
@@ -103,11 +103,13 @@ def calibrate_scale(
     thetas : ndarray, shape (n, 26)
         A pose per frame to start each refit from (for example the ones tracked with
         ``model``).
+    loop : handik.solve.lm.Loop
+        How the fits run (:data:`~handik.solve.lm.COMPILED` or ``INTERPRETED``).
     """
     config = config or ScaleConfig()
     thetas = np.asarray(thetas, dtype=np.float64)
-    if thetas.ndim != 2 or thetas.shape != (len(points), 26):
-        raise ValueError(f"thetas must have shape ({len(points)}, 26), got {thetas.shape}")
+    if thetas.ndim != 2 or thetas.shape != (len(points), N_PARAMS):
+        raise ValueError(f"thetas must have shape ({len(points)}, {N_PARAMS}), got {thetas.shape}")
     if len(points) == 0:
         raise ValueError("calibration needs at least one frame")
     points = [np.asarray(p, dtype=np.float64) for p in points]
@@ -115,7 +117,7 @@ def calibrate_scale(
 
     def objective(scale: float) -> float:
         if scale not in seen:
-            solver = IKSolver(model.with_scale(scale), config.ik, path)
+            solver = IKSolver(model.with_scale(scale), config.ik, loop)
             fits = [solver.solve(p, theta) for p, theta in zip(points, thetas, strict=True)]
             seen[scale] = (float(np.mean([f.mean_distance_m for f in fits])), np.array([f.theta for f in fits]))
         return seen[scale][0]

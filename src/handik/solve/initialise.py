@@ -14,17 +14,7 @@ So :func:`initialise`
   on a subset of the points (cheap), the best start of each axis frame and the best of the rest
   are fitted in full, and the fit that explains the points best is kept.
 
-Measured (``python benchmarks/recovery.py --initialise``: every 20th frame of five scenarios,
-256 points, starting postures the database mean, the flat hand and the posture 30 frames
-earlier; found = wrist within 15 mm and orientation within 15 degrees): the first version
-(axes only) found 11 of 77 poses, the view rule alone 40, the search 52 (single-finger 12 of
-12, spread 7 of 8, thumb-touch 10 of 12, natural 16 of 30, occlusion 7 of 15) in 130-160 ms
-per frame. Side and top views of curled hands (natural, occlusion) still fail half the time.
-The posture of a single frame fitted from scratch stays poor (5-20 degrees mean joint-angle
-error, even from the true pose), which is why the tracker also starts from the last good
-posture and pose when the hand comes back. The 19 real RealSense frames of
-``../shared/data/depth`` fit from scratch to a mean point distance of 2.1-3.3 mm (the first
-version: 2.5-3.3 mm).
+How often it finds the pose, and at what cost: ``docs/recovery.md``.
 """
 
 from __future__ import annotations
@@ -33,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
+from handik.geometry.rotations import angle_between, matrix_to_rotvec, rotvec_to_matrix
 from handik.hand.layout import N_POSE
 from handik.hand.model import HandModel
 from handik.solve.ik import IKConfig, IKResult, IKSolver
@@ -69,7 +59,7 @@ class SearchConfig:
         the palm's points be explained by the back of a model placed in front of them, a local
         minimum 3 cm towards the camera that a start 1.5 cm off already falls into. The solvers'
         ``min_normal_cos`` must be set to it (:meth:`screen_config` does; so does
-        ``TrackerConfig.initialise_config``). None: plain closest points. Fast path only.
+        ``TrackerConfig.initialise_config``). None: plain closest points.
     """
 
     shifts_m: tuple[float, ...] = (-0.03, 0.0, 0.03)
@@ -190,7 +180,7 @@ def initialise(
     search = SearchConfig() if search is None else search
     points = np.asarray(points, dtype=np.float64)
     given = normals
-    if normals is None and search.view_cos is not None and solver.path == "fast":
+    if normals is None and search.view_cos is not None:
         normals = view_normals(points)
     postures = np.atleast_2d(np.asarray(posture, dtype=np.float64))
     grid = [
@@ -202,7 +192,7 @@ def initialise(
         chosen = grid
     else:
         if screen is None:
-            screen = IKSolver(solver.model, search.screen_config(), solver.path)
+            screen = IKSolver(solver.model, search.screen_config(), solver.loop)
         # rigid: the starting postures as given, not their projections onto the subspace
         subset = slice(None)
         if 0 < search.screen_points < len(points):
@@ -242,13 +232,12 @@ def _distinct(thetas, keep: int, taken=None, position_m: float = 0.02, angle_deg
     taken = list(taken or [])
     if len(taken) >= keep:
         return taken[:keep]
-    cos_limit = np.cos(np.deg2rad(angle_deg))
+    limit = np.deg2rad(angle_deg)
     for theta in thetas:
-        R = rotvec_to_matrix(theta[3:6])
         duplicate = False
         for other in taken:
             close = np.linalg.norm(theta[0:3] - other[0:3]) < position_m
-            if close and (np.trace(rotvec_to_matrix(other[3:6]).T @ R) - 1) / 2 > cos_limit:
+            if close and angle_between(other[3:6], theta[3:6]) < limit:
                 duplicate = True
                 break
         if not duplicate:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handik.hand.layout import N_PARAMS, N_POSE, N_POSTURE
+from handik.hand.layout import N_PARAMS, N_POSE, subspace_basis
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,15 +57,9 @@ class Subspace:
     @classmethod
     def from_posture_basis(cls, posture_basis: np.ndarray, posture_mean: np.ndarray) -> Subspace:
         """``blockdiag(I_6, posture_basis)`` with posture basis (20, l) and mean (20,)."""
-        posture_basis = np.asarray(posture_basis, dtype=np.float64)
-        if posture_basis.ndim != 2 or posture_basis.shape[0] != N_POSTURE:
-            raise ValueError(f"posture basis must have shape (20, l), got {posture_basis.shape}")
-        M = np.zeros((N_PARAMS, N_POSE + posture_basis.shape[1]))
-        M[:N_POSE, :N_POSE] = np.eye(N_POSE)
-        M[N_POSE:, N_POSE:] = posture_basis
         mean = np.zeros(N_PARAMS)
         mean[N_POSE:] = posture_mean
-        return cls(M, mean)
+        return cls(subspace_basis(posture_basis), mean)
 
     @property
     def dim(self) -> int:

@@ -6,7 +6,7 @@ The posture subspace is spanned by a fixed anchor ``P`` (20, l) and a corrective
     theta = M_A alpha + mu,   M_A = [[I_6, 0, 0], [0, P, C]]  (26, 6 + l + d)
 
 Each refined posture ``theta_hat[6:26]`` gives the anchor-space residual
-``s = (I - P P^T)(posture - mu)`` (eq. 6). If ``s_min < |s| < s_max`` it enters a FIFO ring
+``s = (I - P P^T)(posture - mu)`` (eq. 6). If ``s_min_rad < |s| < s_max_rad`` it enters a FIFO ring
 buffer of N samples, and ``C`` becomes the top-d eigenvectors of the buffer's covariance
 (eqs. 7-10; or of its second moment with ``centered=False``), orthogonal to ``P``.
 
@@ -14,17 +14,21 @@ Before adaptation (the paper waits for N valid samples) and wherever the buffer 
 d directions of non-zero variance, the missing columns of ``C`` are exactly zero, so ``M_A``
 keeps its shape (26, 6 + l + d) from the first frame; a damped solver leaves the coefficient
 of a zero column at zero. ``n_active_`` counts the non-zero columns, which come first.
+
+:class:`AdaptiveSynergy` is an online PCA of the residuals, named like scikit-learn's: its
+``components_`` are the correctives (``C`` is ``components_.T``), ``explained_variance_`` their
+eigenvalues and ``mean_`` the residuals' mean; the anchor is the
+:class:`handik.synergy.pca.SynergyModel` it was given.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from handik.hand.layout import N_POSE, N_POSTURE
+from handik.hand.layout import N_PARAMS, N_POSTURE, subspace_basis
 from handik.synergy import eigen
 from handik.synergy.eigen import BACKENDS
-
-ORTHONORMAL_TOL = 1e-8  # max |P^T P - I| accepted for an anchor
+from handik.synergy.pca import SynergyModel
 
 
 class CorrectiveBasis:
@@ -148,16 +152,15 @@ class AdaptiveSynergy:
 
     Parameters
     ----------
-    anchor : ndarray, shape (20, l)
-        The anchor P: orthonormal principal components of the posture database (fixed).
-    mean : ndarray, shape (20,)
-        The posture mean mu (radians).
+    anchor : SynergyModel
+        The anchor: its ``components_`` (l, 20) are ``P^T`` (fixed), its ``mean_`` (20,) the
+        posture mean ``mu`` (radians). ``l = 0`` learns from scratch (section 5.3).
     n_correctives : int
-        d, corrective columns (``1 <= d <= 20 - l``; the paper: 3).
+        d, corrective directions (``1 <= d <= 20 - l``; the paper: 3).
     buffer_size : int
         N, valid residual samples kept (the paper: 250, about 10 s at 25 fps).
-    s_min, s_max : float
-        Validity bounds on ``|s|`` (radians): a sample is kept iff ``s_min < |s| < s_max``.
+    s_min_rad, s_max_rad : float
+        Validity bounds on ``|s|`` (radians): a sample is kept iff ``s_min_rad < |s| < s_max_rad``.
     backend : str
         One of ``svd, evd, em, incremental, warm`` (see :mod:`handik.synergy.eigen`).
     centered : bool
@@ -173,16 +176,15 @@ class AdaptiveSynergy:
     it, and validates the parameters, naming the expected shapes.
     """
 
-    def __init__(self, anchor, mean, n_correctives: int = 3, buffer_size: int = 250, s_min: float = 0.1,
-                 s_max: float = 3.0, backend: str = "incremental", centered: bool = True,
+    def __init__(self, anchor: SynergyModel, n_correctives: int = 3, buffer_size: int = 250, s_min_rad: float = 0.1,
+                 s_max_rad: float = 3.0, backend: str = "incremental", centered: bool = True,
                  adapt_before_full: bool = False, *, em_iterations: int = 4, warm_iterations: int = 1,
                  warm_guard: int = 1):  # fmt: skip
         self.anchor = anchor
-        self.mean = mean
         self.n_correctives = n_correctives
         self.buffer_size = buffer_size
-        self.s_min = s_min
-        self.s_max = s_max
+        self.s_min_rad = s_min_rad
+        self.s_max_rad = s_max_rad
         self.backend = backend
         self.centered = centered
         self.adapt_before_full = adapt_before_full
@@ -190,7 +192,7 @@ class AdaptiveSynergy:
         self.warm_iterations = warm_iterations
         self.warm_guard = warm_guard
 
-    _PARAMS = ("anchor", "mean", "n_correctives", "buffer_size", "s_min", "s_max", "backend", "centered",
+    _PARAMS = ("anchor", "n_correctives", "buffer_size", "s_min_rad", "s_max_rad", "backend", "centered",
                "adapt_before_full", "em_iterations", "warm_iterations", "warm_guard")  # fmt: skip
 
     def get_params(self) -> dict:
@@ -201,25 +203,21 @@ class AdaptiveSynergy:
 
     def reset(self) -> AdaptiveSynergy:
         """Validate the parameters and forget every sample (C back to zeros); returns self."""
-        P = np.array(self.anchor, dtype=np.float64)
-        mu = np.array(self.mean, dtype=np.float64)
-        if P.ndim != 2 or P.shape[0] != N_POSTURE or not np.all(np.isfinite(P)):
-            raise ValueError(f"anchor must be a finite (20, l) matrix, got shape {P.shape}")
-        if np.abs(P.T @ P - np.eye(P.shape[1])).max(initial=0.0) > ORTHONORMAL_TOL:
-            raise ValueError(f"anchor columns must be orthonormal (|P^T P - I| <= {ORTHONORMAL_TOL})")
-        if mu.shape != (N_POSTURE,) or not np.all(np.isfinite(mu)):
-            raise ValueError(f"mean must be a finite posture of shape (20,) in radians, got shape {mu.shape}")
+        if not isinstance(self.anchor, SynergyModel):
+            raise ValueError(f"anchor must be a SynergyModel, got {type(self.anchor).__name__}")
+        P = np.ascontiguousarray(self.anchor.components_.T)  # (20, l), orthonormal: SynergyModel checks
+        mu = self.anchor.mean_
         if not 1 <= self.n_correctives <= N_POSTURE - P.shape[1]:
             raise ValueError(f"n_correctives must be in [1, 20 - l] = [1, {N_POSTURE - P.shape[1]}]")
         if self.buffer_size < 1:
             raise ValueError(f"buffer_size must be at least 1, got {self.buffer_size}")
-        if not 0.0 <= self.s_min < self.s_max:
-            raise ValueError(f"need 0 <= s_min < s_max (radians), got {self.s_min}, {self.s_max}")
+        if not 0.0 <= self.s_min_rad < self.s_max_rad:
+            raise ValueError(f"need 0 <= s_min_rad < s_max_rad, got {self.s_min_rad}, {self.s_max_rad}")
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if min(self.em_iterations, self.warm_iterations) < 1 or self.warm_guard < 0:
             raise ValueError("need em_iterations >= 1, warm_iterations >= 1 and warm_guard >= 0")
-        P.flags.writeable = mu.flags.writeable = False  # the anchor never changes
+        P.flags.writeable = False  # the anchor never changes
         self._P, self._mu = P, mu
         self._basis = CorrectiveBasis(P.copy(), int(self.n_correctives), int(self.buffer_size), self.backend,
                                       bool(self.centered), bool(self.adapt_before_full), self.em_iterations,
@@ -264,7 +262,7 @@ class AdaptiveSynergy:
         if self.frozen:
             return self
         norm = np.linalg.norm(R, axis=1)
-        valid = (norm > self.s_min) & (norm < self.s_max)  # NaN compares False: rejected
+        valid = (norm > self.s_min_rad) & (norm < self.s_max_rad)  # NaN compares False: rejected
         self._seen += R.shape[0]
         self._rejected += R.shape[0] - int(np.count_nonzero(valid))
         for s in R[valid]:
@@ -280,14 +278,14 @@ class AdaptiveSynergy:
     # --- learned state ----------------------------------------------------------------------
 
     @property
-    def anchor_(self) -> np.ndarray:
-        """The anchor P (20, l) as validated, read-only."""
+    def anchor_(self) -> SynergyModel:
+        """The anchor model as given (validated)."""
         self._state()
-        return self._P
+        return self.anchor
 
     @property
     def posture_mean_(self) -> np.ndarray:
-        """The posture mean mu (20,) as validated, read-only."""
+        """The posture mean mu (20,), radians, read-only (the anchor's ``mean_``)."""
         self._state()
         return self._mu
 
@@ -304,10 +302,10 @@ class AdaptiveSynergy:
         return self._rejected
 
     @property
-    def correctives_(self) -> np.ndarray:
-        """C, shape (20, d): orthonormal active columns first, zeros after them (all zeros
-        before adaptation)."""
-        return self._state().C.copy()
+    def components_(self) -> np.ndarray:
+        """The correctives C^T, shape (d, 20): orthonormal active rows first, zero rows after
+        them (all zero before adaptation)."""
+        return self._state().C.T.copy()
 
     @property
     def n_active_(self) -> int:
@@ -340,18 +338,14 @@ class AdaptiveSynergy:
         """Covariance (eq. 7) or, with ``centered=False``, second moment of the buffer, (20, 20)."""
         return self._state().statistics()[1]
 
-    @property
-    def basis_(self) -> np.ndarray:
-        """``[P, C]``, shape (20, l + d)."""
-        return np.hstack([self.anchor_, self._basis.C])
+    def posture_basis(self) -> np.ndarray:
+        """``[P, C]``, shape (20, l + d): the posture block of ``M_A``."""
+        self._state()
+        return np.hstack([self._P, self._basis.C])
 
     def subspace_matrix(self) -> np.ndarray:
         """``M_A = [[I_6, 0, 0], [0, P, C]]`` (eq. 5), shape (26, 6 + l + d)."""
-        B = self.basis_
-        M = np.zeros((N_POSE + N_POSTURE, N_POSE + B.shape[1]))
-        M[:N_POSE, :N_POSE] = np.eye(N_POSE)
-        M[N_POSE:, N_POSE:] = B
-        return M
+        return subspace_basis(self.posture_basis())
 
     def reexpress(self, alpha_old: np.ndarray, M_old: np.ndarray) -> np.ndarray:
         """Carry a subspace estimate ``alpha_old`` (..., k) of ``M_old`` (26, k) into the current
@@ -361,17 +355,23 @@ class AdaptiveSynergy:
         return reexpress(alpha_old, M_old, self.subspace_matrix())
 
     def expanded(self, **overrides) -> AdaptiveSynergy:
-        """Learning by demonstration (section 5.3): a fresh model whose anchor is
-        ``join_anchor(P, C)``, same parameters unless overridden."""
-        params = self.get_params() | {"anchor": join_anchor(self.anchor_, self._basis.C)}
-        return AdaptiveSynergy(**(params | overrides))
+        """Learning by demonstration (section 5.3): a fresh model whose anchor spans
+        ``join_anchor(P, C)``, same parameters unless overridden. The new directions' variance
+        is that of the buffered residuals along them."""
+        self._state()
+        P = join_anchor(self._P, self._basis.C)
+        new = P[:, self._P.shape[1] :]
+        spread = np.var(self.buffer_ @ new, axis=0) if len(self.buffer_) else np.zeros(new.shape[1])
+        anchor = SynergyModel(self._mu, P.T, np.concatenate([self.anchor.explained_variance_, spread]),
+                              self.anchor.total_variance_, self.anchor.n_samples_, self.anchor.source)  # fmt: skip
+        return AdaptiveSynergy(**(self.get_params() | {"anchor": anchor} | overrides))
 
 
 def reexpress(alpha_old: np.ndarray, M_old: np.ndarray, M_new: np.ndarray) -> np.ndarray:
     """``M_new^T (M_old alpha)`` for alpha (..., k), M_old (26, k), M_new (26, k') with
     orthonormal-or-zero columns: the old estimate's coefficients in the new subspace."""
     alpha_old, M_old = np.asarray(alpha_old, dtype=np.float64), np.asarray(M_old, dtype=np.float64)
-    if M_old.ndim != 2 or M_old.shape[0] != N_POSE + N_POSTURE or alpha_old.shape[-1:] != M_old.shape[1:]:
+    if M_old.ndim != 2 or M_old.shape[0] != N_PARAMS or alpha_old.shape[-1:] != M_old.shape[1:]:
         raise ValueError(f"need M_old (26, k) and alpha_old (..., k), got {M_old.shape} and {alpha_old.shape}")
     return (alpha_old @ M_old.T) @ M_new
 

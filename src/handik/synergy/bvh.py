@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from handik.geometry.rotations import rotation_angle
 from handik.hand.layout import FINGERS, JOINT_NAMES, N_POSTURE, POSTURE_NAMES
 from handik.hand.model import HandModel
-from handik.synergy.postures import PostureSet, _check_finite, _finish, _numbers
+from handik.synergy.table import PostureSet, check_finite, finish, parse_numbers
 
 # -- BVH ----------------------------------------------------------------------------------------
 
@@ -108,7 +109,7 @@ def read_bvh(
             A_prev, parent_end = A, group[-1]
     if missing:
         notes.append(f"no BVH joint for {', '.join(missing)}; their angles are zero")
-    return _finish(angles, str(path), "bvh", clip, model, frames=np.arange(len(motion)), notes=notes)
+    return finish(angles, str(path), "bvh", clip, model, frames=np.arange(len(motion)), notes=notes)
 
 
 def _parse_bvh(path: Path):
@@ -163,8 +164,8 @@ def _parse_bvh(path: Path):
         if len(row) != n_channels:
             raise ValueError(f"{path}: frame {k + 1} (line {n}) has {len(row)} values, expected {n_channels} channels")
     channel_names = [f"{j.name}.{c}" for j in joints for c in j.channels]
-    values = _numbers([r for _, r in rows], [n for n, _ in rows], path, channel_names)
-    _check_finite(values, path, channel_names, [n for n, _ in rows])
+    values = parse_numbers([r for _, r in rows], [n for n, _ in rows], path, channel_names)
+    check_finite(values, path, channel_names, [n for n, _ in rows])
     return joints, values
 
 
@@ -293,5 +294,5 @@ def _decompose(Q: np.ndarray, base: bool):
     Qy = np.swapaxes(_axis_rotation(2, abd), -1, -2) @ Q
     flex = np.arctan2(Qy[:, 0, 2] - Qy[:, 2, 0], Qy[:, 0, 0] + Qy[:, 2, 2])
     rest = np.swapaxes(_axis_rotation(1, flex), -1, -2) @ Qy
-    dropped = np.arccos(np.clip((np.trace(rest, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0))
+    dropped = rotation_angle(rest)
     return abd, flex, dropped

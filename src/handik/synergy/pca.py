@@ -5,21 +5,27 @@ PCA runs on the 20 posture angles only; the pose passes through ``M = blockdiag(
 posture outside the anchor space is ``s = (I - M M^T)(theta - mu)`` (eq. 6), whose pose part is
 zero by construction.
 
+The attributes use scikit-learn's PCA vocabulary: ``mean_``, ``components_`` (one principal
+direction per row, so the paper's ``P`` is ``components_.T``), ``explained_variance_``.
+
 Models are saved as ``.npz`` without pickle (``format``, ``version`` and the arrays); loading
-refuses pickled or object arrays and anything that does not fit.
+reads this version and the first (``basis``, ``variances``), and refuses pickled or object
+arrays and anything that does not fit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from handik.hand.layout import N_POSE, N_POSTURE, POSTURE_NAMES
+from handik.hand.layout import N_POSE, N_POSTURE, POSTURE_NAMES, subspace_basis
+from handik.synergy.corpus import default_postures
 
 FORMAT_NAME = "handik-synergy-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 1: basis (20, l) and variances (20,) instead of components (l, 20) and explained_variance (l,)
 _ORTHONORMAL_TOL = 1e-9
 
 
@@ -29,31 +35,38 @@ class SynergyModel:
 
     Attributes
     ----------
-    mean : ndarray, shape (20,)
+    mean_ : ndarray, shape (20,)
         Mean posture ``mu`` (rad).
-    basis : ndarray, shape (20, l)
-        ``P``: orthonormal principal directions, by decreasing variance. The sign of each is
-        fixed so that its largest-magnitude entry is positive.
-    variances : ndarray, shape (20,)
-        The full spectrum: variance along every principal direction (rad^2, decreasing;
-        sample covariance with ``n - 1``).
-    n_samples : int
+    components_ : ndarray, shape (l, 20)
+        Orthonormal principal directions, one per row, by decreasing variance: ``P`` is
+        ``components_.T``. The sign of each is fixed so that its largest-magnitude entry is
+        positive. ``l = 0`` is a model of one posture (learning by demonstration starts so).
+    explained_variance_ : ndarray, shape (l,)
+        Variance along each direction (rad^2; sample covariance with ``n - 1``; non-increasing
+        for a fitted model).
+    total_variance_ : float
+        Total posture variance of the database (rad^2, the sum over all 20 directions), what
+        :attr:`explained_variance_ratio_` is a fraction of.
+    n_samples_ : int
         Number of postures fitted.
     source : str
         Where the postures came from (a file name or ``"default"``).
     """
 
-    mean: np.ndarray
-    basis: np.ndarray
-    variances: np.ndarray
-    n_samples: int = 0
+    mean_: np.ndarray
+    components_: np.ndarray
+    explained_variance_: np.ndarray
+    total_variance_: float
+    n_samples_: int = 0
     source: str = ""
 
     def __post_init__(self) -> None:
-        for name in ("mean", "basis", "variances"):
+        for name in ("mean_", "components_", "explained_variance_"):
             array = np.array(getattr(self, name), dtype=np.float64)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
+        object.__setattr__(self, "total_variance_", float(self.total_variance_))
+        object.__setattr__(self, "n_samples_", int(self.n_samples_))
         _validate(self)
 
     # -- construction -------------------------------------------------------------------------
@@ -76,47 +89,53 @@ class SynergyModel:
             Vt = np.vstack([Vt, np.linalg.svd(Vt, full_matrices=True)[2][len(s) :]])
         variances = np.zeros(N_POSTURE)
         variances[: len(s)] = s**2 / (len(X) - 1)
-        V = Vt.T
-        V = V * np.where(V[np.abs(V).argmax(axis=0), np.arange(N_POSTURE)] < 0, -1.0, 1.0)
-        return cls(mean, V[:, :l], variances, len(X), source)
+        Vt = Vt * np.where(Vt[np.arange(N_POSTURE), np.abs(Vt).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]
+        return cls(mean, Vt[:l], variances[:l], float(variances.sum()), len(X), source)
+
+    @classmethod
+    def default(cls) -> SynergyModel:
+        """PCA (all 20 components) of the default posture corpus that ships with the package
+        (:func:`handik.synergy.corpus.default_postures`); computed once per process."""
+        return _default_model()
 
     def truncated(self, n_components: int) -> SynergyModel:
         """The same model with the first ``n_components`` (at most the current number) kept."""
         l = _check_components(n_components)
-        if l > self.n_components:
-            raise ValueError(f"this model has {self.n_components} components, cannot keep {l}")
-        return SynergyModel(self.mean, self.basis[:, :l], self.variances, self.n_samples, self.source)
+        if l > self.n_components_:
+            raise ValueError(f"this model has {self.n_components_} components, cannot keep {l}")
+        return SynergyModel(self.mean_, self.components_[:l], self.explained_variance_[:l], self.total_variance_,
+                            self.n_samples_, self.source)  # fmt: skip
 
     # -- spectrum -----------------------------------------------------------------------------
 
     @property
-    def n_components(self) -> int:
-        """``l``, the number of columns of ``P``."""
-        return self.basis.shape[1]
+    def n_components_(self) -> int:
+        """``l``, the number of principal directions kept."""
+        return self.components_.shape[0]
 
     @property
-    def explained_variance_ratio(self) -> np.ndarray:
-        """Fraction of the total posture variance along each principal direction, ``(20,)``."""
-        total = self.variances.sum()
-        return self.variances / total if total > 0 else np.zeros(N_POSTURE)
+    def explained_variance_ratio_(self) -> np.ndarray:
+        """Fraction of the database's total posture variance along each direction, ``(l,)``."""
+        total = self.total_variance_
+        return self.explained_variance_ / total if total > 0 else np.zeros(self.n_components_)
 
     @property
-    def cumulative_variance_ratio(self) -> np.ndarray:
-        """Fraction explained by the first 1, 2, ... 20 directions, ``(20,)``."""
-        return np.cumsum(self.explained_variance_ratio)
+    def cumulative_variance_ratio_(self) -> np.ndarray:
+        """Fraction explained by the first 1, 2, ... l directions, ``(l,)``."""
+        return np.cumsum(self.explained_variance_ratio_)
 
     # -- maps ---------------------------------------------------------------------------------
 
-    def project(self, postures: np.ndarray) -> np.ndarray:
+    def transform(self, postures: np.ndarray) -> np.ndarray:
         """Coefficients ``alpha = P^T (x - mu)``: ``(..., 20)`` -> ``(..., l)``."""
-        return (_postures(postures) - self.mean) @ self.basis
+        return (_postures(postures) - self.mean_) @ self.components_.T
 
-    def reconstruct(self, coefficients: np.ndarray) -> np.ndarray:
+    def inverse_transform(self, coefficients: np.ndarray) -> np.ndarray:
         """Postures ``mu + P alpha``: ``(..., l)`` -> ``(..., 20)``."""
         alpha = np.asarray(coefficients, dtype=np.float64)
-        if alpha.ndim == 0 or alpha.shape[-1] != self.n_components:
-            raise ValueError(f"coefficients must have shape (..., {self.n_components}), got {alpha.shape}")
-        return self.mean + alpha @ self.basis.T
+        if alpha.ndim == 0 or alpha.shape[-1] != self.n_components_:
+            raise ValueError(f"coefficients must have shape (..., {self.n_components_}), got {alpha.shape}")
+        return self.mean_ + alpha @ self.components_
 
     def residual(self, x: np.ndarray) -> np.ndarray:
         """The out-of-subspace residual of eq. (6): ``(I - M M^T)(theta - mu)``.
@@ -134,8 +153,8 @@ class SynergyModel:
         x = np.asarray(x, dtype=np.float64)
         if x.ndim == 0 or x.shape[-1] not in (N_POSTURE, N_POSE + N_POSTURE):
             raise ValueError(f"x must have shape (..., 20) or (..., 26), got {x.shape}")
-        d = x[..., -N_POSTURE:] - self.mean
-        s = d - (d @ self.basis) @ self.basis.T
+        d = x[..., -N_POSTURE:] - self.mean_
+        s = d - (d @ self.components_.T) @ self.components_
         if x.shape[-1] == N_POSTURE:
             return s
         out = np.zeros_like(x)
@@ -144,14 +163,11 @@ class SynergyModel:
 
     def subspace_matrix(self) -> np.ndarray:
         """``M = blockdiag(I_6, P)`` of eq. (3), shape ``(26, 6 + l)``."""
-        M = np.zeros((N_POSE + N_POSTURE, N_POSE + self.n_components))
-        M[:N_POSE, :N_POSE] = np.eye(N_POSE)
-        M[N_POSE:, N_POSE:] = self.basis
-        return M
+        return subspace_basis(self.components_.T)
 
     def mean_theta(self) -> np.ndarray:
         """``mu`` of eq. (4) as a parameter vector ``(26,)``, pose part zero."""
-        return np.concatenate([np.zeros(N_POSE), self.mean])
+        return np.concatenate([np.zeros(N_POSE), self.mean_])
 
     # -- files --------------------------------------------------------------------------------
 
@@ -163,16 +179,18 @@ class SynergyModel:
                 format=np.array(FORMAT_NAME),
                 version=np.array(FORMAT_VERSION),
                 posture_names=np.array(POSTURE_NAMES),
-                mean=self.mean,
-                basis=self.basis,
-                variances=self.variances,
-                n_samples=np.array(self.n_samples, dtype=np.int64),
+                mean=self.mean_,
+                components=self.components_,
+                explained_variance=self.explained_variance_,
+                total_variance=np.array(self.total_variance_),
+                n_samples=np.array(self.n_samples_, dtype=np.int64),
                 source=np.array(self.source),
             )
 
     @classmethod
     def load(cls, path: str | Path) -> SynergyModel:
-        """Read a model written by :meth:`save`; ``ValueError`` names the file and the problem."""
+        """Read a model written by :meth:`save` (this version or the first); ``ValueError``
+        names the file and the problem."""
         path = Path(path)
         try:
             data = np.load(path, allow_pickle=False)
@@ -188,19 +206,26 @@ class SynergyModel:
             with data:
                 if str(data["format"]) != FORMAT_NAME:
                     raise ValueError(f"'format' must be {FORMAT_NAME!r}, got {str(data['format'])!r}")
-                if int(data["version"]) != FORMAT_VERSION:
-                    raise ValueError(f"unsupported version {int(data['version'])}")
+                version = int(data["version"])
+                if version not in (1, FORMAT_VERSION):
+                    raise ValueError(f"unsupported version {version}")
                 if tuple(str(n) for n in data["posture_names"]) != POSTURE_NAMES:
                     raise ValueError("posture names differ from this version's layout")
-                return cls(
-                    mean=data["mean"],
-                    basis=data["basis"],
-                    variances=data["variances"],
-                    n_samples=int(data["n_samples"]),
-                    source=str(data["source"]),
-                )
+                if version == 1:  # basis (20, l) in columns and the full spectrum (20,)
+                    variances = np.asarray(data["variances"], dtype=np.float64)
+                    components = np.asarray(data["basis"], dtype=np.float64).T
+                    explained, total = variances[: len(components)], float(variances.sum())
+                else:
+                    components, explained = data["components"], data["explained_variance"]
+                    total = float(data["total_variance"])
+                return cls(data["mean"], components, explained, total, int(data["n_samples"]), str(data["source"]))
         except (ValueError, KeyError, TypeError, OSError, EOFError) as exc:  # object arrays raise ValueError
             raise ValueError(f"{path}: cannot load synergy model ({exc})") from exc
+
+
+@lru_cache(maxsize=1)
+def _default_model() -> SynergyModel:
+    return SynergyModel.fit(default_postures(), source="default")
 
 
 def _check_components(n_components) -> int:
@@ -218,19 +243,22 @@ def _postures(postures) -> np.ndarray:
 
 
 def _validate(model: SynergyModel) -> None:
-    if model.mean.shape != (N_POSTURE,):
-        raise ValueError(f"mean must have shape ({N_POSTURE},), got {model.mean.shape}")
-    if model.basis.ndim != 2 or model.basis.shape[0] != N_POSTURE or not 1 <= model.basis.shape[1] <= N_POSTURE:
-        raise ValueError(f"basis must have shape ({N_POSTURE}, l) with 1 <= l <= {N_POSTURE}, got {model.basis.shape}")
-    if model.variances.shape != (N_POSTURE,):
-        raise ValueError(f"variances must have shape ({N_POSTURE},), got {model.variances.shape}")
-    if not all(np.all(np.isfinite(a)) for a in (model.mean, model.basis, model.variances)):
-        raise ValueError("mean, basis and variances must be finite")
-    gram = model.basis.T @ model.basis
-    if not np.allclose(gram, np.eye(model.n_components), rtol=0.0, atol=_ORTHONORMAL_TOL):
-        raise ValueError("basis columns must be orthonormal")
-    if np.any(model.variances < 0) or np.any(np.diff(model.variances) > 0):
-        raise ValueError("variances must be non-negative and non-increasing")
+    l = model.components_.shape[0] if model.components_.ndim == 2 else -1
+    if model.mean_.shape != (N_POSTURE,):
+        raise ValueError(f"mean_ must have shape ({N_POSTURE},), got {model.mean_.shape}")
+    if model.components_.ndim != 2 or model.components_.shape[1] != N_POSTURE or not 0 <= l <= N_POSTURE:
+        raise ValueError(f"components_ must have shape (l, {N_POSTURE}) with l <= {N_POSTURE}, "
+                         f"got {model.components_.shape}")  # fmt: skip
+    if model.explained_variance_.shape != (l,):
+        raise ValueError(f"explained_variance_ must have shape ({l},), got {model.explained_variance_.shape}")
+    arrays = (model.mean_, model.components_, model.explained_variance_, np.array(model.total_variance_))
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        raise ValueError("mean_, components_, explained_variance_ and total_variance_ must be finite")
+    gram = model.components_ @ model.components_.T
+    if not np.allclose(gram, np.eye(l), rtol=0.0, atol=_ORTHONORMAL_TOL):
+        raise ValueError("the rows of components_ must be orthonormal")
+    if np.any(model.explained_variance_ < 0) or model.total_variance_ < 0:
+        raise ValueError("explained_variance_ and total_variance_ must be non-negative")
 
 
 # -- analysis -----------------------------------------------------------------------------------
@@ -250,7 +278,7 @@ def reconstruction_errors(model: SynergyModel, postures: np.ndarray, max_compone
     """Reconstruction errors of ``postures (n, 20)`` for ``l = 1 .. max_components``."""
     X = _postures(postures)
     out = []
-    for l in range(1, min(int(max_components), model.n_components) + 1):
+    for l in range(1, min(int(max_components), model.n_components_) + 1):
         error = np.degrees(np.abs(model.truncated(l).residual(X)))
         out.append(ReconstructionError(l, float(error.mean()), float(np.sqrt((error**2).mean())), float(error.max())))
     return out
@@ -292,5 +320,5 @@ def compare_spectra(
     if reference is None:
         return SpectrumComparison(model, errors, k=k)
     ref = SynergyModel.fit(reference, source=reference_source)
-    angles = np.degrees(principal_angles(model.basis[:, :k], ref.basis[:, :k]))
+    angles = np.degrees(principal_angles(model.components_[:k].T, ref.components_[:k].T))
     return SpectrumComparison(model, errors, ref, angles, k)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.realsense import write_realsense_recording
+from handik.sensor.realsense_writer import write_realsense_recording
 
 CAMERA = CameraIntrinsics(16, 12, 12.5, 12.25, 7.5, 5.75, 0.000125)
 FRAMES = 3

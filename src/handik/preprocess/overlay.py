@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from handik.sensor.segment import Segmentation
+from handik.preprocess.segment import Segmentation
 
 
 def overlay_image(depth_m: np.ndarray, segmentation: Segmentation, model_mask: np.ndarray | None = None) -> np.ndarray:

@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 
 from handik.hand.kinematics import capsules
+from handik.preprocess.morphology import NUMBA, SCIPY
+from handik.preprocess.segment import SegmentConfig, estimate_normals, segment_hand, skin_mask
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
-from handik.sensor.render import SensorNoise, render_capsules, render_hand
-from handik.sensor.segment import SegmentConfig, estimate_normals, segment_hand, skin_mask
+from handik.synthetic.render import SensorNoise, render_capsules, render_hand
 
 
 @pytest.fixture
@@ -31,7 +32,7 @@ def test_keeps_the_hand_and_drops_body_and_forearm(model, camera):
     rng = np.random.default_rng(0)
     depth, _, hand = hand_in_front_of_a_body(model, camera, rng)
     result = segment_hand(depth, camera, SegmentConfig(n_points=400))
-    assert result.status == "ok"
+    assert result.found
     assert len(result.points) == 400
     assert result.forearm_pixels > 0
     # nothing of the body, and most of the rendered hand (palm, fingers) is kept
@@ -65,7 +66,7 @@ def test_no_hand_reasons(camera, scene, reason):
     if scene == "speck":
         depth[100:103, 100:103] = 0.5
     result = segment_hand(depth, camera)
-    assert (result.status, result.reason) == ("no-hand", reason)
+    assert (result.found, result.reason) == (False, reason)
     assert len(result.points) == 0
 
 
@@ -77,9 +78,9 @@ def test_skin_mask_literal_colours():
 def test_skin_mask_is_used_with_colour(model, camera):
     depth, _, _ = hand_in_front_of_a_body(model, camera, np.random.default_rng(2))
     rgb = np.zeros((camera.height, camera.width, 3), dtype=np.uint8)
-    assert segment_hand(depth, camera, rgb=rgb).reason == "too small"
+    assert segment_hand(depth, camera, colour=rgb).reason == "too small"
     rgb[:] = (224, 172, 105)
-    assert segment_hand(depth, camera, rgb=rgb).status == "ok"
+    assert segment_hand(depth, camera, colour=rgb).found
 
 
 def test_normals_of_a_plane(camera):
@@ -95,14 +96,14 @@ def test_real_frames_keep_the_hand_and_drop_the_body(shared_data):
         for i in range(len(rec)):
             depth = rec.depth(i)
             result = segment_hand(depth, rec.camera)
-            assert result.status == "ok", (name, i, result.reason)
+            assert result.found, (name, i, result.reason)
             P = result.points
             span = np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))
             assert span < 0.25, (name, rec.depth_files[i].name, span)
 
 
 def _same_segmentation(a, b):
-    assert a.status == b.status and a.reason == b.reason
+    assert a.reason == b.reason
     np.testing.assert_array_equal(a.mask, b.mask)
     np.testing.assert_array_equal(a.pixels, b.pixels)
     np.testing.assert_array_equal(a.points, b.points)
@@ -110,10 +111,10 @@ def _same_segmentation(a, b):
     assert a.palm_centre_px == b.palm_centre_px and a.forearm_pixels == b.forearm_pixels
 
 
-def test_fast_path_equals_the_reference_on_rendered_frames(model, camera):
-    """The cropped segmentation gives the whole image's result pixel for pixel (a hand with a
-    body and an arm behind it, and the benchmark's views)."""
-    from handik.sensor.scenarios import scenario
+def test_numba_morphology_equals_scipy_on_rendered_frames(model, camera):
+    """The numba kernels on the band's window give SciPy's result on the whole image pixel for
+    pixel (a hand with a body and an arm behind it, and the benchmark's views)."""
+    from handik.synthetic.scenarios import scenario
 
     rng = np.random.default_rng(2)
     frames = [hand_in_front_of_a_body(model, camera, rng)[0]]
@@ -122,19 +123,19 @@ def test_fast_path_equals_the_reference_on_rendered_frames(model, camera):
     for depth in frames:
         for config in (SegmentConfig(n_points=300), SegmentConfig(n_points=100, remove_forearm=False)):
             fast = segment_hand(depth, camera, config)
-            reference = segment_hand(depth, camera, SegmentConfig(**{**config.__dict__, "path": "reference"}))
+            reference = segment_hand(depth, camera, config, morphology=SCIPY)
             _same_segmentation(fast, reference)
 
 
-def test_fast_path_equals_the_reference_on_real_frames(shared_data):
+def test_numba_morphology_equals_scipy_on_real_frames(shared_data):
     for folder in sorted((shared_data / "depth").iterdir()):
         if not (folder / "intrinsics.json").exists():
             continue
         recording = Recording(folder)
         for i in range(0, len(recording), 3):
-            depth, colour = recording.depth(i), recording.color(i)
-            fast = segment_hand(depth, recording.camera, SegmentConfig(), colour)
-            reference = segment_hand(depth, recording.camera, SegmentConfig(path="reference"), colour)
+            depth, colour = recording.depth(i), recording.colour(i)
+            fast = segment_hand(depth, recording.camera, SegmentConfig(), colour, morphology=NUMBA)
+            reference = segment_hand(depth, recording.camera, SegmentConfig(), colour, morphology=SCIPY)
             _same_segmentation(fast, reference)
 
 
@@ -144,8 +145,6 @@ def test_normals_can_be_skipped(model, camera):
     without = segment_hand(depth, camera, SegmentConfig(n_points=200, normals=False))
     np.testing.assert_array_equal(with_normals.points, without.points)
     assert np.abs(with_normals.normals).sum() > 0 and not without.normals.any()
-    with pytest.raises(ValueError, match="path must be"):
-        SegmentConfig(path="gpu")
 
 
 def test_a_mask_restricts_the_segmentation(model, camera, tmp_path):
@@ -156,14 +155,14 @@ def test_a_mask_restricts_the_segmentation(model, camera, tmp_path):
     rng = np.random.default_rng(4)
     depth, _, hand = hand_in_front_of_a_body(model, camera, rng)
     plain = segment_hand(depth, camera, SegmentConfig(n_points=200))
-    assert plain.status == "ok"
+    assert plain.found
     everything = np.ones(depth.shape, dtype=bool)
     _same_segmentation(segment_hand(depth, camera, SegmentConfig(n_points=200), mask=everything), plain)
     nothing_there = np.zeros(depth.shape, dtype=bool)
     nothing_there[:10, :10] = True
-    assert segment_hand(depth, camera, SegmentConfig(n_points=200), mask=nothing_there).status == "no-hand"
+    assert segment_hand(depth, camera, SegmentConfig(n_points=200), mask=nothing_there).reason == "empty"
     only_hand = segment_hand(depth, camera, SegmentConfig(n_points=200), mask=hand.depth_m > 0)
-    assert only_hand.status == "ok" and not (only_hand.mask & ~(hand.depth_m > 0)).any()
+    assert only_hand.found and not (only_hand.mask & ~(hand.depth_m > 0)).any()
     with pytest.raises(ValueError, match="mask has shape"):
         segment_hand(depth, camera, mask=np.ones((3, 3), dtype=bool))
     # a recording folder's mask/ is read as non-zero = hand, and checked

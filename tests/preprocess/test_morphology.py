@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.ndimage as ndi
 
-from handik.sensor.morphology import dilate, distance_transform, erode, far_side_of_jumps, fill_holes, label
+from handik.preprocess.morphology import dilate, distance_transform, erode, far_side_of_jumps, fill_holes, label
 
 
 def random_masks(n=200, seed=0):

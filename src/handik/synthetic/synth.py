@@ -10,7 +10,7 @@ import numpy as np
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import write_recording
-from handik.sensor.render import SensorNoise, render_hand
+from handik.synthetic.render import SensorNoise, render_hand
 
 
 @dataclass(frozen=True)

@@ -28,18 +28,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.ndimage as ndi
 
+from handik.preprocess.morphology import NUMBA, Morphology
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.morphology import (
-    dilate,
-    distance_transform,
-    erode,
-    far_side_of_jumps,
-    far_side_of_jumps_reference,
-    fill_holes,
-    label,
-)
 
 
 @dataclass(frozen=True)
@@ -47,15 +38,8 @@ class SegmentConfig:
     """Settings of :func:`segment_hand` (metres unless named otherwise).
 
     ``min_points``: fewer hand pixels than this after the forearm cut is no hand (``too few
-    points``): a fit to a handful of pixels is no estimate.
-
-    ``path``: ``"fast"`` works, once the depth band is found, on its bounding box (plus a
-    margin) instead of the whole image, with the numba kernels of
-    :mod:`handik.sensor.morphology` (jump detection, erosion, dilation, hole filling, distance
-    transform); ``"reference"`` runs on the whole image with NumPy's and SciPy's. The
-    results are the same pixel for pixel (tested); the fast path is several times faster when
-    the hand covers a small part of the image. ``normals``: estimate a normal per target point
-    (the tracker skips it unless it matches with normals).
+    points``): a fit to a handful of pixels is no estimate. ``normals``: estimate a normal per
+    target point (the tracker skips it unless it matches with normals).
     """
 
     min_depth_m: float = 0.1
@@ -75,12 +59,7 @@ class SegmentConfig:
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
-    path: str = "fast"
     normals: bool = True
-
-    def __post_init__(self) -> None:
-        if self.path not in ("fast", "reference"):
-            raise ValueError(f"path must be 'fast' or 'reference', got {self.path!r}")
 
 
 @dataclass
@@ -89,10 +68,9 @@ class Segmentation:
 
     Attributes
     ----------
-    status : str
-        ``"ok"`` or ``"no-hand"``.
     reason : str
-        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``, ``"too few points"``), or ``""``.
+        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``, ``"too few points"``),
+        ``""`` where one was found.
     mask : ndarray of bool, shape (H, W)
         The hand pixels kept (before subsampling).
     points : ndarray, shape (k, 3)
@@ -107,7 +85,6 @@ class Segmentation:
         Blob pixels dropped as forearm.
     """
 
-    status: str
     reason: str
     mask: np.ndarray
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -116,11 +93,16 @@ class Segmentation:
     palm_centre_px: tuple[int, int] | None = None
     forearm_pixels: int = 0
 
+    @property
+    def found(self) -> bool:
+        """Whether a hand was found (then ``points`` holds its target points)."""
+        return not self.reason
 
-def skin_mask(rgb: np.ndarray) -> np.ndarray:
+
+def skin_mask(colour: np.ndarray) -> np.ndarray:
     """Skin-coloured pixels of an RGB uint8 image (H, W, 3) by the YCrCb box of Chai & Ngan."""
-    rgb = np.asarray(rgb, dtype=np.float64)
-    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    colour = np.asarray(colour, dtype=np.float64)
+    r, g, b = colour[..., 0], colour[..., 1], colour[..., 2]
     y = 0.299 * r + 0.587 * g + 0.114 * b
     cr = (r - y) * 0.713 + 128.0
     cb = (b - y) * 0.564 + 128.0
@@ -135,8 +117,9 @@ def segment_hand(
     depth_m: np.ndarray,
     camera: CameraIntrinsics,
     config: SegmentConfig | None = None,
-    rgb: np.ndarray | None = None,
+    colour: np.ndarray | None = None,
     mask: np.ndarray | None = None,
+    morphology: Morphology = NUMBA,
 ) -> Segmentation:
     """Segment the hand in a metric depth image (H, W) and subsample target points.
 
@@ -146,11 +129,14 @@ def segment_hand(
         Depth in metres, 0 or NaN where there is no measurement.
     camera : CameraIntrinsics
     config : SegmentConfig, optional
-    rgb : ndarray, shape (H, W, 3), optional
-        Registered colour image for the skin test.
+    colour : ndarray of uint8, shape (H, W, 3), optional
+        Registered RGB image for the skin test.
     mask : ndarray of bool, shape (H, W), optional
         Pixels that may belong to the hand (a recording's own segmentation): only those are
         considered; every step after that is the same.
+    morphology : Morphology
+        The binary-image operations (:data:`~handik.preprocess.morphology.NUMBA`, or ``SCIPY``:
+        the specification; the same result).
     """
     cfg = config or SegmentConfig()
     depth = np.asarray(depth_m, dtype=np.float64)
@@ -171,43 +157,35 @@ def segment_hand(
         with np.errstate(invalid="ignore"):
             valid &= np.all((points >= lo) & (points <= hi), axis=-1)
     if not valid.any():
-        return Segmentation("no-hand", "empty", valid)
+        return Segmentation("empty", valid)
     near = float(np.percentile(depth[valid], 0.5))  # robust to a few stray pixels
     if near > cfg.max_hand_depth_m:
-        return Segmentation("no-hand", "too far", np.zeros_like(valid))
+        return Segmentation("too far", np.zeros_like(valid))
     band = valid & (depth <= near + cfg.hand_depth_m)
-    origin = (0, 0)
     full_shape = depth.shape
-    if cfg.path == "fast":
-        # every later step is local (3x3 neighbourhoods, components of the band), so a margin
-        # of two pixels around the band's bounding box gives the same result as the whole image
-        rows, cols = np.nonzero(band.any(axis=1))[0], np.nonzero(band.any(axis=0))[0]
-        v0, v1 = max(rows[0] - 2, 0), min(rows[-1] + 3, depth.shape[0])
-        u0, u1 = max(cols[0] - 2, 0), min(cols[-1] + 3, depth.shape[1])
-        origin = (int(v0), int(u0))
-        depth, band = depth[v0:v1, u0:u1], band[v0:v1, u0:u1]
-        if rgb is not None and cfg.use_skin:  # (without the skin test the colour is not read)
-            if rgb.shape[:2] != full_shape:
-                raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {full_shape}")
-            rgb = rgb[v0:v1, u0:u1]
+    v0, v1, u0, u1 = morphology.window(band)
+    origin = (v0, u0)
+    depth, band = depth[v0:v1, u0:u1], band[v0:v1, u0:u1]
+    if colour is not None and cfg.use_skin:  # (without the skin test the colour is not read)
+        if colour.shape[:2] != full_shape:
+            raise ValueError(f"colour image has shape {colour.shape[:2]}, the depth image {full_shape}")
+        colour = colour[v0:v1, u0:u1]
     area = _pixel_area_m2(camera, depth)
-    blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m, cfg.path == "fast")
+    blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m, morphology)
     if blob is None:
-        return Segmentation("no-hand", "too small", np.zeros(full_shape, dtype=bool))
-    if rgb is not None and cfg.use_skin:
-        if rgb.shape[:2] != depth.shape:
-            raise ValueError(f"colour image has shape {rgb.shape[:2]}, the depth image {depth.shape}")
-        blob &= skin_mask(rgb)
+        return Segmentation("too small", np.zeros(full_shape, dtype=bool))
+    if colour is not None and cfg.use_skin:
+        blob &= skin_mask(colour)
         if not blob.any() or area[blob].sum() < cfg.min_blob_area_m2:
-            return Segmentation("no-hand", "too small", _uncrop(blob, full_shape, origin))
+            return Segmentation("too small", _uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
     if cfg.remove_forearm:
-        blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg, origin)
+        blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg, morphology, origin)
         centre = (centre[0] + origin[0], centre[1] + origin[1])
     if int(blob.sum()) < cfg.min_points:
-        return Segmentation("no-hand", "too few points", _uncrop(blob, full_shape, origin), palm_centre_px=centre,
+        return Segmentation("too few points", _uncrop(blob, full_shape, origin), palm_centre_px=centre,
                             forearm_pixels=forearm)  # fmt: skip
-    result = Segmentation("ok", "", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm)
+    result = Segmentation("", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm)
     result.pixels, result.points, result.normals = subsample(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )
@@ -224,17 +202,17 @@ def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -
 
 
 def _nearest_blob(
-    depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float, fast: bool = True
+    depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float, ops: Morphology
 ):
     """The depth-continuous component of ``band`` nearest the camera (smallest median depth)
     among those of at least ``min_area_m2``; None if there is none."""
     # break connectivity where neighbouring depths jump (a hand in front of the body touches it
     # in the image, not in space): drop the far pixel of every such pair
-    far = far_side_of_jumps(depth, jump_m) if fast else far_side_of_jumps_reference(depth, jump_m)
+    far = ops.far_side_of_jumps(depth, jump_m)
     # a one-pixel erosion cuts the thin bridges that noisy edges make between objects; the
     # chosen component gets its rim (and the pixels around dropouts) back afterwards
-    core = erode(band & ~far) if fast else ndi.binary_erosion(band & ~far, structure=np.ones((3, 3)))
-    labels, n = label(core) if fast else ndi.label(core, structure=np.ones((3, 3)))
+    core = ops.erode(band & ~far)
+    labels, n = ops.label(core)
     if n == 0:
         return None
     areas = _label_sums(area, labels, n)
@@ -247,10 +225,7 @@ def _nearest_blob(
     rows, cols = np.nonzero(chosen.any(axis=1))[0], np.nonzero(chosen.any(axis=0))[0]
     window = np.s_[max(rows[0] - 2, 0) : rows[-1] + 3, max(cols[0] - 2, 0) : cols[-1] + 3]
     grown = np.zeros_like(chosen)
-    if fast:
-        grown[window] = dilate(chosen[window], iterations=2)
-    else:
-        grown[window] = ndi.binary_dilation(chosen[window], structure=np.ones((3, 3)), iterations=2)
+    grown[window] = ops.dilate(chosen[window], iterations=2)
     return band & ~far & grown
 
 
@@ -259,7 +234,7 @@ def _label_sums(values: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
     return np.bincount(labels.ravel(), weights=values.ravel(), minlength=n + 1)[1:]
 
 
-def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
+def _remove_forearm(blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 0)):
     """Drop the forearm beyond ``forearm_keep_m`` past the palm; returns (mask, centre, dropped).
 
     ``blob, depth, area`` are a crop at ``origin`` ``(v, u)`` of the image (the centre is in
@@ -268,10 +243,7 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     # missing pixels inside the hand (sensor dropouts) are not its border
     crop = np.pad(blob[v0:v1, u0:u1], 1)
-    if cfg.path == "fast":
-        edt = distance_transform(fill_holes(crop))[1:-1, 1:-1]
-    else:
-        edt = ndi.distance_transform_edt(ndi.binary_fill_holes(crop))[1:-1, 1:-1]
+    edt = ops.distance_transform(ops.fill_holes(crop))[1:-1, 1:-1]
     # metres per pixel at each pixel's depth: the widest part in space is the palm, even if
     # the forearm is closer to the camera
     metric = edt * depth[v0:v1, u0:u1] / camera.fx
@@ -290,7 +262,7 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     outside = np.zeros_like(blob)
     offset = points - centre  # |offset| summed in np.linalg.norm's order, without its overhead
     outside[rows, cols] = np.sqrt(offset[:, 0] ** 2 + offset[:, 1] ** 2 + offset[:, 2] ** 2) > 1.6 * palm_radius
-    labels, n = label(outside) if cfg.path == "fast" else ndi.label(outside, structure=np.ones((3, 3)))
+    labels, n = ops.label(outside)
     if n == 0:
         return blob, (int(cv), int(cu)), 0
     piece_area = _label_sums(area, labels, n)
@@ -310,7 +282,7 @@ def _remove_forearm(blob, depth, camera, area, cfg, origin=(0, 0)):
     keep = np.zeros_like(blob)
     keep[rows, cols] = (points - centre) @ direction <= palm_radius + cfg.forearm_keep_m
     # what is cut off must not come back as a separate island: keep the palm's component
-    labels, _ = label(keep) if cfg.path == "fast" else ndi.label(keep, structure=np.ones((3, 3)))
+    labels, _ = ops.label(keep)
     keep = labels == labels[cv, cu]
     return keep, (int(cv), int(cu)), int(blob.sum() - keep.sum())
 

@@ -1,29 +1,30 @@
 """Per-frame outputs of a tracking run ("sinks"), beside the per-frame CSV.
 
-A sink is anything with ``write(frame, result, keypoints, points)`` and ``close()``:
-:func:`handik.evaluate.tracking.track_source` calls ``write`` once per frame, in order, skipped
-frames included, and ``close`` once at the end (also after an error or Ctrl-C). New outputs
-(BVH, a viewer) plug in as further sinks.
+A sink is anything with ``write(frame, result, keypoints)`` and ``close()``:
+:func:`handik.run.track.track_source` calls ``write`` once per frame, in order, skipped
+frames included, and ``close`` once at the end (also after an error or Ctrl-C). A sink with a
+``bind(tracker)`` method is given the tracker before the first frame (to follow its hand
+model's size). New outputs (BVH, a viewer) plug in as further sinks.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
+from handik.hand.model import HandModel
+from handik.io.bvh import BVHWriter
 from handik.io.results import KeypointCSVWriter, UDPStream
-
-if TYPE_CHECKING:
-    from handik.hand.model import HandModel
-    from handik.sensor.camera import CameraIntrinsics
-    from handik.sensor.sources import Frame
-    from handik.tracker import FrameResult
+from handik.io.viewer import RerunViewer
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.frames import Frame
+from handik.tracker import FrameResult, Tracker
 
 
 class FrameSink(Protocol):
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points: np.ndarray | None) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         """One tracked frame.
 
         Parameters
@@ -32,11 +33,10 @@ class FrameSink(Protocol):
             The input: ``index``, ``depth`` (metres (H, W), or the ValueError of a skipped
             frame), ``colour``, ``timestamp_s``.
         result : FrameResult
-            The tracker's output (``theta`` (26,), ``status``, ``constraint_error_mm``, ...).
+            The tracker's output (``theta`` (26,), ``status``, ``constraint_error_mm``,
+            ``points``: the target points fitted, None for a frame without).
         keypoints : ndarray, shape (21, 3)
             The 21 keypoints of ``result.theta`` (metres, camera frame), NaN without an estimate.
-        points : ndarray, shape (k, 3), or None
-            The segmented target points the tracker fitted (None for a skipped frame).
         """
 
     def close(self) -> None: ...
@@ -48,7 +48,7 @@ class KeypointCSVSink:
     def __init__(self, path: str | Path) -> None:
         self._writer = KeypointCSVWriter(path)
 
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         self._writer.write(frame.index, result.status, keypoints)
 
     def close(self) -> None:
@@ -61,7 +61,7 @@ class UDPSink:
     def __init__(self, url: str) -> None:
         self._stream = UDPStream(url)
 
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         self._stream.send(frame.index, result.status, result.theta, keypoints, result.constraint_error_mm)
 
     def close(self) -> None:
@@ -85,23 +85,20 @@ class BVHSink:
         if not self.path.parent.is_dir():
             raise ValueError(f"{self.path}: no such folder to write the BVH in")
 
-    def bind(self, tracker) -> None:
+    def bind(self, tracker: Tracker) -> None:
         self._tracker = tracker
 
     def _sizing(self) -> bool:
-        t = self._tracker
-        return t is not None and t.config.calibrate_frames > 0 and t.calibration is None
+        return self._tracker is not None and self._tracker.calibrating
 
     def _open(self) -> None:
-        from handik.io.bvh import BVHWriter
-
         model = self._tracker.model if self._tracker is not None else self._model
         self._writer = BVHWriter(self.path, model, self.frame_time_s)
         for theta in self._pending:
             self._writer.write(theta)
         self._pending = []
 
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         if self._writer is None and self._sizing():
             self._pending.append(np.array(result.theta))
             return
@@ -120,20 +117,18 @@ class ViewerSink:
     and/or a ``.rrd`` recording (``save_path``)."""
 
     def __init__(self, model: HandModel, camera: CameraIntrinsics, spawn: bool = False, save_path=None) -> None:
-        from handik.io.viewer import RerunViewer
-
         self._model, self._camera = model, camera
         self._tracker = None
         self._viewer = RerunViewer(spawn=spawn, save_path=save_path, model=model)
 
-    def bind(self, tracker) -> None:
+    def bind(self, tracker: Tracker) -> None:
         self._tracker = tracker  # draw the capsules of the hand the tracker uses (its size)
 
-    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray, points=None) -> None:
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         depth = frame.depth if frame.ok else None
         model = self._tracker.model if self._tracker is not None else self._model
         self._viewer.log_frame(
-            frame.index, depth_m=depth, camera=self._camera, points=points, model=model, theta=result.theta,
+            frame.index, depth_m=depth, camera=self._camera, points=result.points, model=model, theta=result.theta,
             keypoints=keypoints, status=result.status, timestamp_s=frame.timestamp_s,
             constraint_error_mm=result.constraint_error_mm,
         )  # fmt: skip

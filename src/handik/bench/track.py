@@ -1,20 +1,19 @@
 """Tracking speed: frames per second and milliseconds per stage (``handik bench track``).
 
-Every configuration (method x target points ``k`` x resolution x path) tracks the same
+Every configuration (method x target points ``k`` x resolution x backend) tracks the same
 rendered frames of the ``benchmark`` scenario (sensor noise included) from the first frame's
-true pose, through the whole per-frame pipeline: segmentation of the depth image, IK, refinement
-and adaptation. The fast and the reference path run in the same process, one after the other,
-so their ratio is measured side by side.
+true pose, through the whole per-frame pipeline (:meth:`handik.tracker.Tracker.track`):
+segmentation of the depth image, IK, refinement and adaptation. The fast and the reference
+backend run in the same process, one after the other, so their ratio is measured side by side.
 
 - ``fps`` is ``1000 / median`` of the per-frame wall time after the warm-up frames (with two
   threads, the time between consecutive results: segmentation of the next frame overlaps the
   tracking of the current one).
 - ``ms_per_stage`` holds the median milliseconds of the tracker's stages (``preprocess``,
   ``track``, ``refine``, ``adapt``) and, inside the IK, the mean per frame of
-  ``correspondences``, ``normal_equations``, ``solve`` and ``energy``: on the fast path from a
-  second, instrumented pass over the same frames (its clock readings cost about 0.6 us each,
-  so they are not taken during the timed pass); on the reference path from timers around its
-  Python-level calls.
+  ``correspondences``, ``normal_equations``, ``solve`` and ``energy``, from a second,
+  instrumented pass over the same frames (its clock readings cost about 0.6 us each, so they
+  are not taken during the timed pass).
 """
 
 from __future__ import annotations
@@ -29,11 +28,10 @@ import numpy as np
 from handik.evaluate.metrics import joint_angle_error_deg
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise, render_hand
-from handik.sensor.scenarios import scenario
-from handik.solve.ik import IKSolver
-from handik.solve.ik_kernel import STAGES
-from handik.tracker import Tracker, TrackerConfig, track_frames
+from handik.solve.lm import STAGES
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
+from handik.tracker import BACKENDS, Tracker, TrackerConfig
 
 METHOD_CONFIGS: dict[str, TrackerConfig] = {
     "full": TrackerConfig(method="full"),
@@ -51,7 +49,7 @@ class TrackTiming:
     method: str
     k: int
     resolution: str
-    path: str
+    backend: str
     threads: int
     fps: float
     ms_per_frame: float
@@ -74,45 +72,15 @@ def benchmark_frames(camera: CameraIntrinsics, n_frames: int, model: HandModel |
     return truth, [noise.apply(render_hand(model, pose, camera), camera, rng) for pose in truth]
 
 
-class _TimedSolver(IKSolver):
-    """An :class:`IKSolver` on the reference path that adds its Python-level calls' seconds
-    to ``profile`` (:data:`STAGES`)."""
-
-    def correspond(self, *args, **kwargs):
-        t0 = time.perf_counter()
-        super().correspond(*args, **kwargs)
-        self.profile[0] += time.perf_counter() - t0
-
-    def step(self, *args, **kwargs):
-        t0 = time.perf_counter()
-        out = super().step(*args, **kwargs)
-        self.profile[1] += time.perf_counter() - t0  # normal equations and the solve, together
-        return out
-
-    def energy(self, theta):
-        t0 = time.perf_counter()
-        out = super().energy(theta)
-        self.profile[3] += time.perf_counter() - t0
-        return out
-
-
-def _solvers(tracker: Tracker):
-    return (tracker.solver, tracker.refiner, tracker.initialiser)
-
-
-def _run(config, model, camera, truth, frames, warmup, threads, profile):
-    tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
-    if profile and config.path == "reference":
-        for name in ("solver", "refiner", "initialiser"):
-            old = getattr(tracker, name)
-            setattr(tracker, name, _TimedSolver(model, old.config, "reference"))
+def _run(config, backend, model, camera, truth, frames, warmup, threads, profile):
+    tracker = Tracker(model, camera, config=config, initial_theta=truth[0], backend=backend)
     timings = np.zeros(len(STAGES))
     if profile:
-        for solver in _solvers(tracker):
+        for solver in (tracker.solver, tracker.refiner, tracker.initialiser):
             solver.profile = timings
     stamps, results = [], []
     gc.collect()
-    for result in track_frames(tracker, frames, threads):
+    for result in tracker.track(frames, threads):
         stamps.append(time.perf_counter())
         results.append(result)
         if len(results) == warmup:
@@ -124,7 +92,7 @@ def bench_track(
     methods=("adaptive",),
     ks=(256, 512, 1024),
     resolutions=((320, 240), (640, 480)),
-    paths=("fast", "reference"),
+    backends=("fast", "reference"),
     n_frames: int = 300,
     reference_frames: int | None = None,
     warmup: int = 10,
@@ -134,14 +102,14 @@ def bench_track(
     """Time the tracker for every combination; see the module docstring.
 
     ``n_frames`` frames are timed after ``warmup`` untimed ones (``reference_frames`` on the
-    reference path, default the same). ``threads``: 1 runs everything on one core (numba set
+    reference backend, default the same). ``threads``: 1 runs everything on one core (numba set
     to one thread too), 2 overlaps segmentation with tracking. ``progress(label)`` is called
     before each configuration.
     """
     model = HandModel.default()
     out = []
     previous = numba.get_num_threads()
-    numba.set_num_threads(1)  # one core: the sequential run; two: track_frames's two threads
+    numba.set_num_threads(1)  # one core: the sequential run; two: Tracker.track's two threads
     try:
         for width, height in resolutions:
             camera = CameraIntrinsics.default(width, height)
@@ -149,33 +117,31 @@ def bench_track(
             truth, frames = benchmark_frames(camera, longest, model)
             for method in methods:
                 for k in ks:
-                    for path in paths:
-                        count = ((reference_frames or n_frames) if path == "reference" else n_frames) + warmup + 1
-                        config = replace(METHOD_CONFIGS[method], n_points=k, path=path)
+                    for name in backends:
+                        count = ((reference_frames or n_frames) if name == "reference" else n_frames) + warmup + 1
+                        config = replace(METHOD_CONFIGS[method], n_points=k)
                         if progress is not None:
-                            progress(f"{method} k={k} {width}x{height} {path}")
-                        timing = _time_one(config, model, camera, truth[:count], frames[:count], warmup, threads)
+                            progress(f"{method} k={k} {width}x{height} {name}")
+                        timing = _time_one(config, BACKENDS[name], model, camera, truth[:count], frames[:count],
+                                           warmup, threads)  # fmt: skip
                         out.append(replace(timing, method=method, resolution=f"{width}x{height}"))
     finally:
         numba.set_num_threads(previous)
     return out
 
 
-def _time_one(config, model, camera, truth, frames, warmup, threads) -> TrackTiming:
+def _time_one(config, backend, model, camera, truth, frames, warmup, threads) -> TrackTiming:
     """A timed pass and an instrumented pass of one configuration over the same frames."""
-    results, ms, _ = _run(config, model, camera, truth, frames, warmup, threads, False)
-    _, _, inner = _run(config, model, camera, truth, frames, warmup, threads, True)
+    results, ms, _ = _run(config, backend, model, camera, truth, frames, warmup, threads, False)
+    _, _, inner = _run(config, backend, model, camera, truth, frames, warmup, threads, True)
     later = results[warmup:]
     stages = {
         name: float(np.median([r.timings_ms.get(key, 0.0) for r in later]))
         for name, key in zip(TRACKER_STAGES, ("segment", "track", "refine", "adapt"), strict=True)
     }
-    if config.path == "reference":  # its step timer holds the normal equations and the solve
-        stages.update(correspondences=inner[0], normal_equations_and_solve=inner[1], energy=inner[3])
-    else:
-        stages.update(zip(STAGES, inner.tolist(), strict=True))
+    stages.update(zip(STAGES, inner.tolist(), strict=True))
     error = float(np.mean(joint_angle_error_deg(np.array([r.theta for r in later]), truth[warmup:])))
     median = float(np.median(ms))
     stages = {name: float(v) for name, v in stages.items()}
-    return TrackTiming(config.method, config.n_points, "", config.path, threads, 1e3 / median, median, stages,
+    return TrackTiming(config.method, config.n_points, "", backend.name, threads, 1e3 / median, median, stages,
                        len(ms), error)  # fmt: skip

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
-from handik.io.theta_csv import HEADER, read_theta_csv, write_theta_csv
+from handik.io.pose_csv import HEADER, read_theta_csv, write_pose_csv
 
 
 def test_round_trip_is_exact(tmp_path):
     theta = np.random.default_rng(0).normal(size=(7, 26))
-    write_theta_csv(tmp_path / "t.csv", theta, frames=np.arange(10, 17))
+    write_pose_csv(tmp_path / "t.csv", theta, frames=np.arange(10, 17))
     frames, back = read_theta_csv(tmp_path / "t.csv")
     np.testing.assert_array_equal(back, theta)
     np.testing.assert_array_equal(frames, np.arange(10, 17))

@@ -5,7 +5,7 @@ from handik.geometry.capsules import signed_distances
 from handik.hand.collision import random_posture
 from handik.hand.kinematics import capsules
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import SensorNoise, capsule_boxes, render_capsules, render_hand
+from handik.synthetic.render import SensorNoise, capsule_boxes, render_capsules, render_hand
 
 
 @pytest.fixture

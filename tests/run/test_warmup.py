@@ -1,4 +1,4 @@
-from handik.warmup import warm_up
+from handik.run.warmup import warm_up
 
 
 def test_warm_up_runs_every_method(model):

@@ -14,17 +14,19 @@ from dataclasses import replace
 
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import render_hand
-from handik.tracker import METHODS, Tracker, TrackerConfig
+from handik.synthetic.render import render_hand
+from handik.tracker import FAST, METHODS, Backend, Tracker, TrackerConfig
 
 
 def warm_up(
-    model: HandModel | None = None, camera: CameraIntrinsics | None = None, config: TrackerConfig | None = None
+    model: HandModel | None = None,
+    camera: CameraIntrinsics | None = None,
+    config: TrackerConfig | None = None,
+    backend: Backend = FAST,
 ) -> float:
     """Track three rendered frames with every method, from scratch (so the automatic
     initialisation, the IK, the refinement and the adaptive update all run once); returns the
-    seconds it took. ``config`` sets the settings that change compiled code (``path``); the
-    kernels do not depend on the image size or the number of points."""
+    seconds it took. The kernels do not depend on the image size or the number of points."""
     t0 = time.perf_counter()
     model = model or HandModel.default()
     camera = camera or CameraIntrinsics.default()
@@ -34,7 +36,8 @@ def warm_up(
     poses[1][8] += 0.3  # a little thumb flexion, so the adaptive model has a residual to learn from
     frames = [render_hand(model, pose, camera).depth_m for pose in (poses[0], poses[1], poses[0])]
     for method in METHODS:
-        tracker = Tracker(model, camera, config=replace(base, method=method, n_points=64, buffer_size=2))
-        for depth in frames:
-            tracker.process(depth)
+        tracker = Tracker(model, camera, config=replace(base, method=method, n_points=64, buffer_size=2),
+                          backend=backend)  # fmt: skip
+        for _ in tracker.track(frames):
+            pass
     return time.perf_counter() - t0

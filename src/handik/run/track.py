@@ -1,4 +1,4 @@
-"""Track a frame source frame by frame (the library side of ``handik track``).
+"""Track a frame source into outputs (the library side of ``handik track``).
 
 The source is anything :func:`handik.sensor.sources.open_source` opens: a recording folder, a
 ``.npz`` depth stack, a RealSense ``.bag``/``.db3`` recording or a live ``realsense://`` camera.
@@ -8,20 +8,23 @@ run keeps every finished frame; Ctrl-C ends a run cleanly (that is how a live ru
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+import itertools
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from handik.evaluate.metrics import summarise
 from handik.hand.keypoints import keypoints
+from handik.hand.layout import N_KEYPOINTS
 from handik.hand.model import HandModel
 from handik.io.results import FrameCSVWriter
-from handik.io.sinks import FrameSink, KeypointCSVSink, UDPSink
-from handik.sensor.sources import FrameSource, open_source
-from handik.tracker import FrameResult, Tracker, TrackerConfig
+from handik.run.sinks import FrameSink, KeypointCSVSink, UDPSink
+from handik.sensor.frames import Frame, FrameSource
+from handik.sensor.sources import open_source
+from handik.synergy.pca import SynergyModel
+from handik.tracker import FrameResult, Status, Tracker, TrackerConfig
 
 
 @dataclass
@@ -32,16 +35,17 @@ class TrackingRun:
     ----------
     source : FrameSource
         What was tracked (closed by the time the run returns).
+    model : HandModel
+    config : TrackerConfig
     results : list of FrameResult
-        One per frame, skipped frames included (status ``skipped``).
+        One per frame, skipped frames included (status ``skipped``), without their points.
     tracking_seconds : float
-        Time spent in the tracker (reading and writing excluded).
-    skipped : list of (int, str)
-        Frames that could not be read, and why.
+        Time spent in the tracker's stages (reading and writing excluded).
     interrupted : bool
         The run was ended by Ctrl-C (KeyboardInterrupt).
     source_error : str or None
         Why the source stopped delivering frames before its end (a camera unplugged), if it did.
+    tracker : Tracker
     """
 
     source: FrameSource
@@ -49,27 +53,26 @@ class TrackingRun:
     config: TrackerConfig
     results: list[FrameResult] = field(default_factory=list)
     tracking_seconds: float = 0.0
-    skipped: list[tuple[int, str]] = field(default_factory=list)  # (frame, why)
     interrupted: bool = False
     source_error: str | None = None
     tracker: Tracker | None = field(default=None, repr=False)
 
     @property
-    def recording(self) -> FrameSource:  # the name of this attribute before there were other sources
-        return self.source
+    def skipped(self) -> list[tuple[int, str]]:
+        """``(frame, why)`` of the frames that could not be read."""
+        return [(r.frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
 
     def summary(self) -> dict:
         """Frames, fps, mean errors (joint errors too when the source has ground truth)."""
         ok = [i for i, r in enumerate(self.results) if r.has_hand]
+        statuses = [r.status.value for r in self.results]
         info = {
             "recording": self.source.name,
             "source": self.source.kind,
             "method": self.config.method,
             "frames": len(self.results),
             "frames_with_hand": len(ok),
-            "frames_by_status": {
-                s: sum(r.status == s for r in self.results) for s in sorted({r.status for r in self.results})
-            },
+            "frames_by_status": {s: statuses.count(s) for s in sorted(set(statuses))},
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
@@ -86,36 +89,27 @@ class TrackingRun:
         truth = self.source.ground_truth
         if truth is not None and ok:
             theta = np.array([self.results[i].theta for i in ok])
-            errors = summarise(
-                self.model, theta, truth[ok], np.array([self.results[i].constraint_error_mm for i in ok])
-            )
+            rows = [self.results[i].frame for i in ok]
+            constraint = np.array([self.results[i].constraint_error_mm for i in ok])
+            errors = summarise(self.model, theta, truth[rows], constraint)
             info.update(errors.to_dict())
         return info
-
-
-RecordingRun = TrackingRun  # the name before there were other sources
 
 
 def track_source(
     source: FrameSource | str | Path,
     out_csv: str | Path,
-    method: str = "adaptive",
-    components: int | None = None,
-    correctives: int = 3,
-    points: int = 256,
+    config: TrackerConfig | None = None,
+    *,
+    model: HandModel | None = None,
+    synergy: SynergyModel | None = None,
     init: str = "auto",
     progress: Callable[[int, int | None], None] | None = None,
-    model: HandModel | None = None,
-    reinitialise: bool = True,
     keypoints_csv: str | Path | None = None,
     stream: str | None = None,
-    *,
     max_frames: int | None = None,
     ground_truth: str | Path | np.ndarray | None = None,
     sinks: Sequence[FrameSink] = (),
-    hand_scale: float | None = None,
-    calibrate_frames: int = 0,
-    reacquire: bool = True,
 ) -> TrackingRun:
     """Track every frame of ``source`` (a :class:`FrameSource`, or a spec for :func:`open_source`).
 
@@ -123,6 +117,11 @@ def track_source(
     ----------
     out_csv : path
         Per-frame CSV (:data:`handik.io.results.FRAME_COLUMNS`), a row flushed per frame.
+    config : TrackerConfig, optional
+        The tracker's settings (default: the adaptive method).
+    model, synergy : optional
+        The hand model (default :meth:`HandModel.default`) and the synergy model the subspaces
+        come from (default :meth:`SynergyModel.default`).
     init : {"auto", "ground-truth", "automatic"}
         First-frame pose: the ground truth's first row (``auto``: where the source has one),
         or found from the point cloud.
@@ -136,10 +135,7 @@ def track_source(
     ground_truth : path of a theta CSV, or ndarray (n, 26), optional
         Attached to a source opened from a spec (see :func:`open_source`).
     sinks : sequence of FrameSink
-        Further per-frame outputs (see :mod:`handik.io.sinks`); closed at the end of the run.
-    hand_scale, calibrate_frames, reacquire :
-        See :class:`handik.tracker.TrackerConfig`: the hand's global scale, calibrating it on
-        the first frames, re-acquiring the hand by a search after frames without it.
+        Further per-frame outputs (see :mod:`handik.run.sinks`); closed at the end of the run.
     """
     opened = not isinstance(source, FrameSource)
     if opened:
@@ -149,24 +145,13 @@ def track_source(
     sinks = list(sinks)
     try:
         model = model or HandModel.default()
-        if components is None:
-            components = 6 if method in ("pca", "pca-refine") else 3
-        config = TrackerConfig(
-            method=method,
-            n_components=components,
-            n_correctives=correctives,
-            n_points=points,
-            reinitialise=reinitialise,
-            hand_scale=hand_scale,
-            calibrate_frames=calibrate_frames,
-            reacquire=reacquire,
-        )
+        config = config or TrackerConfig()
         initial = None
         if init == "ground-truth" or (init == "auto" and source.ground_truth is not None):
             if source.ground_truth is None:
                 raise ValueError(f"{source.name}: --init ground-truth but the source has no ground truth")
             initial = source.ground_truth[0]
-        tracker = Tracker(model, source.camera, config=config, initial_theta=initial)
+        tracker = Tracker(model, source.camera, synergy, config, initial_theta=initial)
         run = TrackingRun(source, model, config, tracker=tracker)
         for sink in sinks:  # sinks that draw or export the hand follow the tracker's model (its size)
             if hasattr(sink, "bind"):
@@ -177,36 +162,46 @@ def track_source(
         if stream is not None:
             sinks.append(UDPSink(stream))
         total = source.length if max_frames is None or source.length is None else min(source.length, max_frames)
+        taken: dict[int, Frame] = {}
+        delivered = iter(source)
+        frames = _until_source_error(itertools.islice(delivered, max_frames), run, taken)
         with FrameCSVWriter(out_csv) as writer:
-            frames = iter(source)
+            results = tracker.track(frames)
             try:
-                while max_frames is None or len(run.results) < max_frames:
-                    try:
-                        frame = next(frames)
-                    except StopIteration:
-                        break
-                    except OSError as exc:  # a camera stopped delivering: end the run, keep what is done
-                        run.source_error = str(exc)
-                        break
-                    result, points = _track_frame(tracker, frame, run)
-                    run.results.append(result)
+                for result in results:
+                    frame = taken.pop(result.frame)
+                    run.tracking_seconds += sum(result.timings_ms.values()) / 1e3
+                    run.results.append(replace(result, points=None))
                     writer.write(frame.index, result.theta, result.status, result.reason, result.constraint_error_mm)
                     if sinks:
-                        theta = result.theta
-                        finite = np.all(np.isfinite(theta))
-                        kp = keypoints(tracker.model, theta) if finite else np.full((21, 3), np.nan)
+                        finite = np.all(np.isfinite(result.theta))
+                        kp = keypoints(tracker.model, result.theta) if finite else np.full((N_KEYPOINTS, 3), np.nan)
                         for sink in sinks:
-                            sink.write(frame, result, kp, points)
+                            sink.write(frame, result, kp)
                     if progress is not None:
                         progress(len(run.results), total)
             except KeyboardInterrupt:  # Ctrl-C: every finished frame is already written
                 run.interrupted = True
-            finally:
-                if hasattr(frames, "close"):  # a generator: run its clean-up now, not when collected
-                    frames.close()
+            finally:  # the generators' clean-up (the source's) now, not when they are collected
+                results.close()
+                frames.close()
+                if hasattr(delivered, "close"):
+                    delivered.close()
         return run
     finally:
         _close_all(sinks, source if opened else None)
+
+
+def _until_source_error(frames, run: TrackingRun, taken: dict) -> Iterator[Frame]:
+    """``frames``, each remembered in ``taken`` by its index until its result is written; a
+    source that stops delivering (``OSError``: a camera unplugged) ends the run with every
+    finished frame kept, the reason in ``run.source_error``."""
+    try:
+        for frame in frames:
+            taken[frame.index] = frame
+            yield frame
+    except OSError as exc:
+        run.source_error = str(exc)
 
 
 def _close_all(sinks, source) -> None:
@@ -225,21 +220,3 @@ def _close_all(sinks, source) -> None:
             first = first or exc
     if first is not None:
         raise first
-
-
-def _track_frame(tracker: Tracker, frame, run: TrackingRun) -> tuple[FrameResult, np.ndarray | None]:
-    """Track one frame: ``(result, the segmented target points)``; an unreadable frame is
-    reported as ``skipped`` (no points) and the run goes on."""
-    if not frame.ok:
-        why = str(frame.depth)
-        run.skipped.append((frame.index, why))
-        previous = tracker.theta if tracker.theta is not None else np.full(26, np.nan)
-        return FrameResult(previous.copy(), "skipped", why), None
-    t0 = time.perf_counter()
-    segmentation, segment_ms = tracker.preprocess(frame.depth, frame.colour, frame.mask)
-    result = tracker.track_segmentation(segmentation, segment_ms)
-    run.tracking_seconds += time.perf_counter() - t0
-    return result, segmentation.points
-
-
-track_recording = track_source  # the name before there were other sources

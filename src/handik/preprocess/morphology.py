@@ -1,4 +1,8 @@
-"""Binary-image helpers of the segmentation, faster than their SciPy equivalents and equal to them.
+"""Binary-image operations of the segmentation: numba kernels equal to SciPy's, and both sets.
+
+:data:`NUMBA` (the fast path) and :data:`SCIPY` (the specification, SciPy's operations on the
+whole image) are the two :class:`Morphology` sets that :func:`handik.preprocess.segment.segment_hand`
+runs on.
 
 - :func:`distance_transform` equals ``scipy.ndimage.distance_transform_edt`` (exact Euclidean
   distance to the nearest False pixel) bit for bit: the squared distances are integers, found
@@ -14,8 +18,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import numba
 import numpy as np
+import scipy.ndimage as ndi
 
 _FAR = 1e20  # "infinite" squared distance; any real one (at most h^2 + w^2) is far smaller
 
@@ -294,3 +302,57 @@ def dilate(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
     out = np.empty_like(mask)
     _dilate(mask, int(iterations), out)
     return out
+
+
+# -- the specification: SciPy's operations, on the whole image ----------------------------------
+
+_SQUARE = np.ones((3, 3), dtype=bool)  # 8-connectivity
+
+
+def erode_reference(mask: np.ndarray) -> np.ndarray:
+    """SciPy's binary erosion by the 3x3 square (what :func:`erode` equals)."""
+    return ndi.binary_erosion(mask, structure=_SQUARE)
+
+
+def dilate_reference(mask: np.ndarray, iterations: int = 1) -> np.ndarray:
+    """SciPy's binary dilation by the 3x3 square, ``iterations`` times (what :func:`dilate` equals)."""
+    return ndi.binary_dilation(mask, structure=_SQUARE, iterations=iterations)
+
+
+def label_reference(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """SciPy's 8-connected labelling (what :func:`label` equals, numbering included)."""
+    return ndi.label(mask, structure=_SQUARE)
+
+
+def band_window(band: np.ndarray) -> tuple[int, int, int, int]:
+    """``(v0, v1, u0, u1)``: the bounding box of ``band`` (H, W) bool with a margin of two
+    pixels, clipped to the image. Every step of the segmentation after the depth band is local
+    (3x3 neighbourhoods, components of the band), so it gives the same result there as on the
+    whole image, several times faster when the hand covers a small part of it."""
+    rows, cols = np.nonzero(band.any(axis=1))[0], np.nonzero(band.any(axis=0))[0]
+    return (int(max(rows[0] - 2, 0)), int(min(rows[-1] + 3, band.shape[0])), int(max(cols[0] - 2, 0)),
+            int(min(cols[-1] + 3, band.shape[1])))  # fmt: skip
+
+
+def whole_image(band: np.ndarray) -> tuple[int, int, int, int]:
+    """``(0, H, 0, W)``: no window (the specification works on the whole image)."""
+    return 0, band.shape[0], 0, band.shape[1]
+
+
+class Morphology(NamedTuple):
+    """The binary-image operations the segmentation runs on, and the window it runs them in;
+    :data:`NUMBA` and :data:`SCIPY` give the same masks, pixel for pixel (tested)."""
+
+    name: str
+    window: Callable[[np.ndarray], tuple[int, int, int, int]]
+    far_side_of_jumps: Callable[[np.ndarray, float], np.ndarray]
+    erode: Callable[[np.ndarray], np.ndarray]
+    dilate: Callable[..., np.ndarray]
+    label: Callable[[np.ndarray], tuple[np.ndarray, int]]
+    fill_holes: Callable[[np.ndarray], np.ndarray]
+    distance_transform: Callable[[np.ndarray], np.ndarray]
+
+
+NUMBA = Morphology("numba", band_window, far_side_of_jumps, erode, dilate, label, fill_holes, distance_transform)
+SCIPY = Morphology("scipy", whole_image, far_side_of_jumps_reference, erode_reference, dilate_reference,
+                   label_reference, ndi.binary_fill_holes, ndi.distance_transform_edt)  # fmt: skip

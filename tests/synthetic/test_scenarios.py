@@ -4,8 +4,8 @@ import pytest
 from handik.hand.collision import self_penetration
 from handik.hand.kinematics import capsules
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.render import render_hand
-from handik.sensor.scenarios import SCENARIO_NAMES, scenario, touch_posture
+from handik.synthetic.render import render_hand
+from handik.synthetic.scenarios import SCENARIO_NAMES, scenario, touch_posture
 
 
 @pytest.mark.parametrize("name", SCENARIO_NAMES)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handik.hand.layout import N_POSTURE
 from handik.synergy.adaptive import CorrectiveBasis
 from handik.synergy.eigen import BACKENDS, complement_basis, top_eigenvectors
 
@@ -40,8 +41,8 @@ def planted_stream(anchor, n: int, sigmas=(0.4, 0.25, 0.15), noise: float = 0.02
     rng = np.random.default_rng(seed)
     B = complement_basis(np.asarray(anchor, dtype=np.float64))
     k = len(sigmas)
-    directions = B @ np.linalg.qr(rng.normal(size=(B.shape[1], k)))[0] if k else np.zeros((20, 0))
-    x = (rng.normal(size=(n, k)) * np.asarray(sigmas)) @ directions.T + noise * rng.normal(size=(n, 20))
+    directions = B @ np.linalg.qr(rng.normal(size=(B.shape[1], k)))[0] if k else np.zeros((N_POSTURE, 0))
+    x = (rng.normal(size=(n, k)) * np.asarray(sigmas)) @ directions.T + noise * rng.normal(size=(n, N_POSTURE))
     if offset is not None:
         x += offset
     return np.ascontiguousarray(x - (x @ anchor) @ anchor.T), directions
@@ -58,7 +59,7 @@ def principal_angle(A: np.ndarray, B: np.ndarray) -> float:
 
 def random_anchor(l: int = 3, seed: int = 0) -> np.ndarray:
     """A random orthonormal anchor (20, l)."""
-    return np.linalg.qr(np.random.default_rng(seed).normal(size=(20, l)))[0]
+    return np.linalg.qr(np.random.default_rng(seed).normal(size=(N_POSTURE, l)))[0]
 
 
 def _time_steps(basis: CorrectiveBasis, samples: np.ndarray) -> np.ndarray:

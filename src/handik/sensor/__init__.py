@@ -1,0 +1,1 @@
+"""Depth sensors: camera intrinsics, frames and frame sources, recording folders, RealSense."""

@@ -1,0 +1,1 @@
+"""Synthetic depth: the ray-cast renderer and sensor noise, scripted motions, rendered recordings."""

@@ -1,0 +1,153 @@
+"""Tracker settings: the method, the synergy model's sizes, the fits' rounds and dampings,
+recovery and hand-size calibration (defaults are the paper's where it gives them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handik.hand.layout import N_POSTURE
+from handik.preprocess.segment import SegmentConfig
+from handik.solve.calibrate import ScaleConfig
+from handik.solve.ik import IKConfig
+from handik.solve.initialise import SearchConfig
+
+METHODS = ("full", "pca", "pca-refine", "adaptive")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker settings; the defaults are the paper's where it gives them.
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    n_components : int
+        l, principal components of the anchor (the paper: 3 for the adaptive model; its fixed
+        PCA baseline uses 6).
+    n_correctives : int
+        d, corrective directions of the adaptive model (the paper: 3).
+    buffer_size : int
+        N, residual samples in the adaptive model's ring buffer (the paper: 250).
+    s_min_rad, s_max_rad : float
+        Validity bounds on the anchor-space residual norm (radians; the paper: 0.1 and 3).
+    pca_backend : str
+        Corrective-matrix backend (see :mod:`handik.synergy.eigen`).
+    centered : bool
+        Centred covariance (the paper) or uncentred second moment of the residuals.
+    adapt_before_full : bool
+        Adapt while the buffer is filling (the paper waits for N valid samples).
+    n_points : int
+        Target points per frame after subsampling.
+    rigid_rounds, rounds, iterations_per_round : int
+        Rigid ICP rounds, then non-rigid ICP rounds (correspondences recomputed at each) of
+        damped Gauss-Newton iterations.
+    damping, subspace_damping : float
+        The paper's diagonal damping ``D`` of the frame-to-frame fits in the full space (the
+        ``full`` method and every refinement; m^2 per rad^2, the energy being a mean over
+        points) and per coefficient of a synergy subspace. A temporal prior on what the data
+        constrain least (the distal joints); how the values were chosen: ``docs/evaluation.md``.
+        The fits from scratch keep the solver's own negligible damping: they start far away.
+    refine_rounds : int
+        Rounds of the full-DoF refinement (``pca-refine`` and ``adaptive``).
+    use_normals : bool
+        Match targets only to model points with a compatible normal, using normals estimated
+        from the depth image (off: it made every method worse, ``docs/evaluation.md``).
+    reinitialise : bool
+        When a frame's fit looks lost (mean point distance above ``lost_distance_m``, more
+        than ``lost_unexplained_fraction`` of the points farther than
+        ``unexplained_distance_m``, or the wrist moving more than ``max_jump_m`` or turning more
+        than ``max_jump_deg`` since the previous frame), fit that frame again by the search and
+        keep the better fit (status ``reinitialised``, else ``lost``); in a subspace, only if
+        the full-DoF refinement of the fit looks lost too (a posture the subspace cannot express
+        is not a lost hand). Off in the paper's experiments. The thresholds are physical
+        (metres, degrees per frame), the same for every sensor.
+    reacquire : bool
+        Fit the first frame with a hand after frames without one by the search (status
+        ``reinitialised``): the hand may come back anywhere.
+    search : SearchConfig
+        The starts of the from-scratch search (:func:`handik.solve.initialise.initialise`).
+    hand_scale : float or None
+        Global size of the hand model (None: the model's own).
+    calibrate_frames : int
+        Fit the hand's global scale to the first this many frames with a hand, then track with
+        the calibrated model (0: off). Those frames are reported as tracked with the model as
+        given (without teaching the adaptive model); at the last of them they are tracked again
+        with the calibrated model, from where they started, and tracking goes on from there.
+    calibration : ScaleConfig
+        Search range and refit of the calibration.
+    segment : SegmentConfig
+        Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
+    """
+
+    method: str = "adaptive"
+    n_components: int = 3
+    n_correctives: int = 3
+    buffer_size: int = 250
+    s_min_rad: float = 0.1
+    s_max_rad: float = 3.0
+    pca_backend: str = "incremental"
+    centered: bool = True
+    adapt_before_full: bool = False
+    n_points: int = 256
+    rigid_rounds: int = 2
+    rounds: int = 16
+    iterations_per_round: int = 2
+    damping: float = 1e-5
+    subspace_damping: float = 3e-4
+    refine_rounds: int = 4
+    use_normals: bool = False
+    reinitialise: bool = False
+    lost_distance_m: float = 0.008
+    unexplained_distance_m: float = 0.015
+    lost_unexplained_fraction: float = 0.2
+    max_jump_m: float = 0.1
+    max_jump_deg: float = 60.0
+    reacquire: bool = True
+    search: SearchConfig = field(default_factory=SearchConfig)
+    hand_scale: float | None = None
+    calibrate_frames: int = 0
+    calibration: ScaleConfig = field(default_factory=ScaleConfig)
+    segment: SegmentConfig = field(default_factory=SegmentConfig)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        lowest = 0 if self.method == "adaptive" else 1  # an empty anchor: learning from scratch (section 5.3)
+        if not lowest <= self.n_components <= N_POSTURE:
+            raise ValueError(f"n_components must be in {lowest}..{N_POSTURE}, got {self.n_components}")
+        if self.method == "adaptive" and not 1 <= self.n_correctives <= N_POSTURE - self.n_components:
+            raise ValueError(f"n_correctives must be in 1..{N_POSTURE - self.n_components}, got {self.n_correctives}")
+        if self.hand_scale is not None and not (np.isfinite(self.hand_scale) and self.hand_scale > 0):
+            raise ValueError(f"hand_scale must be a positive number, got {self.hand_scale}")
+        for name in ("damping", "subspace_damping"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
+        if self.calibrate_frames < 0:
+            raise ValueError(f"calibrate_frames must be 0 (off) or more, got {self.calibrate_frames}")
+
+    def _per_frame(self, rounds: int, rigid_rounds: int, damping: float) -> IKConfig:
+        # frame-to-frame fits start close: looser tolerances, correspondences gated at 5 cm
+        return IKConfig(
+            max_rounds=rigid_rounds + rounds, iterations_per_round=self.iterations_per_round, damping=damping,
+            rigid_rounds=rigid_rounds, base_rounds=0, step_tolerance=1e-6, energy_tolerance=1e-6, max_distance_m=0.05,
+        )  # fmt: skip
+
+    def ik_config(self) -> IKConfig:
+        """The frame-to-frame fit, in the method's space."""
+        damping = self.damping if self.method == "full" else self.subspace_damping
+        return self._per_frame(self.rounds, self.rigid_rounds, damping)
+
+    def refine_config(self) -> IKConfig:
+        """The full-DoF refinement of a subspace fit."""
+        return self._per_frame(self.refine_rounds, 0, self.damping)
+
+    def initialise_config(self) -> IKConfig:
+        """The full fits of the from-scratch search."""
+        view_cos = self.search.view_cos  # see SearchConfig: the camera saw the side of the hand facing it
+        return IKConfig(
+            max_rounds=40, iterations_per_round=2, rigid_rounds=6, base_rounds=4, max_distance_m=0.05,
+            min_normal_cos=0.0 if view_cos is None else view_cos,
+        )  # fmt: skip

@@ -1,0 +1,364 @@
+"""The per-frame tracker of the paper (figures 2 and 3), and the one loop that runs it.
+
+Per frame: preprocess (segment, subsample) -> rigid ICP from the previous posture -> non-rigid
+ICP in the current subspace -> adaptation (full-DoF refinement from the subspace estimate, then
+the adaptive model's update) -> :class:`FrameResult`. :meth:`Tracker.track` runs that over a
+sequence of frames; every tracking run of the package (``handik track``, ``evaluate``,
+``learn``, ``bench``) goes through it.
+
+Methods (``TrackerConfig.method``):
+
+- ``full``: IK over all 26 parameters (section 3);
+- ``pca``: IK in the fixed PCA space ``theta = M alpha + mu`` of ``n_components`` (section 4);
+- ``pca-refine``: the fixed PCA estimate, then a full-DoF refinement that is reported but not
+  learned from (section 6.2's comparison);
+- ``adaptive``: IK in ``M_A = [[I, 0, 0], [0, P, C]]`` with ``C`` learned online from the
+  refined estimates (section 5); the subspace estimate is reported.
+
+Recovery (``docs/recovery.md``): a frame after frames without a hand is fitted by the search
+of :func:`handik.solve.initialise.initialise` (status ``reinitialised``); with ``reinitialise``
+on, so is a frame whose fit looks lost. Lost and re-acquired frames do not teach the adaptive
+model. Hand size: ``hand_scale`` sets the model's global scale, ``calibrate_frames`` fits it to
+the first frames (:mod:`handik.solve.calibrate`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Iterator
+from dataclasses import replace
+
+import numpy as np
+
+from handik.geometry.rotations import angle_between
+from handik.hand.layout import N_PARAMS, N_POSE, N_POSTURE
+from handik.hand.model import HandModel
+from handik.preprocess.segment import Segmentation, segment_hand
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.frames import Frame
+from handik.solve.calibrate import ScaleCalibration, calibrate_scale
+from handik.solve.ik import IKSolver
+from handik.solve.initialise import initialise
+from handik.solve.subspace import Subspace
+from handik.synergy.adaptive import AdaptiveSynergy
+from handik.synergy.pca import SynergyModel
+from handik.tracker.backend import FAST, Backend
+from handik.tracker.config import TrackerConfig
+from handik.tracker.result import FrameResult, Status
+
+
+class Tracker:
+    """Tracks a hand through a sequence of frames.
+
+    Parameters
+    ----------
+    model : HandModel
+    camera : CameraIntrinsics
+    synergy : SynergyModel, optional
+        The posture database's PCA (default :meth:`SynergyModel.default`); its first
+        ``n_components`` directions are the anchor. Not used by the ``full`` method.
+    config : TrackerConfig
+    initial_theta : ndarray, shape (26,), optional
+        Pose of the first frame (else it is found automatically).
+    backend : Backend
+        :data:`FAST` (compiled kernels) or :data:`REFERENCE` (plain NumPy/SciPy).
+    """
+
+    def __init__(
+        self,
+        model: HandModel,
+        camera: CameraIntrinsics,
+        synergy: SynergyModel | None = None,
+        config: TrackerConfig | None = None,
+        initial_theta: np.ndarray | None = None,
+        backend: Backend = FAST,
+    ) -> None:
+        self.config = cfg = config or TrackerConfig()
+        if not isinstance(backend, Backend):
+            raise ValueError(f"backend must be handik.tracker.FAST or REFERENCE, got {backend!r}")
+        self.camera = camera
+        self.backend = backend
+        self.set_model(model if cfg.hand_scale is None else model.with_scale(cfg.hand_scale))
+        self._segment_config = replace(cfg.segment, n_points=cfg.n_points, normals=cfg.use_normals)
+        self._subspace_key = None
+        self._subspace: Subspace | None = None
+        self.adaptive: AdaptiveSynergy | None = None
+        self._fixed: Subspace | None = None
+        self._synergy = synergy
+        if cfg.method != "full":
+            if self.synergy.n_components_ < cfg.n_components:
+                raise ValueError(f"the synergy model has {self.synergy.n_components_} components, "
+                                 f"{cfg.n_components} asked for")  # fmt: skip
+            anchor = self.synergy.truncated(cfg.n_components) if cfg.n_components else _no_directions(self.synergy)
+            self._fixed = Subspace.from_posture_basis(anchor.components_.T, anchor.mean_)
+            if cfg.method == "adaptive":
+                self.adaptive = AdaptiveSynergy(
+                    anchor, cfg.n_correctives, cfg.buffer_size, cfg.s_min_rad, cfg.s_max_rad, cfg.pca_backend,
+                    cfg.centered, cfg.adapt_before_full,
+                ).reset()  # fmt: skip
+        self.theta = None if initial_theta is None else np.asarray(initial_theta, dtype=np.float64).copy()
+        self.last_good_theta = None if self.theta is None else self.theta.copy()  # of the last frame not lost
+        self.frames_without_hand = 0  # consecutive, up to now
+        self.calibration: ScaleCalibration | None = None
+        self._calibration_frames: list[tuple] = []  # (points, normals, theta) of the frames so far
+        self._calibration_start: np.ndarray | None = None
+
+    def set_model(self, model: HandModel) -> None:
+        """Track with ``model`` from the next frame on (for example another scale): the solvers
+        are rebuilt for it; the posture subspace and the adaptive model are kept (angles do not
+        scale)."""
+        cfg, loop = self.config, self.backend.loop
+        self.model = model
+        self.solver = IKSolver(model, cfg.ik_config(), loop)
+        self.refiner = IKSolver(model, cfg.refine_config(), loop)
+        self.initialiser = IKSolver(model, cfg.initialise_config(), loop)
+        self.screener = IKSolver(model, cfg.search.screen_config(), loop)
+
+    def subspace(self) -> Subspace:
+        """The subspace the next frame is fitted in."""
+        if self.config.method == "full":
+            return Subspace.full()
+        if self.adaptive is None:
+            return self._fixed
+        key = (self.adaptive.n_updates_, self.adaptive.n_active_)
+        if key != self._subspace_key:  # C changes only when the model updates
+            P, C = self.adaptive.anchor_.components_.T, self.adaptive.components_[: key[1]].T  # C's active columns
+            self._subspace = Subspace.from_posture_basis(np.hstack([P, C]), self.adaptive.posture_mean_)
+            self._subspace_key = key
+        return self._subspace
+
+    @property
+    def calibrating(self) -> bool:
+        """Whether the hand's size is still being calibrated (``TrackerConfig.calibrate_frames``)."""
+        return self.config.calibrate_frames > 0 and self.calibration is None
+
+    @property
+    def synergy(self) -> SynergyModel:
+        """The posture database's PCA the subspaces come from (the default one unless given)."""
+        if self._synergy is None:
+            self._synergy = SynergyModel.default()
+        return self._synergy
+
+    # -- the loop ---------------------------------------------------------------------------------
+
+    def track(self, frames: Iterable, threads: int = 1) -> Iterator[FrameResult]:
+        """Track a sequence and yield one :class:`FrameResult` per frame, in order, with its
+        ``frame`` index and the target ``points`` it fitted.
+
+        Parameters
+        ----------
+        frames : iterable
+            :class:`handik.sensor.frames.Frame` objects (a frame source's; an unreadable one
+            gives status ``skipped``), metric depth images (H, W), or frames already segmented
+            (:class:`handik.preprocess.segment.Segmentation`).
+        threads : int
+            2: segment the next frame on a second thread while the current one is tracked
+            (segmentation depends on the frame alone, and the compiled IK releases Python's
+            lock, so the two stages run on two cores; the IK's own parallel loop is held to one
+            thread meanwhile). 1: one after the other. The results are the same.
+        """
+        if threads not in (1, 2):
+            raise ValueError(f"threads must be 1 or 2, got {threads}")
+        items = (self._segmented(i, item) for i, item in enumerate(frames))
+        prepared = items if threads == 1 else _pipelined(items)
+        for index, segmentation, ms, unreadable in prepared:
+            result = self.skip(unreadable) if segmentation is None else self.track_segmentation(segmentation, ms)
+            result.frame = index
+            if segmentation is not None and segmentation.found:
+                result.points = segmentation.points
+            yield result
+
+    def _segmented(self, index: int, item) -> tuple[int, Segmentation | None, float, str]:
+        """``(frame index, segmentation or None if unreadable, milliseconds, why unreadable)``."""
+        if isinstance(item, Segmentation):
+            return index, item, 0.0, ""
+        frame = item if isinstance(item, Frame) else Frame(index, item)
+        if not frame.ok:
+            return frame.index, None, 0.0, str(frame.depth)
+        segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask)
+        return frame.index, segmentation, ms, ""
+
+    # -- one frame ------------------------------------------------------------------------------
+
+    def process(self, depth_m: np.ndarray, colour: np.ndarray | None = None) -> FrameResult:
+        """Segment a metric depth frame (H, W) (with its colour (H, W, 3)) and track the hand in it."""
+        return self.track_segmentation(*self.preprocess(depth_m, colour))
+
+    def preprocess(
+        self, depth_m: np.ndarray, colour: np.ndarray | None = None, mask: np.ndarray | None = None
+    ) -> tuple[Segmentation, float]:
+        """Segment a metric depth frame (H, W), optionally within a hand ``mask`` (H, W) bool:
+        ``(segmentation, milliseconds)``. Depends on the frame alone (no tracker state)."""
+        t0 = time.perf_counter()
+        seg = segment_hand(depth_m, self.camera, self._segment_config, colour, mask, self.backend.morphology)
+        return seg, (time.perf_counter() - t0) * 1e3
+
+    def track_segmentation(self, seg: Segmentation, segment_ms: float = 0.0) -> FrameResult:
+        """Track the hand in a frame segmented by :meth:`preprocess`."""
+        if not seg.found:
+            result = self.no_hand(seg.reason)
+            result.timings_ms = {"segment": segment_ms}
+            return result
+        result = self.track_points(seg.points, seg.normals)
+        result.timings_ms = {"segment": segment_ms, **result.timings_ms}
+        return result
+
+    def no_hand(self, reason: str = "") -> FrameResult:
+        """Record a frame without a hand (status ``no-hand``; the estimate is kept). The next
+        frame with a hand is fitted by the search (see ``TrackerConfig.reacquire``)."""
+        self.frames_without_hand += 1
+        return FrameResult(self._estimate(), Status.NO_HAND, reason)
+
+    def skip(self, reason: str) -> FrameResult:
+        """Record a frame that could not be read (status ``skipped``): nothing changes."""
+        return FrameResult(self._estimate(), Status.SKIPPED, reason)
+
+    def _estimate(self) -> np.ndarray:
+        return self.theta.copy() if self.theta is not None else np.full(N_PARAMS, np.nan)
+
+    def track_points(self, points: np.ndarray, normals: np.ndarray | None = None) -> FrameResult:
+        """Track from already segmented target points (k, 3) with optional normals (k, 3)."""
+        cfg = self.config
+        calibrating = self.calibrating
+        if calibrating and not self._calibration_frames:
+            self._calibration_start = None if self.theta is None else self.theta.copy()
+        # frames tracked before the hand size is known must not teach the adaptive model
+        result = self._track(points, normals, learn=not calibrating)
+        if calibrating and result.status != Status.LOST:
+            start = result.refined_theta if result.refined_theta is not None else result.theta
+            self._calibration_frames.append((np.array(points), None if normals is None else np.array(normals), start))
+            if len(self._calibration_frames) == cfg.calibrate_frames:
+                t0 = time.perf_counter()
+                result = self._calibrate()
+                result.timings_ms["calibrate"] = (time.perf_counter() - t0) * 1e3
+        return result
+
+    def _initialise(self, points: np.ndarray, normals: np.ndarray | None, starts=()):
+        """A fit by the search of :mod:`handik.solve.initialise`: from the posture database's
+        mean, the flat hand and the last good posture, plus ``starts`` (26,) fitted as given."""
+        guess = self._fixed.mean[N_POSE:].copy() if self._fixed is not None else self.synergy.mean_.copy()
+        postures = [guess, np.zeros_like(guess)]
+        if self.last_good_theta is not None:
+            postures.append(self.last_good_theta[N_POSE:])
+        found = initialise(
+            self.initialiser, points, np.array(postures), normals, self.subspace(), starts, self.config.search,
+            self.screener,
+        )  # fmt: skip
+        return found.fit
+
+    def _track(self, points: np.ndarray, normals: np.ndarray | None, learn: bool = True) -> FrameResult:
+        cfg = self.config
+        if not cfg.use_normals:
+            normals = None
+        t0 = time.perf_counter()
+        status, reason = Status.OK, ""
+        if self.theta is None:
+            fit = self._initialise(points, normals)
+            status = Status.INITIALISED
+        elif self.frames_without_hand and cfg.reacquire:
+            # the hand may come back anywhere: search, and also start from where it left
+            fit = self._initialise(points, normals, starts=[self.last_good_theta])
+            status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
+        else:
+            fit = self.solver.solve(points, self.theta, normals, subspace=self.subspace())
+            why = self._lost(fit, points) if cfg.reinitialise else ""
+            if why and cfg.method != "full" and not self._lost(self.refiner.solve(points, fit.theta, normals), points):
+                why = ""  # the subspace cannot express the posture, but the pose is right
+            if why:
+                again = self._initialise(points, normals, starts=[self.last_good_theta])
+                if again.mean_distance_m < fit.mean_distance_m:
+                    fit, status = again, Status.REINITIALISED
+                else:
+                    status = Status.LOST
+                reason = why
+        self.frames_without_hand = 0
+        t1 = time.perf_counter()
+        theta, iterations, refined, adapted = fit.theta, fit.iterations, None, False
+        error_m = fit.mean_distance_m
+        if cfg.method in ("pca-refine", "adaptive"):
+            refinement = self.refiner.solve(points, theta, normals)
+            refined = refinement.theta
+            iterations += refinement.iterations
+            if cfg.method == "pca-refine":
+                theta, error_m = refined, refinement.mean_distance_m
+        t2 = time.perf_counter()
+        if self.adaptive is not None and status == Status.OK and learn:  # lost and re-acquired frames do not teach
+            rejected = self.adaptive.n_rejected_
+            self.adaptive.partial_fit(refined[N_POSE:])
+            adapted = self.adaptive.n_rejected_ == rejected
+        t3 = time.perf_counter()
+        self.theta = theta.copy()
+        if status != Status.LOST:
+            self.last_good_theta = theta.copy()
+        return FrameResult(
+            theta=theta,
+            status=status,
+            reason=reason,
+            constraint_error_mm=error_m * 1e3,
+            iterations=iterations,
+            timings_ms={"track": (t1 - t0) * 1e3, "refine": (t2 - t1) * 1e3, "adapt": (t3 - t2) * 1e3},
+            n_points=len(points),
+            refined_theta=refined,
+            adapted=adapted,
+        )
+
+    def _calibrate(self) -> FrameResult:
+        """Fit the hand's scale to the buffered frames, switch to it, and track those frames
+        again with it from where they started (so the state goes on as if the size had been
+        known from the start); returns the last frame's result."""
+        frames, self._calibration_frames = self._calibration_frames, []
+        points = [p for p, _, _ in frames]
+        thetas = np.array([t for _, _, t in frames])
+        self.calibration = calibrate_scale(self.model, points, thetas, self.config.calibration, self.backend.loop)
+        self.set_model(self.model.with_scale(self.calibration.scale))
+        start = self._calibration_start if self._calibration_start is not None else self.calibration.thetas[0]
+        self.theta, self.last_good_theta, self.frames_without_hand = start.copy(), start.copy(), 0
+        for p, n, _ in frames:
+            result = self._track(p, n)
+        result.reason = f"hand scale calibrated to {self.calibration.scale:.3f} on {len(frames)} frames"
+        return result
+
+    def _lost(self, fit, points: np.ndarray) -> str:
+        """Why a fit has lost the hand ("" if it has not): too far from the points on average,
+        leaving too many of them unexplained, or jumping implausibly far from the previous
+        frame's pose (thresholds in metres and degrees, the same for every sensor)."""
+        cfg = self.config
+        if fit.mean_distance_m > cfg.lost_distance_m:
+            return f"mean point distance {fit.mean_distance_m * 1e3:.1f} mm"
+        far = np.abs(self.solver.distances(fit.theta, points)) > cfg.unexplained_distance_m
+        if far.mean() > cfg.lost_unexplained_fraction:
+            return f"{far.mean():.0%} of the points unexplained"
+        jump = float(np.linalg.norm(fit.theta[0:3] - self.theta[0:3]))
+        if jump > cfg.max_jump_m:
+            return f"the wrist jumped {jump * 1e3:.0f} mm"
+        angle = float(np.degrees(angle_between(self.theta[3:6], fit.theta[3:6])))
+        if angle > cfg.max_jump_deg:
+            return f"the hand turned {angle:.0f} degrees"
+        return ""
+
+
+def _no_directions(synergy: SynergyModel) -> SynergyModel:
+    """The synergy model's mean posture alone, an empty anchor (learning from scratch)."""
+    return SynergyModel(synergy.mean_, np.zeros((0, N_POSTURE)), np.zeros(0), synergy.total_variance_,
+                        synergy.n_samples_, synergy.source)  # fmt: skip
+
+
+def _pipelined(items: Iterator) -> Iterator:
+    """``items`` (a generator that segments each frame) advanced one ahead on a second thread."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="handik-preprocess") as pool:
+            pending = pool.submit(next, items, None)
+            while True:
+                item = pending.result()
+                if item is None:
+                    return
+                pending = pool.submit(next, items, None)
+                yield item
+    finally:
+        numba.set_num_threads(previous)

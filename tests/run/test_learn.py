@@ -1,0 +1,39 @@
+"""Learning synergies from recorded demonstrations: ``handik learn`` (paper section 5.3)."""
+
+import numpy as np
+
+from handik.cli.main import main
+from handik.io.pose_csv import write_pose_csv
+from handik.synergy.pca import SynergyModel
+from handik.synthetic.scenarios import POSTURES, keyframe_sequence
+
+
+def test_learn_cli_from_rendered_demonstrations(model, tmp_path, capsys):
+    """handik learn on two synthetic recordings of single movements recovers their directions."""
+    flat = POSTURES["flat"]
+    demos = {"index": POSTURES["index-alone"], "pinky": POSTURES["pinky-alone"]}
+    paths = []
+    for name, target in demos.items():
+        theta = keyframe_sequence(model, [(flat, "front", 0, 4), (target, "front", 25, 4), (flat, "front", 25, 4)])
+        write_pose_csv(tmp_path / f"{name}.csv", theta)
+        assert main(["synth", str(tmp_path / f"{name}.csv"), "--out", str(tmp_path / name)]) == 0
+        paths.append(str(tmp_path / name))
+    capsys.readouterr()
+    assert main(["learn", *paths, "--out", str(tmp_path / "learned.npz"), "--buffer-size", "40"]) == 0
+    assert "learned 2 synergies" in capsys.readouterr().out
+    learned = SynergyModel.load(tmp_path / "learned.npz")
+    assert learned.n_components_ == 2
+    # each learned synergy moves the demonstrated finger: over 90% of its squared norm lies on
+    # that finger's four angles (index: 4-7, pinky: 16-19)
+    mass = {
+        name: (learned.components_[:, rows] ** 2).sum(axis=1)
+        for name, rows in (("index", slice(4, 8)), ("pinky", slice(16, 20)))
+    }
+    assert sorted([mass["index"].max(), mass["pinky"].max()])[0] > 0.9, mass
+    assert np.argmax(mass["index"]) != np.argmax(mass["pinky"])
+    # the pinky curl is tracked well enough to learn its direction closely; the index curl,
+    # seen end-on from the front, comes out with too much MCP and too little PIP flexion
+    pinky = demos["pinky"] / np.linalg.norm(demos["pinky"])
+    angle = np.rad2deg(np.arccos(np.max(np.abs(learned.components_ @ pinky))))
+    print(f"pinky synergy {angle:.1f} deg from the demonstrated direction")
+    assert angle < 10.0
