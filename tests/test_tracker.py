@@ -302,3 +302,46 @@ def test_calibration_goes_on_as_if_the_size_had_been_known(model, two_hand_sizes
     )
     np.testing.assert_array_equal(first[9:], known[9:])
     assert not np.array_equal(first[:9], known[:9])
+
+
+def test_track_takes_frames_depth_images_and_segmentations(model, sequence):
+    """The one per-frame loop: a source's Frames (an unreadable one is skipped and changes
+    nothing), plain depth images and frames already segmented give the same results, each
+    with its frame index and the points it fitted."""
+    from handik.sensor.frames import Frame
+
+    camera, truth, depth = sequence
+    config = TrackerConfig(method="full", n_points=128)
+    broken = Frame(3, ValueError("frame 3: not a PNG"))
+    frames = [Frame(i, d) for i, d in enumerate(depth[:3])] + [broken] + [Frame(4, depth[3])]
+    by_frame = list(Tracker(model, camera, config=config, initial_theta=truth[0]).track(frames))
+    assert [r.frame for r in by_frame] == [0, 1, 2, 3, 4]
+    assert [r.status for r in by_frame] == ["ok", "ok", "ok", "skipped", "ok"]
+    assert by_frame[3].reason == "frame 3: not a PNG" and by_frame[3].points is None
+    np.testing.assert_array_equal(by_frame[3].theta, by_frame[2].theta)
+    tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+    by_image = list(tracker.track(depth[:4]))
+    segmented = [tracker.preprocess(d)[0] for d in depth[:4]]
+    by_segmentation = list(Tracker(model, camera, config=config, initial_theta=truth[0]).track(segmented))
+    expected = np.array([r.theta for r in by_frame if r.status == Status.OK])
+    for results in (by_image, by_segmentation):
+        np.testing.assert_array_equal(np.array([r.theta for r in results]), expected)
+        assert [r.frame for r in results] == [0, 1, 2, 3]
+    for result, segmentation in zip(by_image, segmented, strict=True):
+        np.testing.assert_array_equal(result.points, segmentation.points)
+        assert result.n_points == len(segmentation.points) == 128
+
+
+def test_pipelined_track_stops_cleanly(model, sequence):
+    """With two threads an error while segmenting a frame reaches the caller, and closing the
+    loop early leaves no thread behind."""
+    import threading
+
+    camera, truth, depth = sequence
+    tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
+    results = tracker.track(depth[:6], threads=2)
+    next(results)
+    results.close()
+    assert not [t for t in threading.enumerate() if t.name.startswith("handik-preprocess")]
+    with pytest.raises(ValueError, match=r"depth image has shape \(5, 5\)"):
+        list(tracker.track([depth[0], np.zeros((5, 5))], threads=2))

@@ -94,7 +94,7 @@ def _resolution(text: str) -> tuple[int, int]:
 @click.option("--k", "ks", default="256,512,1024", show_default=True, help="Target points per frame, comma-separated.")
 @click.option("--resolutions", default="320x240,640x480", show_default=True, help="Comma-separated.")
 @click.option("--backends", default="fast,reference", show_default=True,
-              help="fast (compiled kernels), reference (plain NumPy/SciPy), or both.")  # fmt: skip
+              help="fast (compiled kernels), reference (the NumPy/SciPy specifications), or both.")  # fmt: skip
 @click.option("--frames", default=300, show_default=True, type=click.IntRange(min=2), help="Timed frames per run.")
 @click.option("--reference-frames", default=None, type=click.IntRange(min=2),
               help="Timed frames on the reference backend (default: --frames; it is about 40x slower).")  # fmt: skip

@@ -89,7 +89,7 @@ def run_evaluation(
 @click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, help="Depth noise at 1 m (grows with z^2).")
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
 @click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
-              help="Tracker kernels: compiled, or plain NumPy/SciPy (the same results, much slower).")  # fmt: skip
+              help="Kernels: compiled, or their NumPy/SciPy specifications (the same results, slower).")  # fmt: skip
 def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json, seed, axial_sigma_m_at_1m, dropout,
              backend) -> None:  # fmt: skip
     """Track a synthetic scenario (or RECORDING with its ground truth) with every method of the

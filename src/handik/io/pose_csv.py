@@ -57,8 +57,8 @@ def read_pose_csv(path: str | Path, require: tuple[str, ...] = ("frame", "pose")
     (``"frame"``, ``"pose"``: the six pose columns).
 
     Raises ``ValueError`` naming the file, and the line and column where something is wrong:
-    missing columns, a row of another length than the header, non-numbers, NaN or infinite
-    values, no rows.
+    missing columns, a row shorter than the header, non-numbers, NaN or infinite values, no
+    rows. (A row longer than the header, a trailing comma, is read.)
     """
     path = Path(path)
     try:
@@ -87,7 +87,7 @@ def read_pose_csv(path: str | Path, require: tuple[str, ...] = ("frame", "pose")
     for line, record in enumerate(reader, start=2):
         if not record or all(not x.strip() for x in record):
             continue
-        if len(record) != len(header):
+        if len(record) < len(header):
             raise ValueError(f"{path}: line {line} has {len(record)} fields, the header has {len(header)}")
         try:
             values = [float(record[c]) for c in columns]

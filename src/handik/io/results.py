@@ -61,7 +61,7 @@ class FrameCSVWriter(_FlushedCSV):
 
 class KeypointCSVWriter(_FlushedCSV):
     """Per-frame 3D keypoints (metres, camera frame): ``frame, status``, then ``<name>_x,
-    <name>_y, <name>_z`` for the 21 keypoints of :data:`handik.hand.keypoints.KEYPOINT_NAMES`;
+    <name>_y, <name>_z`` for the 21 keypoints of :data:`handik.hand.layout.KEYPOINT_NAMES`;
     flushed after every row."""
 
     def __init__(self, path: str | Path) -> None:

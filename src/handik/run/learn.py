@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from handik.hand.layout import N_POSE, N_POSTURE
+from handik.hand.layout import N_POSE
 from handik.hand.model import HandModel
 from handik.sensor.sources import FolderSource
 from handik.solve.ik import IKConfig
-from handik.synergy.demonstration import anchor_model, demonstrated_model, join_learned
+from handik.synergy.demonstration import anchor_model, demonstrated_model, empty_anchor, join_learned
 from handik.synergy.pca import SynergyModel
 from handik.tracker import Tracker, TrackerConfig
 
@@ -42,10 +42,7 @@ def learn_from_recordings(
     tracking's dampings, ``docs/evaluation.md``). ``progress()`` is called after each frame.
     """
     model = model or HandModel.default()
-    mean = np.asarray(initial_posture, dtype=np.float64)
-    if mean.shape != (N_POSTURE,):
-        raise ValueError(f"initial_posture must have shape ({N_POSTURE},), got {mean.shape}")
-    P = np.zeros((N_POSTURE, 0))
+    mean, P = empty_anchor(initial_posture)
     postures = []
     for path in recordings:
         source = FolderSource(path)

@@ -9,6 +9,7 @@ run keeps every finished frame; Ctrl-C ends a run cleanly (that is how a live ru
 from __future__ import annotations
 
 import itertools
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,7 +41,8 @@ class TrackingRun:
     results : list of FrameResult
         One per frame, skipped frames included (status ``skipped``), without their points.
     tracking_seconds : float
-        Time spent in the tracker's stages (reading and writing excluded).
+        Time spent in the tracker's stages (the sum of the results' ``timings_ms``; reading
+        and writing excluded).
     interrupted : bool
         The run was ended by Ctrl-C (KeyboardInterrupt).
     source_error : str or None
@@ -118,7 +120,8 @@ def track_source(
     out_csv : path
         Per-frame CSV (:data:`handik.io.results.FRAME_COLUMNS`), a row flushed per frame.
     config : TrackerConfig, optional
-        The tracker's settings (default: the adaptive method).
+        The tracker's settings (default: the adaptive method with lost frames re-initialised,
+        as ``handik track`` runs it).
     model, synergy : optional
         The hand model (default :meth:`HandModel.default`) and the synergy model the subspaces
         come from (default :meth:`SynergyModel.default`).
@@ -145,7 +148,9 @@ def track_source(
     sinks = list(sinks)
     try:
         model = model or HandModel.default()
-        config = config or TrackerConfig()
+        config = config or TrackerConfig(reinitialise=True)
+        if max_frames is not None and max_frames < 0:
+            raise ValueError(f"max_frames must be 0 or more, got {max_frames}")
         initial = None
         if init == "ground-truth" or (init == "auto" and source.ground_truth is not None):
             if source.ground_truth is None:
@@ -162,14 +167,14 @@ def track_source(
         if stream is not None:
             sinks.append(UDPSink(stream))
         total = source.length if max_frames is None or source.length is None else min(source.length, max_frames)
-        taken: dict[int, Frame] = {}
+        taken: deque[Frame] = deque()
         delivered = iter(source)
         frames = _until_source_error(itertools.islice(delivered, max_frames), run, taken)
         with FrameCSVWriter(out_csv) as writer:
             results = tracker.track(frames)
             try:
                 for result in results:
-                    frame = taken.pop(result.frame)
+                    frame = taken.popleft()  # one result per frame, in order
                     run.tracking_seconds += sum(result.timings_ms.values()) / 1e3
                     run.results.append(replace(result, points=None))
                     writer.write(frame.index, result.theta, result.status, result.reason, result.constraint_error_mm)
@@ -192,13 +197,13 @@ def track_source(
         _close_all(sinks, source if opened else None)
 
 
-def _until_source_error(frames, run: TrackingRun, taken: dict) -> Iterator[Frame]:
-    """``frames``, each remembered in ``taken`` by its index until its result is written; a
+def _until_source_error(frames, run: TrackingRun, taken: deque) -> Iterator[Frame]:
+    """``frames``, each remembered in ``taken`` until its result is written; a
     source that stops delivering (``OSError``: a camera unplugged) ends the run with every
     finished frame kept, the reason in ``run.source_error``."""
     try:
         for frame in frames:
-            taken[frame.index] = frame
+            taken.append(frame)
             yield frame
     except OSError as exc:
         run.source_error = str(exc)

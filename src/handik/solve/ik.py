@@ -146,9 +146,8 @@ class IKSolver:
         Set to zeros to add the seconds of each stage (:data:`handik.solve.lm.STAGES`) of every
         later solve.
     threads : int
-        Threads of the closest-point search. One by default: two gained 7% on an idle machine
-        (k = 512) and lost 10-100x whenever another process held the other core, as every
-        parallel loop then waits for a descheduled thread.
+        Threads of the closest-point search: one by default, which is robust to a busy second
+        core (``docs/speed.md``).
     """
 
     def __init__(self, model: HandModel, config: IKConfig | None = None, loop: lm.Loop = lm.COMPILED) -> None:

@@ -41,9 +41,8 @@ MCP flexion); DIP follows PIP (``dip = k * pip``, ``k`` uniform in [0.55, 0.8] p
 Variation: Gaussian noise per angle (4 degrees flexion, 2 degrees abduction, 3 degrees thumb),
 clipped into the default model's joint limits. Where the noise makes non-adjacent capsules of
 the default hand overlap by more than ``max_penetration_m`` (1 mm), it is redrawn up to four
-times, after which the posture keeps its noise-free angles. Without that step 16 % of the
-postures would penetrate (mostly the contact grasps); with it 0.2 % do (blends whose noise-free
-angles already do). The postures are shuffled, so any slice samples every family.
+times, after which the posture keeps its noise-free angles (how many still overlap:
+``docs/postures.md``). The postures are shuffled, so any slice samples every family.
 
 What it does not contain
 ------------------------

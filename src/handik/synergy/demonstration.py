@@ -19,6 +19,14 @@ from handik.synergy.adaptive import AdaptiveSynergy, join_anchor
 from handik.synergy.pca import SynergyModel
 
 
+def empty_anchor(initial_posture: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(mean (20,), P (20, 0))``: where learning by demonstration starts, checked."""
+    mean = np.asarray(initial_posture, dtype=np.float64)
+    if mean.shape != (N_POSTURE,):
+        raise ValueError(f"initial_posture must have shape ({N_POSTURE},), got {mean.shape}")
+    return mean, np.zeros((N_POSTURE, 0))
+
+
 def anchor_model(posture_basis: np.ndarray, mean: np.ndarray) -> SynergyModel:
     """The anchor ``P`` (20, l) (columns, possibly none) around ``mean`` (20,) as a
     :class:`SynergyModel` to learn further directions from (variances not known yet: zero)."""
@@ -65,10 +73,7 @@ def learn_from_postures(
     n_correctives : int
         Directions learned per demonstration.
     """
-    mean = np.asarray(initial_posture, dtype=np.float64)
-    if mean.shape != (N_POSTURE,):
-        raise ValueError(f"initial_posture must have shape ({N_POSTURE},), got {mean.shape}")
-    P = np.zeros((N_POSTURE, 0))
+    mean, P = empty_anchor(initial_posture)
     postures = []
     for demo in demonstrations:
         X = np.atleast_2d(np.asarray(demo, dtype=np.float64))

@@ -39,8 +39,9 @@ class SynergyModel:
         Mean posture ``mu`` (rad).
     components_ : ndarray, shape (l, 20)
         Orthonormal principal directions, one per row, by decreasing variance: ``P`` is
-        ``components_.T``. The sign of each is fixed so that its largest-magnitude entry is
-        positive. ``l = 0`` is a model of one posture (learning by demonstration starts so).
+        ``components_.T``. A fitted model fixes each one's sign so that its largest-magnitude
+        entry is positive. ``l = 0`` is a model of one posture (learning by demonstration
+        starts so).
     explained_variance_ : ndarray, shape (l,)
         Variance along each direction (rad^2; sample covariance with ``n - 1``; non-increasing
         for a fitted model).

@@ -1,4 +1,4 @@
-"""The kernels a tracker runs on: compiled, or the plain NumPy/SciPy specification."""
+"""The kernels a tracker runs on: compiled, or the NumPy/SciPy specifications of the hot stages."""
 
 from __future__ import annotations
 
@@ -18,5 +18,8 @@ class Backend(NamedTuple):
 
 
 FAST = Backend("fast", lm.COMPILED, morphology.NUMBA)
-REFERENCE = Backend("reference", lm.INTERPRETED, morphology.SCIPY)  # plain NumPy/SciPy: the specification
+# the IK loop run by Python, its four hot stages on their NumPy specifications (its small
+# helpers, the damped step on 26 x 26 and the attachment of points, are the same compiled
+# functions the fast loop runs), and SciPy's morphology on the whole image
+REFERENCE = Backend("reference", lm.INTERPRETED, morphology.SCIPY)
 BACKENDS = {b.name: b for b in (FAST, REFERENCE)}

@@ -56,7 +56,8 @@ class Tracker:
     camera : CameraIntrinsics
     synergy : SynergyModel, optional
         The posture database's PCA (default :meth:`SynergyModel.default`); its first
-        ``n_components`` directions are the anchor. Not used by the ``full`` method.
+        ``n_components`` directions are the anchor. The ``full`` method uses only its mean, as
+        a starting posture of a fit from scratch.
     config : TrackerConfig
     initial_theta : ndarray, shape (26,), optional
         Pose of the first frame (else it is found automatically).
@@ -161,12 +162,15 @@ class Tracker:
             raise ValueError(f"threads must be 1 or 2, got {threads}")
         items = (self._segmented(i, item) for i, item in enumerate(frames))
         prepared = items if threads == 1 else _pipelined(items)
-        for index, segmentation, ms, unreadable in prepared:
-            result = self.skip(unreadable) if segmentation is None else self.track_segmentation(segmentation, ms)
-            result.frame = index
-            if segmentation is not None and segmentation.found:
-                result.points = segmentation.points
-            yield result
+        try:
+            for index, segmentation, ms, unreadable in prepared:
+                result = self.skip(unreadable) if segmentation is None else self.track_segmentation(segmentation, ms)
+                result.frame = index
+                if segmentation is not None and segmentation.found:
+                    result.points = segmentation.points
+                yield result
+        finally:  # an early stop (close, Ctrl-C) ends the second thread now, not when collected
+            prepared.close()
 
     def _segmented(self, index: int, item) -> tuple[int, Segmentation | None, float, str]:
         """``(frame index, segmentation or None if unreadable, milliseconds, why unreadable)``."""

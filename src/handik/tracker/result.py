@@ -68,6 +68,9 @@ class FrameResult:
     frame: int = -1
     points: np.ndarray | None = field(default=None, repr=False)
 
+    def __post_init__(self) -> None:
+        self.status = Status(self.status)  # also from its string, "ok"
+
     @property
     def has_hand(self) -> bool:
         """Whether the frame was fitted (``ok``, ``initialised``, ``reinitialised`` or ``lost``)."""
