@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from handik.geometry.capsules import (
     capsule_areas,
@@ -128,7 +129,6 @@ def test_surface_samples_are_area_uniform():
     np.testing.assert_allclose(np.bincount(seg) / 40_000, share, atol=0.01)
 
 
-@pytest.mark.slow
 def test_segment_distances_against_brute_force():
     rng = np.random.default_rng(8)
     p0, p1, q0, q1 = rng.normal(size=(4, 200, 3))
@@ -137,7 +137,7 @@ def test_segment_distances_against_brute_force():
     t = np.linspace(0, 1, 401)
     a = p0[:, None] + t[None, :, None] * (p1 - p0)[:, None]
     b = q0[:, None] + t[None, :, None] * (q1 - q0)[:, None]
-    brute = np.min(np.linalg.norm(a[:, :, None] - b[:, None, :], axis=-1), axis=(1, 2))
+    brute = np.array([cdist(x, y).min() for x, y in zip(a, b, strict=True)])  # all 401 x 401 pairs
     exact = segment_distances(p0, p1, q0, q1)
     assert np.all(exact <= brute + 1e-12)
     assert np.all(brute - exact < 2e-4)

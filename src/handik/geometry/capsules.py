@@ -306,22 +306,27 @@ def closest_points_reference(queries, starts, ends, radii, query_normals=None, m
     normals = np.empty_like(e)
     ok = n >= AXIS_EPS
     normals[ok] = e[ok] / n[ok, None]
-    for i in np.flatnonzero(~ok):
-        normals[i] = _perpendicular_reference(d[seg[i]])
+    normals[~ok] = _perpendicular_reference(d[seg[~ok]])
     points = c + radii[seg, None] * normals
     return seg.astype(np.int64), points, dist[rows, seg], normals
 
 
-def _perpendicular_reference(d):
+def _perpendicular_reference(d: np.ndarray) -> np.ndarray:
+    """:func:`_perpendicular` of vectors ``d`` (..., 3), vectorised: the cross product with the
+    coordinate axis least aligned with each, normalised (x where that is zero)."""
+    d = np.asarray(d, dtype=np.float64)
     a = np.abs(d)
-    if a[0] <= a[1] and a[0] <= a[2]:
-        p = np.array([0.0, -d[2], d[1]])
-    elif a[1] <= a[2]:
-        p = np.array([d[2], 0.0, -d[0]])
-    else:
-        p = np.array([-d[1], d[0], 0.0])
-    n = np.linalg.norm(p)
-    return np.array([1.0, 0.0, 0.0]) if n == 0 else p / n
+    first = (a[..., 0] <= a[..., 1]) & (a[..., 0] <= a[..., 2])
+    second = ~first & (a[..., 1] <= a[..., 2])
+    zero = np.zeros(d.shape[:-1])
+    p = np.where(
+        first[..., None],
+        np.stack([zero, -d[..., 2], d[..., 1]], axis=-1),
+        np.where(second[..., None], np.stack([d[..., 2], zero, -d[..., 0]], axis=-1),
+                 np.stack([-d[..., 1], d[..., 0], zero], axis=-1)),
+    )  # fmt: skip
+    n = np.linalg.norm(p, axis=-1, keepdims=True)
+    return np.where(n == 0, [1.0, 0.0, 0.0], p / np.where(n == 0, 1.0, n))
 
 
 def capsule_areas(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -366,7 +371,7 @@ def sample_capsule_surface(starts, ends, radii, n: int, rng: np.random.Generator
         L = np.linalg.norm(axis, axis=1)
         u = np.where(L[:, None] > 0, axis / np.maximum(L, 1e-300)[:, None], [1.0, 0.0, 0.0])
         # an orthonormal frame (u, v, w) per sample
-        v = np.array([_perpendicular_reference(x) for x in u])
+        v = _perpendicular_reference(u)
         w = np.cross(u, v)
         side = rng.random(m) < (2 * np.pi * r * L) / (2 * np.pi * r * L + 4 * np.pi * r * r)
         phi = rng.uniform(0, 2 * np.pi, m)
