@@ -48,9 +48,11 @@ def main() -> None:
         cam = f"{sc.camera.width}x{sc.camera.height}"
         print(f"{name:<18}{cam:>10}{len(scores):>7}{rate_text:>8}  {np.median(ms):5.1f}  {outcome_counts(scores)}")
         all_scores += scores
-    print(f"\nall scenes: hand in {100 * hand_rate(all_scores):.2f} % of the {sum(s.outcome in OUTCOMES[:5] for s in all_scores)} "
-          f"frames showing >= 20 cm2 of hand; false hands {sum(s.outcome == 'false hand' for s in all_scores)} "
-          f"of {sum(s.outcome in ('none', 'false hand') for s in all_scores)} frames without one")  # fmt: skip
+    scored = sum(s.outcome in OUTCOMES[:5] for s in all_scores)
+    empty = sum(s.outcome in ("none", "false hand") for s in all_scores)
+    false_hands = sum(s.outcome == "false hand" for s in all_scores)
+    print(f"\nall scenes: hand in {100 * hand_rate(all_scores):.2f} % of the {scored} frames showing >= 20 cm2 of "
+          f"hand; false hands {false_hands} of {empty} frames without one")  # fmt: skip
     print("failures by cause (outcome, the segmentation's reason): count")
     for (outcome, reason), n in failures.most_common():
         print(f"  {outcome:<14} {reason or '-':<18} {n}")

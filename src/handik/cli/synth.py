@@ -1,4 +1,5 @@
-"""``handik synth``: render a ground-truth CSV or a built-in scenario into a recording folder."""
+"""``handik synth``: render a ground-truth CSV, a built-in scenario or a real-like scene into a
+recording folder."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import click
 @click.command()
 @click.argument("postures", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), help="Recording folder to write.")
-@click.option("--scenario", help="A built-in scenario instead of a CSV (see --list).")
-@click.option("--list", "list_only", is_flag=True, help="List the built-in scenarios and exit.")
+@click.option("--scenario", help="A built-in scenario or scene instead of a CSV (see --list).")
+@click.option("--list", "list_only", is_flag=True, help="List the built-in scenarios and scenes and exit.")
 @click.option("--width", default=320, show_default=True, help="Image width (pixels).")
 @click.option("--height", default=240, show_default=True, help="Image height (pixels).")
 @click.option("--fx", type=float, help="Focal length x (pixels) [default: SR305-like for the width].")
@@ -24,19 +25,32 @@ import click
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
 @click.option("--hand-scale", default=1.0, show_default=True, help="Size of the rendered hand (1 = default adult).")
 @click.option("--seed", default=0, show_default=True, help="Noise seed.")
-def synth(postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
+@click.pass_context
+def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
           axial_sigma_m_at_1m, dropout, hand_scale, seed) -> None:  # fmt: skip
-    """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out."""
+    """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out.
+
+    The scenes (scene-*, no-hand-*) are real-like: the hand with an arm, a body, a table, a held
+    object, specks, or no hand at all, each with its own camera; they also write labels/, each
+    pixel's label as an 8-bit PNG (0 nothing measured, 1 hand, 2 arm, 3 other)."""
     from handik.synthetic.scenarios import DESCRIPTIONS
+    from handik.synthetic.scenes import SCENE_DESCRIPTIONS
 
     if list_only:
+        click.echo("scenarios (the hand alone, any camera):")
         for name, text in DESCRIPTIONS.items():
-            click.echo(f"{name:<14} {text}")
+            click.echo(f"  {name:<16} {text}")
+        click.echo("real-like scenes (their own camera; labels/ beside the depth):")
+        for name, text in SCENE_DESCRIPTIONS.items():
+            click.echo(f"  {name:<16} {text}")
         return
     if out is None:
         raise click.UsageError("--out is required")
     if (postures is None) == (scenario is None):
         raise click.UsageError("give either POSTURES.csv or --scenario NAME")
+    if scenario in SCENE_DESCRIPTIONS:
+        _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed)
+        return
 
     import numpy as np
 
@@ -64,4 +78,34 @@ def synth(postures, out, scenario, list_only, width, height, fx, fy, cx, cy, dep
     click.echo(
         f"wrote {result.frames} frames ({width}x{height}) to {out}: median {int(np.median(result.hand_pixels))} hand "
         f"pixels per frame{f', {empty} frames without the hand in view' if empty else ''}"
+    )
+
+
+_CAMERA_OPTIONS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
+
+
+def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed) -> None:
+    import numpy as np
+
+    from handik.hand.model import HandModel
+    from handik.synthetic.render import SensorNoise
+    from handik.synthetic.scenes import scene
+    from handik.synthetic.synth import synthesize_scene
+
+    given = [o for o in _CAMERA_OPTIONS if ctx.get_parameter_source(o) == click.core.ParameterSource.COMMANDLINE]
+    if given:
+        names = ", ".join("--" + o.replace("_", "-") for o in given)
+        raise click.UsageError(f"scene {name} has its own camera; {names} cannot be set for it")
+    model = HandModel.default(scale=hand_scale)
+    chosen = scene(name, model)
+    sensor = (
+        SensorNoise.none() if noise == "none" else SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
+    )
+    with click.progressbar(length=chosen.frames, label="rendering") as bar:
+        result = synthesize_scene(chosen, out, model, sensor, seed, progress=bar.update)
+    cam = chosen.camera
+    hand = "no hand" if chosen.theta is None else f"median {int(np.median(result.hand_pixels))} hand pixels per frame"
+    click.echo(
+        f"wrote {result.frames} frames ({cam.width}x{cam.height}, depth unit {cam.depth_unit_m * 1e3:g} mm) of "
+        f"{name} to {out}: {hand}; labels in {out / 'labels'}"
     )

@@ -4,12 +4,12 @@ Steps, each of which can end the frame with a reason:
 
 1. **Working volume**: keep depths within ``[min_depth_m, max_depth_m]`` (and an optional box
    in the camera frame). Nothing left: ``empty``.
-2. **Nearest blob**: keep the band ``hand_depth_m`` behind the nearest surface, split it into
-   connected components wherever neighbouring depths jump by more than ``jump_m``, and take the
-   component with the smallest median depth among those of hand size or more (the hand is
-   held in front of the body; the median ignores a few near pixels of the body's edge).
-   Nearest surface beyond ``max_hand_depth_m``: ``too far``; blob smaller than
-   ``min_blob_area_m2``: ``too small``.
+2. **The hand among the objects** (:mod:`handik.preprocess.candidates`): depth-continuous
+   pieces, joined where one object (a curled hand) split; each object's near part
+   (``hand_depth_m`` behind its own nearest surface) is a candidate, the nearest hand-like one
+   (``min_blob_area_m2`` of area or more, no disc wider than ``max_hand_radius_m`` in it) is
+   the hand. None: ``too small``, ``too wide: a wall, a table or a body``, or ``too far``
+   (nearer than ``max_hand_depth_m`` there is nothing).
 3. **Skin colour** (optional, with a colour image): keep pixels inside the YCrCb skin box of
    Chai & Ngan (1999), ``Cr in [133, 173]``, ``Cb in [77, 127]``.
 4. **Forearm removal**: the palm centre is the blob pixel farthest from the blob's border (a
@@ -18,7 +18,8 @@ Steps, each of which can end the frame with a reason:
    palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
    ``min_forearm_area_m2`` in area); points more than ``forearm_keep_m`` past the palm's edge
    in its direction are dropped. The hand model has a forearm stub, so a little forearm is
-   kept on purpose.
+   kept on purpose. Then pieces of other objects in the hand's depth range within
+   ``finger_reach_m`` of the palm centre are added: a fingertip cut off by a depth gap.
 5. **Uniform subsampling** to ``n_points`` pixels (seeded), with a normal per point estimated
    from the depth image's neighbours.
 """
@@ -29,7 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handik.preprocess.candidates import choose_hand, nearby_pieces
 from handik.preprocess.morphology import NUMBA, Morphology
+from handik.preprocess.regions import distance_beyond
 from handik.sensor.camera import CameraIntrinsics
 
 
@@ -48,12 +51,23 @@ class SegmentConfig:
     box_max_m: tuple[float, float, float] | None = None
     hand_depth_m: float = 0.15
     jump_m: float = 0.02
+    join_px: int = 2
+    join_m: float = 0.035
+    min_piece_area_m2: float = 1e-4
+    max_hand_radius_m: float = 0.065
+    finger_reach_m: float = 0.12
+    min_fingertip_area_m2: float = 0.5e-4
     max_hand_depth_m: float = 1.2
     min_blob_area_m2: float = 0.002
     use_skin: bool = True
     remove_forearm: bool = True
     forearm_keep_m: float = 0.03
     palm_search_m: float = 0.14
+    hand_length_m: float = 0.2
+    max_base_m: float = 0.14
+    min_protrusion_m: float = 0.05
+    min_surface_area_m2: float = 0.01
+    surface_m: float = 0.012
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     n_points: int = 512
@@ -158,30 +172,47 @@ def segment_hand(
             valid &= np.all((points >= lo) & (points <= hi), axis=-1)
     if not valid.any():
         return Segmentation("empty", valid)
-    near = float(np.percentile(depth[valid], 0.5))  # robust to a few stray pixels
-    if near > cfg.max_hand_depth_m:
-        return Segmentation("too far", np.zeros_like(valid))
-    band = valid & (depth <= near + cfg.hand_depth_m)
+    if colour is not None and cfg.use_skin and colour.shape[:2] != depth.shape:
+        raise ValueError(f"colour image has shape {colour.shape[:2]}, the depth image {depth.shape}")
+    region = choose_hand(depth, valid, camera, cfg, morphology)
+    if isinstance(region, str):
+        return Segmentation(region, np.zeros_like(valid))
+    # the hand's pixels: its pieces with their rims (and the pixels around dropouts) back,
+    # within its depth range and on the near side of every depth jump
+    band = valid & ~region.far & (depth <= region.far_m)
     full_shape = depth.shape
-    v0, v1, u0, u1 = morphology.window(band)
-    origin = (v0, u0)
-    depth, band = depth[v0:v1, u0:u1], band[v0:v1, u0:u1]
+    v0, v1, u0, u1 = morphology.window(region.pieces)
+    origin, window = (v0, u0), np.s_[v0:v1, u0:u1]
+    full_depth, depth, band = depth, depth[window], band[window]
     if colour is not None and cfg.use_skin:  # (without the skin test the colour is not read)
-        if colour.shape[:2] != full_shape:
-            raise ValueError(f"colour image has shape {colour.shape[:2]}, the depth image {full_shape}")
-        colour = colour[v0:v1, u0:u1]
+        colour = colour[window]
     area = _pixel_area_m2(camera, depth)
-    blob = _nearest_blob(depth, band, area, cfg.min_blob_area_m2, cfg.jump_m, morphology)
-    if blob is None:
-        return Segmentation("too small", np.zeros(full_shape, dtype=bool))
+    blob = band & morphology.dilate(region.pieces[window], iterations=2)
     if colour is not None and cfg.use_skin:
         blob &= skin_mask(colour)
         if not blob.any() or area[blob].sum() < cfg.min_blob_area_m2:
             return Segmentation("too small", _uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
     if cfg.remove_forearm:
-        blob, centre, forearm = _remove_forearm(blob, depth, camera, area, cfg, morphology, origin)
+        # where the hand's object goes on beyond its depth range: an arm attached at that end
+        beyond = region.object[window] & ~region.pieces[window]
+        attached = _touching(blob, beyond, depth, cfg.join_px, cfg.join_m) if beyond.any() else None
+        blob, centre, forearm = _remove_forearm(
+            blob, depth, camera, area, cfg, morphology, origin, attached, full_shape, region.pieces[window], region.tip
+        )
         centre = (centre[0] + origin[0], centre[1] + origin[1])
+        # a fingertip cut off from the hand by a depth gap: another piece within reach of the palm
+        cv, cu = centre
+        palm = camera.backproject_pixels(np.array([cu]), np.array([cv]), np.array([full_depth[cv, cu]]))[0]
+        tips = nearby_pieces(region, full_depth, camera, palm, cfg.finger_reach_m, cfg)
+        if tips.any():  # (they may lie outside the hand's window: added in the whole image)
+            blob = _uncrop(blob, full_shape, origin)
+            v0, v1, u0, u1 = morphology.window(tips)
+            tip_band = valid[v0:v1, u0:u1] & ~region.far[v0:v1, u0:u1]
+            tip_band &= full_depth[v0:v1, u0:u1] <= region.far_m
+            blob[v0:v1, u0:u1] |= tip_band & morphology.dilate(tips[v0:v1, u0:u1], iterations=2)
+            v0, v1, u0, u1 = morphology.window(blob)
+            origin, blob, depth = (v0, u0), blob[v0:v1, u0:u1], full_depth[v0:v1, u0:u1]
     if int(blob.sum()) < cfg.min_points:
         return Segmentation("too few points", _uncrop(blob, full_shape, origin), palm_centre_px=centre,
                             forearm_pixels=forearm)  # fmt: skip
@@ -201,44 +232,39 @@ def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -
     return out
 
 
-def _nearest_blob(
-    depth: np.ndarray, band: np.ndarray, area: np.ndarray, min_area_m2: float, jump_m: float, ops: Morphology
-):
-    """The depth-continuous component of ``band`` nearest the camera (smallest median depth)
-    among those of at least ``min_area_m2``; None if there is none."""
-    # break connectivity where neighbouring depths jump (a hand in front of the body touches it
-    # in the image, not in space): drop the far pixel of every such pair
-    far = ops.far_side_of_jumps(depth, jump_m)
-    # a one-pixel erosion cuts the thin bridges that noisy edges make between objects; the
-    # chosen component gets its rim (and the pixels around dropouts) back afterwards
-    core = ops.erode(band & ~far)
-    labels, n = ops.label(core)
-    if n == 0:
-        return None
-    areas = _label_sums(area, labels, n)
-    big = np.flatnonzero(areas >= min_area_m2)
-    if len(big) == 0:
-        return None
-    medians = np.array([np.median(depth[labels == i + 1]) for i in big])
-    chosen = labels == big[np.argmin(medians)] + 1
-    # dilate within the component's bounding box and a 2-pixel margin only: the same result
-    rows, cols = np.nonzero(chosen.any(axis=1))[0], np.nonzero(chosen.any(axis=0))[0]
-    window = np.s_[max(rows[0] - 2, 0) : rows[-1] + 3, max(cols[0] - 2, 0) : cols[-1] + 3]
-    grown = np.zeros_like(chosen)
-    grown[window] = ops.dilate(chosen[window], iterations=2)
-    return band & ~far & grown
-
-
 def _label_sums(values: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
     """Sum of ``values`` over each label 1..n (``ndi.sum`` computes the same by bincount)."""
     return np.bincount(labels.ravel(), weights=values.ravel(), minlength=n + 1)[1:]
 
 
-def _remove_forearm(blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 0)):
-    """Drop the forearm beyond ``forearm_keep_m`` past the palm; returns (mask, centre, dropped).
+def _touching(mask: np.ndarray, other: np.ndarray, depth: np.ndarray, radius: int, within_m: float) -> np.ndarray:
+    """Pixels of ``mask`` with a pixel of ``other`` at most ``radius`` pixels away (in both
+    directions) whose depth differs by less than ``within_m``: where a surface goes on."""
+    out = np.zeros_like(mask)
+    H, W = mask.shape
+    for dv in range(-radius, radius + 1):
+        for du in range(-radius, radius + 1):
+            a = np.s_[max(dv, 0) : H + min(dv, 0), max(du, 0) : W + min(du, 0)]  # pixels p
+            b = np.s_[max(-dv, 0) : H + min(-dv, 0), max(-du, 0) : W + min(-du, 0)]  # their p - (dv, du)
+            out[a] |= mask[a] & other[b] & (np.abs(depth[a] - depth[b]) < within_m)
+    return out
 
-    ``blob, depth, area`` are a crop at ``origin`` ``(v, u)`` of the image (the centre is in
-    crop pixels)."""
+
+def _remove_forearm(
+    blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 0), attached=None, shape=None, core=None, tip=None
+):
+    """Drop the forearm; returns (mask, palm centre, pixels dropped).
+
+    With an arm attached (blob pixels at the image border, or ``attached`` (crop) bool: where
+    the object goes on beyond the hand's depth range), the hand is the far end: the pixels
+    within ``hand_length_m`` of the farthest point from the attachment (in 3D), the palm the
+    widest place within ``palm_search_m`` of that point. Without, the palm is the widest place
+    of the blob, and the forearm the widest piece outside the palm disc (at least
+    ``min_forearm_radius_m`` wide and ``min_forearm_area_m2`` in area), cut ``forearm_keep_m``
+    past the palm's edge. ``blob, depth, area`` are a crop at ``origin`` ``(v, u)`` of the image
+    (the centre is in crop pixels) of an image of ``shape`` (H, W); ``core`` (crop) bool, the
+    blob's eroded pieces, is where the palm and the far end may lie (not a flying pixel at its
+    edge, whose depth lies anywhere between the hand's and what is behind it)."""
     rows, cols = np.nonzero(blob)
     v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     # missing pixels inside the hand (sensor dropouts) are not its border
@@ -252,13 +278,23 @@ def _remove_forearm(blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 
     points = np.stack(
         [(cols + origin[1] - camera.cx) / camera.fx * z, (rows + origin[0] - camera.cy) / camera.fy * z, z], axis=-1
     )
-    search = _hand_end(blob, rows, cols, points, cfg.palm_search_m)
-    cv, cu = np.unravel_index(np.argmax(np.where(search[v0:v1, u0:u1], metric, -1.0)), metric.shape)
+    h, w = shape if shape is not None else blob.shape  # the image's border, not the crop's
+    v, u = rows + origin[0], cols + origin[1]
+    exits = (v == 0) | (v == h - 1) | (u == 0) | (u == w - 1)
+    if attached is not None:
+        exits |= attached[rows, cols]
+    inner = core[rows, cols] if core is not None else np.ones(len(rows), dtype=bool)
+    if exits.any() and inner.any():
+        if tip is not None:
+            # the end chosen among the candidates; exits near it are fingers the border cuts
+            far_from_tip = np.sum((points - tip) ** 2, axis=1) > (0.6 * cfg.hand_length_m) ** 2
+            exits &= far_from_tip
+        if exits.any():
+            return _hand_end(blob, rows, cols, points, metric, (v0, u0), exits, inner, cfg, ops, tip)
+    cv, cu = np.unravel_index(np.argmax(np.where(blob[v0:v1, u0:u1], metric, -1.0)), metric.shape)
     palm_radius = metric[cv, cu]
     cv, cu = cv + v0, cu + u0
-    zc = depth[cv, cu] if blob[cv, cu] else np.nan  # (always a blob pixel: search lies in the blob)
-    centre = np.array([((cu + origin[1]) - camera.cx) / camera.fx * zc, ((cv + origin[0]) - camera.cy) / camera.fy * zc,
-                       zc])  # fmt: skip
+    centre = points[np.flatnonzero((rows == cv) & (cols == cu))[0]]
     outside = np.zeros_like(blob)
     offset = points - centre  # |offset| summed in np.linalg.norm's order, without its overhead
     outside[rows, cols] = np.sqrt(offset[:, 0] ** 2 + offset[:, 1] ** 2 + offset[:, 2] ** 2) > 1.6 * palm_radius
@@ -287,25 +323,31 @@ def _remove_forearm(blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 
     return keep, (int(cv), int(cu)), int(blob.sum() - keep.sum())
 
 
-def _hand_end(blob: np.ndarray, rows: np.ndarray, cols: np.ndarray, points: np.ndarray, reach_m: float) -> np.ndarray:
-    """Where to look for the palm: all of the blob, unless the blob runs out of the image (an
-    arm entering from the border), then only within ``reach_m`` of the point farthest from
-    where it leaves the image (the fingertips' end; an upper arm can be wider than a palm).
-
-    ``rows, cols`` (n,) are the blob's pixels in raster order and ``points`` (n, 3) their
-    points. (On a crop, a side that is not the image's border has no blob pixel: the crop's
-    margin.)"""
-    h, w = blob.shape
-    contact = (rows == 0) | (rows == h - 1) | (cols == 0) | (cols == w - 1)
-    if not contact.any():
-        return blob
-    exits = points[contact]
-    exits = exits[:: max(1, len(exits) // 200)]
-    distance = np.min(np.linalg.norm(points[:, None, :] - exits[None, :, :], axis=-1), axis=1)
-    tip = points[np.argmax(distance)]
-    search = np.zeros_like(blob)
-    search[rows, cols] = np.linalg.norm(points - tip, axis=-1) <= reach_m
-    return search
+def _hand_end(blob, rows, cols, points, metric, corner, exits, inner, cfg, ops: Morphology, tip_m=None):
+    """The far end of a blob with an arm attached at ``exits`` (n,) bool: ``(mask, palm
+    centre, pixels dropped)`` (see :func:`_remove_forearm`). ``rows, cols`` (n,) are the blob's
+    pixels, ``points`` (n, 3) theirs, ``inner`` (n,) bool the ones the far end and the palm may
+    be, ``metric`` the inscribed radius (m) on the blob's box at ``corner`` (v, u)."""
+    ends = points[exits]
+    ends = ends[:: max(1, len(ends) // 200)]
+    reach = distance_beyond(points, ends, np.zeros(len(ends)))  # (3D distance to the nearest exit)
+    if tip_m is None:
+        tip = int(np.argmax(np.where(inner, reach, -1.0)))
+    else:  # (the inner pixel nearest the tip given)
+        tip = int(np.argmin(np.where(inner, np.sum((points - tip_m) ** 2, axis=1), np.inf)))
+    hand = reach >= reach[tip] - cfg.hand_length_m
+    search = hand & inner & (np.linalg.norm(points - points[tip], axis=-1) <= cfg.palm_search_m)
+    radius = metric[rows - corner[0], cols - corner[1]]
+    palm = int(np.argmax(np.where(search, radius, -1.0)))
+    # and no further towards the arm than forearm_keep_m past the palm's edge
+    towards = ends.mean(axis=0) - points[palm]
+    towards /= max(float(np.linalg.norm(towards)), 1e-12)
+    hand &= (points - points[palm]) @ towards <= radius[palm] + cfg.forearm_keep_m
+    keep = np.zeros_like(blob)
+    keep[rows[hand], cols[hand]] = True
+    labels, _ = ops.label(keep)  # what is cut off must not come back as a separate island
+    keep = labels == labels[rows[palm], cols[palm]]
+    return keep, (int(rows[palm]), int(cols[palm])), int(blob.sum() - keep.sum())
 
 
 def subsample(

@@ -4,9 +4,10 @@ A scene frame is the hand (or no hand) plus scene objects, ray cast together so 
 is nearest wins: the arm from the wrist out of the image, a torso and a head behind the hand, a
 table edge, a wall or a ramp, an object held in the hand (a cylinder, a mug), specks and flying
 pixels nearer than the hand, the hand partly outside the image. Each pixel is labelled
-:data:`HAND` (the palm's and the digits' capsules), :data:`ARM` (the model's forearm stub and
-the arm), :data:`OTHER` (everything else) or :data:`NONE` (nothing measured), so a segmentation
-can be scored against the truth; the hand's pose is the ground truth of the tracker.
+:data:`HAND` (the hand model's capsules), :data:`ARM` (the arm beyond the model's forearm
+stub), :data:`OTHER` (everything else) or :data:`NONE` (nothing measured), so a segmentation
+can be scored against the truth; the hand's pose is the ground truth of the tracker. (The
+model's forearm stub counts as hand: the model explains it, so segmentation may keep it.)
 
 The named scenes (:data:`SCENE_DESCRIPTIONS`, ``handik synth --list``) cover cameras from
 320x240 to 1280x720 with their usual intrinsics and depth units of 0.1, 0.125 and 1 mm; the
@@ -118,7 +119,7 @@ def render_scene(
     starts, ends, radii, labels = objects.starts, objects.ends, objects.radii, objects.labels
     if theta is not None:
         hs, he, hr = capsules(model, theta)
-        hand_labels = np.array([ARM if n == "forearm" else HAND for n in model.segment_names], dtype=np.uint8)
+        hand_labels = np.full(len(model.segment_names), HAND, dtype=np.uint8)
         starts, ends = np.vstack([hs, starts]), np.vstack([he, ends])
         radii, labels = np.concatenate([hr, radii]), np.concatenate([hand_labels, labels])
     H, W = cam.height, cam.width
@@ -318,7 +319,7 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
         return lambda i, t: arm(t, length_m)
 
     def on_table(i, t):
-        return arm(t, 0.4).plus(SceneObjects(planes=((table(t[1] + 0.11, t[2] - 0.15), OTHER),)))
+        return arm(t, 0.7).plus(SceneObjects(planes=((table(t[1] + 0.11, t[2] - 0.15), OTHER),)))
 
     def with_mug(i, t):
         return arm(t, 0.35, to=(0.15, 0.25, 0.9)).plus(held_cylinder(t, 0.04, 0.1, mug=True)).plus(
@@ -334,7 +335,8 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
         add(f"scene-arm-{border}", sr640, _placed(natural, roll_deg=roll), arm_only(0.6), flying=0.3)
     add("scene-specks", d405, _placed(motion("single-finger")), body((0.1, 0.2, 0.85), (0.0, 0.0, 0.85)),
         specks=25, flying=0.5)  # fmt: skip
-    add("scene-table", d848, _grasp_motion(model, "ulnar", 1), on_table)
+    # (turned so that the forearm comes in level from the side, above the table, not through it)
+    add("scene-table", d848, _placed(_grasp_motion(model, "ulnar", 1), roll_deg=90.0), on_table)
     add("scene-cylinder", sr305, _grasp_motion(model, "front", 2), lambda i, t: arm(t, 0.4).plus(held_cylinder(t)))
     add("scene-mug", d1280, _grasp_motion(model, "ulnar", 3), with_mug)
     add("scene-partial", sr305, _placed(motion("fast"), offset=(0.17, -0.14, 0.0)), arm_only(0.5))
@@ -346,12 +348,17 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
     add("no-hand-wall", sr305, None, lambda i, t: planes(walls[i])(i, t), frames=60)
     add("no-hand-ramp", sr640, None, planes(Plane((0.0, 0.0, 0.6), (0.0, -0.7071, -0.7071), (1.0, 0.0, 0.0), 2.0, 1.0)),
         frames=30)  # fmt: skip
-    arms_down = capsule_objects(
-        ((-0.2, 0.2, 0.75), (-0.22, 0.7, 0.75), 0.04), ((0.22, 0.2, 0.75), (0.24, 0.7, 0.75), 0.04)
-    )
 
     def person(i, t):
-        return torso(0.02 * np.sin(i / 5), -0.05, 0.6 + 0.3 * i / 39).plus(arms_down)
+        # the arms hang from the shoulders (at the torso's sides, a little in front of its axis)
+        x, z = 0.02 * np.sin(i / 5), 0.6 + 0.3 * i / 39
+        arms_down = capsule_objects(
+            ((x - 0.2, 0.1, z - 0.03), (x - 0.23, 0.65, z - 0.03), 0.045),
+            ((x + 0.2, 0.1, z - 0.03), (x + 0.23, 0.65, z - 0.03), 0.045),
+            ((x - 0.1, 0.13, z - 0.07), (x - 0.19, 0.11, z - 0.04), 0.06),  # the shoulders
+            ((x + 0.1, 0.13, z - 0.07), (x + 0.19, 0.11, z - 0.04), 0.06),
+        )
+        return torso(x, -0.05, z).plus(arms_down)
 
     add("no-hand-torso", d848, None, person, frames=40)
     add("no-hand-empty", sr305, None, planes(Plane((0.0, 0.0, 2.5), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), 4.0, 4.0)),

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
@@ -61,3 +62,37 @@ def synthesize(
 
     files = write_recording(out, camera, frames(), ground_truth=theta)
     return SynthResult(Path(out), len(files), np.asarray(pixels))
+
+
+LABELS = "labels"  # a scene's per-pixel labels, beside its depth PNGs
+
+
+def synthesize_scene(
+    scene,
+    out: str | Path,
+    model: HandModel | None = None,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+    progress=None,
+) -> SynthResult:
+    """Render a real-like :class:`~handik.synthetic.scenes.Scene` into ``out``: the depth PNGs
+    and ``intrinsics.json`` of its own camera, ``ground_truth.csv`` (scenes with a hand) and
+    ``labels/NNNNNN.png``, 8-bit, each pixel's :mod:`~handik.synthetic.scenes` label (0 none,
+    1 hand, 2 arm, 3 other). ``hand_pixels`` counts the pixels labelled hand."""
+    from handik.synthetic.scenes import HAND
+
+    out = Path(out)
+    (out / LABELS).mkdir(parents=True, exist_ok=True)
+    pixels = []
+
+    def frames():
+        for i, frame in enumerate(scene.render(model, seed, noise)):
+            Image.fromarray(frame.labels).save(out / LABELS / f"{i:06d}.png")
+            pixels.append(int((frame.labels == HAND).sum()))
+            yield frame.depth_m
+            if progress is not None:
+                progress(1)
+
+    truth = None if scene.theta is None else scene.theta[: scene.frames]
+    files = write_recording(out, scene.camera, frames(), ground_truth=truth)
+    return SynthResult(out, len(files), np.asarray(pixels))

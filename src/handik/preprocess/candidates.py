@@ -1,0 +1,268 @@
+"""Choosing the hand among the objects of a depth image.
+
+1. **Pieces**: the measured pixels of the working volume, split wherever neighbouring depths
+   jump by more than ``jump_m`` (a hand in front of the body touches it in the image, not in
+   space) and eroded by one pixel (noisy edges and flying pixels make thin bridges).
+2. **Objects**: pieces that touch (within ``join_px`` pixels) at nearly the same depth (within
+   ``join_m``) are one object again: a curled hand splits at every finger in front of another.
+   Pieces smaller than ``min_piece_area_m2`` (specks, flying pixels) join nothing.
+3. **Candidates**: each object's near part, the ``hand_depth_m`` behind its own nearest surface
+   (the hand is held in front of the arm and the body it belongs to). A few stray pixels near
+   the camera are a piece of their own, so they never decide where another object's hand is.
+4. **Hand-like**: a candidate is a hand if it has at least ``min_blob_area_m2`` of area and no
+   disc wider than ``max_hand_radius_m`` fits in it (a wall, a table, a torso or a head does);
+   the nearest hand-like candidate is the hand. Otherwise the frame has no hand, and the reason
+   is the nearest candidate's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from handik.preprocess.morphology import Morphology
+from handik.preprocess.regions import AREA, FAR, NEAR, U0, U1, V0, V1, distance_beyond, groups, regions
+from handik.preprocess.surfaces import find_surface
+from handik.sensor.camera import CameraIntrinsics
+
+NO_FREE_END = "no free end: a limb between a body and the image border"
+
+
+@dataclass(frozen=True)
+class HandRegion:
+    """The chosen hand: its ``pieces`` (H, W) bool (the joined, eroded pieces of the hand), its
+    depth range ``near_m`` .. ``far_m``, the jump edges ``far`` (H, W) bool, the image's piece
+    ``labels`` (H, W) and their ``stats`` (see :mod:`handik.preprocess.regions`), which
+    labels are its object's (``own`` (n + 1,) bool) and the object's pixels (``object`` (H, W)
+    bool: those labels' pixels, without a surface taken out of them); ``tip`` (3,), camera
+    frame (m): the hand's far end from the border or the body it sticks out of (None where the
+    hand is the near part of its object)."""
+
+    pieces: np.ndarray
+    near_m: float
+    far_m: float
+    far: np.ndarray
+    labels: np.ndarray
+    stats: np.ndarray
+    own: np.ndarray
+    object: np.ndarray
+    tip: np.ndarray | None = None
+
+
+def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, cfg, ops: Morphology):
+    """The hand among the objects of ``depth`` (H, W) metres within ``valid`` (H, W) bool, as a
+    :class:`HandRegion`, or the reason there is none (str); ``cfg`` is a :class:`SegmentConfig`."""
+    far = ops.far_side_of_jumps(depth, cfg.jump_m)
+    labels, n = ops.label(ops.erode(valid & ~far))
+    if n == 0:
+        return "too small"
+    stats = regions(labels, n, depth, camera.fx, camera.fy)
+    eligible = stats[:, AREA] >= cfg.min_piece_area_m2
+    eligible[0] = False
+    if not eligible.any():
+        return "too small"
+    group = groups(labels, n, depth, eligible, cfg.join_px, cfg.join_m)
+    ids = np.flatnonzero(eligible)
+    roots = np.unique(group[ids])
+    near = np.array([stats[ids[group[ids] == r], NEAR].min() for r in roots])
+    reason, cut_wide = "too small", None
+    for k in np.argsort(near, kind="stable"):
+        if near[k] > cfg.max_hand_depth_m:
+            reason = "too far" if reason == "too small" else reason
+            break
+        members = ids[group[ids] == roots[k]]
+        window = _box(stats[members], labels.shape, 2)
+        own = np.zeros(n + 1, dtype=bool)
+        own[members] = True
+        for obj, near_m in _without_surfaces(own[labels[window]], depth[window], window, camera, cfg, ops):
+            found = _candidate(obj, depth[window], window, labels.shape, near_m, camera, cfg, ops)
+            if isinstance(found, str):
+                if found != "too small":
+                    reason = found  # (a small near object does not hide why a large one is no hand)
+                continue
+            crop, near_m, far_m, base_m, tip = found
+            pieces, whole = np.zeros(labels.shape, dtype=bool), np.zeros(labels.shape, dtype=bool)
+            pieces[window], whole[window] = crop, obj
+            region = HandRegion(pieces, near_m, far_m, far, labels, stats, own, whole, tip)
+            if base_m <= cfg.max_base_m:
+                return region
+            # cut wide (by the image border, or where it goes on): more likely the body or the
+            # scene beyond the hand, chosen only if no other object is a hand
+            cut_wide = cut_wide or region
+    if cut_wide is not None:
+        return cut_wide
+    return reason
+
+
+def _without_surfaces(obj, depth, window, camera: CameraIntrinsics, cfg, ops: Morphology):
+    """``[(object (h, w) bool, nearest depth m), ...]``: ``obj`` itself, or, where it holds a
+    large flat surface (:func:`~handik.preprocess.surfaces.find_surface`; only objects of at
+    least ``min_surface_area_m2`` are looked at), its pieces without the surface, nearest
+    first. ``obj`` and ``depth`` are a crop at ``window`` (slices)."""
+    rows, cols = np.nonzero(obj)
+    z = depth[rows, cols]
+    if float(np.sum(z**2)) / (camera.fx * camera.fy) < cfg.min_surface_area_m2:
+        return [(obj, float(z.min()))]
+    points = _points(rows, cols, depth, window, camera)
+    surface = find_surface(points[_grid_pick(rows, cols, 3000)], cfg.surface_m)
+    if surface is None:
+        return [(obj, float(z.min()))]
+    normal, offset = surface
+    rest = np.zeros_like(obj)
+    off = np.abs(points @ normal - offset) > cfg.surface_m
+    rest[rows[off], cols[off]] = True
+    labels, n = ops.label(rest)
+    if n == 0:
+        return []
+    near = np.full(n + 1, np.inf)
+    np.minimum.at(near, labels[rest], depth[rest])
+    return [(labels == k, float(near[k])) for k in np.argsort(near[1:], kind="stable") + 1]
+
+
+def _candidate(obj, depth, window, shape, near_m, camera: CameraIntrinsics, cfg, ops: Morphology):
+    """The hand-like part of one object: ``(crop, near_m, far_m, base_m, tip)`` or why it is none.
+
+    ``obj`` (h, w) bool is the object's (eroded) pixels in its ``window`` (slices) of an image
+    of ``shape``, ``depth`` (h, w) the depths there, ``near_m`` its nearest depth. The candidate
+    is the object's near part, ``hand_depth_m`` behind its nearest surface (the hand is held in
+    front of the arm and the body it belongs to), unless that part is cut by the image border
+    or holds a disc wider than a hand: then the arm enters there, or the hand touches the body,
+    and the candidate is the part of the object that sticks out farthest (:func:`protrusion`).
+    ``base_m`` is how wide (m) the candidate's base is (where it meets the border or the wide
+    part; 0 where it meets neither), ``tip`` (3,) the point farthest out (None for a near part)."""
+    far_m = near_m + cfg.hand_depth_m
+    crop = obj & (depth <= far_m)
+    edge = _image_border(crop.shape, window, shape)
+    if (crop & edge).any() or _inscribed_radius_m(crop, depth, camera, ops) > cfg.max_hand_radius_m:
+        found = protrusion(obj, depth, edge, window, camera, cfg, ops)
+        if isinstance(found, str):
+            return found
+        crop, base_m, tip = found
+        if _inscribed_radius_m(crop, depth, camera, ops) > cfg.max_hand_radius_m:
+            return "too wide: a wall, a table or a body"  # (a head on the shoulders)
+        far_m = float(depth[crop].max()) + cfg.jump_m  # (the rims of its pieces too)
+    else:
+        base_m, tip = 0.0, None
+    z = depth[crop]
+    area = float(np.sum(z**2) / (camera.fx * camera.fy))
+    if area < cfg.min_blob_area_m2:
+        return "too small"
+    return crop, float(z.min()), far_m, base_m, tip
+
+
+def protrusion(obj, depth, edge, window, camera: CameraIntrinsics, cfg, ops: Morphology):
+    """The part of ``obj`` (h, w) bool that sticks out farthest from the image border ``edge``
+    (h, w) bool and from the object's parts wider than a hand (discs of more than
+    ``max_hand_radius_m``): ``(crop (h, w) bool, base_m, tip (3,))``, or why there is none.
+
+    How far a pixel sticks out is its distance (3D) beyond the nearest border pixel or wide
+    disc; the tip sticks out farthest, and the candidate is the pixels within ``hand_length_m +
+    forearm_keep_m`` of it that stick out no more than that less. Nothing sticks out
+    ``min_protrusion_m``: a wall, a table or a body. ``base_m``: the extent (m) of the
+    candidate's pixels within 2 cm of the border or a wide disc."""
+    rows, cols = np.nonzero(obj)
+    points = _points(rows, cols, depth, window, camera)
+    radius = _radius_map(obj, depth, camera, ops)[rows, cols]
+    wide = radius > cfg.max_hand_radius_m
+    border = edge[rows, cols]
+    pick_wide = np.flatnonzero(wide)[_grid_pick(rows[wide], cols[wide], 300)]
+    pick_border = np.flatnonzero(border)[_grid_pick(rows[border], cols[border], 150)]
+    centres = points[np.concatenate([pick_wide, pick_border])]
+    radii = np.concatenate([radius[pick_wide], np.zeros(len(pick_border))])
+    length = cfg.hand_length_m + cfg.forearm_keep_m
+    step = max(1, len(points) // 5000)  # the tip from a sample of the object
+    out = distance_beyond(points[::step], centres, radii)
+    tip = points[::step][int(np.argmax(out))]
+    sticks_out = float(out.max())
+    if sticks_out < cfg.min_protrusion_m:
+        return "too wide: a wall, a table or a body" if wide.any() else "too small"
+    near_tip = np.sum((points - tip) ** 2, axis=1) <= length**2
+    out = distance_beyond(points[near_tip], centres, radii)
+    keep = np.flatnonzero(near_tip)[out >= sticks_out - length]
+    crop = np.zeros_like(obj)
+    crop[rows[keep], cols[keep]] = True
+    kept = out >= sticks_out - length
+    # the base: where the candidate meets the border or a wide part, or is cut off from the
+    # rest of the object (at the length kept)
+    cut = np.sum((points[keep] - tip) ** 2, axis=1) >= (length - 0.015) ** 2
+    base = points[keep][(out[kept] < 0.02) | cut]
+    base_m = float(np.linalg.norm(base.max(axis=0) - base.min(axis=0))) if len(base) else 0.0
+    if base_m > cfg.max_base_m:
+        if len(pick_wide) and len(pick_border):
+            # based on a wide part and on the border, far apart: no free end, a limb between a
+            # body and the image border (an arm hanging down), not a hand
+            points_kept, n_wide = points[keep], len(pick_wide)
+            on_wide = distance_beyond(points_kept, centres[:n_wide], radii[:n_wide]) < 0.02
+            on_border = distance_beyond(points_kept, centres[n_wide:], radii[n_wide:]) < 0.02
+            if on_wide.any() and on_border.any():
+                return NO_FREE_END
+        # cut at both ends (a hand partly outside the image, its arm leaving through another
+        # border): the tip found is the middle of the arm; the hand is the end nearer the
+        # camera (a hand is held towards it, the arm goes back)
+        tip = points[int(np.argmin(np.where(radius > 0, points[:, 2], np.inf)))]
+        near_tip = np.sum((points - tip) ** 2, axis=1) <= length**2
+        crop = np.zeros_like(obj)
+        crop[rows[near_tip], cols[near_tip]] = True
+    return crop, base_m, tip
+
+
+def _grid_pick(rows: np.ndarray, cols: np.ndarray, at_most: int) -> np.ndarray:
+    """Indices of at most about ``at_most`` of the pixels ``rows, cols``, spread on a grid."""
+    if len(rows) <= at_most:
+        return np.arange(len(rows))
+    stride = int(np.ceil(np.sqrt(len(rows) / at_most)))
+    return np.flatnonzero((rows % stride == 0) & (cols % stride == 0))
+
+
+def _radius_map(mask: np.ndarray, depth: np.ndarray, camera: CameraIntrinsics, ops: Morphology) -> np.ndarray:
+    """Each pixel's inscribed radius (m) in ``mask`` (h, w) bool (holes filled first)."""
+    edt = ops.distance_transform(ops.fill_holes(np.pad(mask, 1)))[1:-1, 1:-1]
+    return np.where(mask, edt * depth / camera.fx, 0.0)
+
+
+def _points(rows, cols, depth, window, camera: CameraIntrinsics) -> np.ndarray:
+    """The 3D points (n, 3) of crop pixels ``rows, cols`` of ``depth`` at ``window``."""
+    z = depth[rows, cols]
+    v, u = rows + window[0].start, cols + window[1].start
+    return np.stack([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z], axis=1)
+
+
+def _image_border(crop_shape, window, shape, width: int = 3) -> np.ndarray:
+    """(h, w) bool: the crop's pixels within ``width`` pixels of the image's border (the pieces
+    are eroded: their outermost pixels are one in from it, or two beside a dropout)."""
+    v = np.arange(window[0].start, window[0].start + crop_shape[0])
+    u = np.arange(window[1].start, window[1].start + crop_shape[1])
+    rows = (v < width) | (v >= shape[0] - width)
+    cols = (u < width) | (u >= shape[1] - width)
+    return rows[:, None] | cols[None, :]
+
+
+def nearby_pieces(region: HandRegion, depth: np.ndarray, camera: CameraIntrinsics, centre_m, reach_m: float, cfg):
+    """Pieces (H, W) bool of other objects in the hand's depth range whose centre lies within
+    ``reach_m`` of the palm ``centre_m`` (3,): a fingertip cut off by a depth gap."""
+    stats, labels = region.stats, region.labels
+    out = np.zeros(labels.shape, dtype=bool)
+    top = region.far_m
+    for k in np.flatnonzero(~region.own & (stats[:, AREA] >= cfg.min_fingertip_area_m2)):
+        if k == 0 or stats[k, NEAR] > top:
+            continue
+        z = 0.5 * (stats[k, NEAR] + stats[k, FAR])
+        u, v = 0.5 * (stats[k, U0] + stats[k, U1]), 0.5 * (stats[k, V0] + stats[k, V1])
+        point = np.array([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z])
+        if np.linalg.norm(point - centre_m) <= reach_m:
+            window = _box(stats[k : k + 1], labels.shape, 0)
+            out[window] |= (labels[window] == k) & (depth[window] <= top)
+    return out
+
+
+def _box(stats: np.ndarray, shape: tuple[int, int], margin: int):
+    """The slice of the bounding box of rows of :func:`regions` stats, widened by ``margin``."""
+    v0, v1 = int(stats[:, V0].min()) - margin, int(stats[:, V1].max()) + margin + 1
+    u0, u1 = int(stats[:, U0].min()) - margin, int(stats[:, U1].max()) + margin + 1
+    return np.s_[max(v0, 0) : min(v1, shape[0]), max(u0, 0) : min(u1, shape[1])]
+
+
+def _inscribed_radius_m(mask: np.ndarray, depth: np.ndarray, camera: CameraIntrinsics, ops: Morphology) -> float:
+    """Radius (m) of the widest disc in ``mask`` (holes, sensor dropouts, filled first)."""
+    return float(np.max(_radius_map(mask, depth, camera, ops), initial=0.0))

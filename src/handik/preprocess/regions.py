@@ -1,0 +1,124 @@
+"""Depth-continuous regions of a depth image: their sizes, and pieces of one object joined again.
+
+The segmentation splits the image into pieces wherever neighbouring depths jump; a curled hand
+splits too (a finger in front of another is a few centimetres nearer). These kernels give each
+piece's metric area and depth range in one pass, and join pieces that touch in the image
+(within a few pixels) at nearly the same depth, so that one curled hand is one region again
+while a hand in front of a body (10 cm and more behind it) stays apart.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# columns of region_stats' table
+COUNT, AREA, NEAR, FAR, V0, V1, U0, U1 = range(8)
+N_STATS = 8
+
+
+@numba.njit(cache=True)
+def region_stats(labels, n, depth, fx, fy):
+    """Per label 0..n a row ``(pixels, metric area m^2, nearest depth, farthest depth, v0, v1,
+    u0, u1)`` (the bounding box inclusive); label 0 (background) included."""
+    stats = np.zeros((n + 1, N_STATS))
+    stats[:, NEAR] = np.inf
+    stats[:, V0] = stats[:, U0] = 1 << 30
+    stats[:, V1] = stats[:, U1] = -1
+    scale = 1.0 / (fx * fy)
+    H, W = labels.shape
+    for v in range(H):
+        for u in range(W):
+            k = labels[v, u]
+            if k == 0:
+                continue
+            z = depth[v, u]
+            s = stats[k]
+            s[COUNT] += 1
+            s[AREA] += z * z * scale
+            s[NEAR] = min(s[NEAR], z)
+            s[FAR] = max(s[FAR], z)
+            s[V0] = min(s[V0], v)
+            s[V1] = max(s[V1], v)
+            s[U0] = min(s[U0], u)
+            s[U1] = max(s[U1], u)
+    return stats
+
+
+@numba.njit(cache=True)
+def _root(parent, a):
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@numba.njit(cache=True)
+def join_pieces(labels, n, depth, eligible, radius, join_m):
+    """Group labels 1..n: two eligible labels join where a pixel of one lies within ``radius``
+    pixels (in both directions) of a pixel of the other and their depths differ by less than
+    ``join_m``. Returns ``group`` (n + 1,): the smallest label of each one's group (0 for 0)."""
+    parent = np.arange(n + 1)
+    H, W = labels.shape
+    for v in range(H):
+        for u in range(W):
+            a = labels[v, u]
+            if a == 0 or not eligible[a]:
+                continue
+            # only a piece's rim can be near another piece
+            rim = False
+            for dv in range(-1, 2):
+                for du in range(-1, 2):
+                    q, p = v + dv, u + du
+                    if 0 <= q < H and 0 <= p < W and labels[q, p] != a:
+                        rim = True
+            if not rim:
+                continue
+            z = depth[v, u]
+            for q in range(max(v - radius, 0), min(v + radius + 1, H)):
+                for p in range(max(u - radius, 0), min(u + radius + 1, W)):
+                    b = labels[q, p]
+                    if b == 0 or b == a or not eligible[b] or abs(depth[q, p] - z) >= join_m:
+                        continue
+                    ra, rb = _root(parent, a), _root(parent, b)
+                    if ra != rb:
+                        parent[max(ra, rb)] = min(ra, rb)
+    group = np.empty(n + 1, dtype=np.int64)
+    for k in range(n + 1):
+        group[k] = _root(parent, k)
+    return group
+
+
+def regions(labels: np.ndarray, n: int, depth: np.ndarray, fx: float, fy: float) -> np.ndarray:
+    """:func:`region_stats` of labels (H, W) int 0..n over metric ``depth`` (H, W); (n + 1, 8)."""
+    return region_stats(np.ascontiguousarray(labels), int(n), np.ascontiguousarray(depth, dtype=np.float64),
+                        float(fx), float(fy))  # fmt: skip
+
+
+def groups(labels: np.ndarray, n: int, depth: np.ndarray, eligible: np.ndarray, radius: int, join_m: float):
+    """:func:`join_pieces`: the group (n + 1,) of every label (eligible (n + 1,) bool)."""
+    return join_pieces(np.ascontiguousarray(labels), int(n), np.ascontiguousarray(depth, dtype=np.float64),
+                       np.ascontiguousarray(eligible, dtype=np.bool_), int(radius), float(join_m))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _beyond(points, centres, radii, out):
+    for i in range(points.shape[0]):
+        best = np.inf
+        for j in range(centres.shape[0]):
+            dx = points[i, 0] - centres[j, 0]
+            dy = points[i, 1] - centres[j, 1]
+            dz = points[i, 2] - centres[j, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz) - radii[j]
+            if d < best:
+                best = d
+        out[i] = best
+
+
+def distance_beyond(points: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """How far (m) each of ``points`` (n, 3) lies beyond the nearest of the balls ``centres``
+    (m, 3) with ``radii`` (m,) (negative inside one; +inf without balls)."""
+    out = np.empty(len(points))
+    _beyond(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(centres, dtype=np.float64),
+            np.ascontiguousarray(radii, dtype=np.float64), out)  # fmt: skip
+    return out
