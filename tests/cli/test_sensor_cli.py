@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from PIL import Image
 
 from handik.cli.main import main
 from handik.io.pose_csv import write_pose_csv
@@ -57,3 +58,20 @@ def test_segment_fit_prints_the_fit_and_draws_the_model(tmp_path, capsys, model)
 
     image = np.array(Image.open(tmp_path / "ov" / "000000_overlay.png"))
     assert (np.all(image == (40, 230, 60), axis=-1)).sum() > 100
+
+
+def test_synth_writes_a_scene_with_its_camera_and_labels(tmp_path, capsys):
+    assert main(["synth", "--list"]) == 0
+    listed = capsys.readouterr().out
+    assert "scene-body" in listed and "no-hand-torso" in listed
+    assert main(["synth", "--scenario", "scene-jumps", "--out", str(tmp_path / "rec")]) == 0
+    assert "wrote 62 frames (320x240, depth unit 0.125 mm) of scene-jumps" in capsys.readouterr().out
+    rec = Recording(tmp_path / "rec")
+    assert len(rec) == 62 and rec.ground_truth.shape == (62, 26)
+    labels = np.asarray(Image.open(tmp_path / "rec" / "labels" / "000000.png"))
+    assert labels.shape == (240, 320) and set(np.unique(labels)) <= {0, 1, 2, 3} and (labels == 1).any()
+    # where the label says nothing was measured, the depth is 0
+    assert np.all(rec.depth(0)[labels == 0] == 0)
+    # a scene's camera is its own
+    assert main(["synth", "--scenario", "no-hand-wall", "--out", str(tmp_path / "w"), "--width", "640"]) == 2
+    assert "scene no-hand-wall has its own camera; --width cannot be set for it" in capsys.readouterr().err

@@ -4,15 +4,24 @@
    jump by more than ``jump_m`` (a hand in front of the body touches it in the image, not in
    space) and eroded by one pixel (noisy edges and flying pixels make thin bridges).
 2. **Objects**: pieces that touch (within ``join_px`` pixels) at nearly the same depth (within
-   ``join_m``) are one object again: a curled hand splits at every finger in front of another.
-   Pieces smaller than ``min_piece_area_m2`` (specks, flying pixels) join nothing.
-3. **Candidates**: each object's near part, the ``hand_depth_m`` behind its own nearest surface
-   (the hand is held in front of the arm and the body it belongs to). A few stray pixels near
-   the camera are a piece of their own, so they never decide where another object's hand is.
-4. **Hand-like**: a candidate is a hand if it has at least ``min_blob_area_m2`` of area and no
-   disc wider than ``max_hand_radius_m`` fits in it (a wall, a table, a torso or a head does);
-   the nearest hand-like candidate is the hand. Otherwise the frame has no hand, and the reason
-   is the nearest candidate's.
+   ``join_m``) are one object again: a curled hand splits at every finger in front of another
+   (the split and the erosion leave gaps of three pixels; one hand's pieces lie within 5 cm
+   of each other in depth, a hand held before a body 10 cm and more in front of it). Pieces
+   smaller than ``min_piece_area_m2`` (specks, flying pixels) join nothing, so a few stray
+   pixels near the camera never decide where another object's hand is.
+3. **Surfaces**: an object holding a large flat surface (a table the hand touches, a wall;
+   :mod:`handik.preprocess.surfaces`) is looked at without it, piece by piece.
+4. **Candidates**: each object's near part, the ``hand_depth_m`` behind its own nearest
+   surface (the hand is held in front of the arm and the body it belongs to), unless the
+   image border cuts that part or it holds a disc wider than a hand (``max_hand_radius_m``):
+   then the arm enters there or the hand touches the body, and the candidate is the part
+   that sticks out farthest (:func:`protrusion`). Nothing sticks out: a wall, a table or a
+   body. Based on a wide part and on the border, far apart: a limb between them (an arm
+   hanging down), no hand.
+5. **The hand**: the nearest candidate with at least ``min_blob_area_m2`` of area whose base
+   (where it meets the border, a wide part or the rest of its object) is at most
+   ``max_base_m`` across; else the nearest candidate cut wider (more likely the scene beyond
+   the hand). None: the nearest object's reason.
 """
 
 from __future__ import annotations
@@ -26,6 +35,10 @@ from handik.preprocess.regions import AREA, FAR, NEAR, U0, U1, V0, V1, distance_
 from handik.preprocess.surfaces import find_surface
 from handik.sensor.camera import CameraIntrinsics
 
+_FINGER_M = 0.1  # the longest a finger (or a piece of one) is
+_SURFACE_M = 0.4  # the least extent of a surface find_surface accepts (spreads of 12 and 4.5 cm)
+
+TOO_WIDE = "too wide: a wall, a table or a body"
 NO_FREE_END = "no free end: a limb between a body and the image border"
 
 
@@ -75,7 +88,10 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
         window = _box(stats[members], labels.shape, 2)
         own = np.zeros(n + 1, dtype=bool)
         own[members] = True
-        for obj, near_m in _without_surfaces(own[labels[window]], depth[window], window, camera, cfg, ops):
+        parts, surface = _without_surfaces(own[labels[window]], depth[window], window, camera, cfg, ops)
+        if surface and reason == "too small":
+            reason = TOO_WIDE  # (unless what is left of it holds a hand)
+        for obj, near_m in parts:
             found = _candidate(obj, depth[window], window, labels.shape, near_m, camera, cfg, ops)
             if isinstance(found, str):
                 if found != "too small":
@@ -96,28 +112,31 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
 
 
 def _without_surfaces(obj, depth, window, camera: CameraIntrinsics, cfg, ops: Morphology):
-    """``[(object (h, w) bool, nearest depth m), ...]``: ``obj`` itself, or, where it holds a
-    large flat surface (:func:`~handik.preprocess.surfaces.find_surface`; only objects of at
-    least ``min_surface_area_m2`` are looked at), its pieces without the surface, nearest
-    first. ``obj`` and ``depth`` are a crop at ``window`` (slices)."""
+    """``([(object (h, w) bool, nearest depth m), ...], surface found)``: ``obj`` itself, or,
+    where it holds a large flat surface (:func:`~handik.preprocess.surfaces.find_surface`; only
+    objects of at least ``min_surface_area_m2`` are looked at), its pieces without the surface,
+    nearest first. ``obj`` and ``depth`` are a crop at ``window`` (slices)."""
     rows, cols = np.nonzero(obj)
     z = depth[rows, cols]
     if float(np.sum(z**2)) / (camera.fx * camera.fy) < cfg.min_surface_area_m2:
-        return [(obj, float(z.min()))]
+        return [(obj, float(z.min()))], False
     points = _points(rows, cols, depth, window, camera)
-    surface = find_surface(points[_grid_pick(rows, cols, 3000)], cfg.surface_m)
+    sample = points[_grid_pick(rows, cols, 1000)]
+    if np.linalg.norm(sample.max(axis=0) - sample.min(axis=0)) < _SURFACE_M:
+        return [(obj, float(z.min()))], False  # (too small to hold a surface; a hand alone)
+    surface = find_surface(sample, cfg.surface_m)
     if surface is None:
-        return [(obj, float(z.min()))]
+        return [(obj, float(z.min()))], False
     normal, offset = surface
     rest = np.zeros_like(obj)
     off = np.abs(points @ normal - offset) > cfg.surface_m
     rest[rows[off], cols[off]] = True
     labels, n = ops.label(rest)
     if n == 0:
-        return []
+        return [], True
     near = np.full(n + 1, np.inf)
     np.minimum.at(near, labels[rest], depth[rest])
-    return [(labels == k, float(near[k])) for k in np.argsort(near[1:], kind="stable") + 1]
+    return [(labels == k, float(near[k])) for k in np.argsort(near[1:], kind="stable") + 1], True
 
 
 def _candidate(obj, depth, window, shape, near_m, camera: CameraIntrinsics, cfg, ops: Morphology):
@@ -140,7 +159,7 @@ def _candidate(obj, depth, window, shape, near_m, camera: CameraIntrinsics, cfg,
             return found
         crop, base_m, tip = found
         if _inscribed_radius_m(crop, depth, camera, ops) > cfg.max_hand_radius_m:
-            return "too wide: a wall, a table or a body"  # (a head on the shoulders)
+            return TOO_WIDE  # (a head on the shoulders)
         far_m = float(depth[crop].max()) + cfg.jump_m  # (the rims of its pieces too)
     else:
         base_m, tip = 0.0, None
@@ -176,7 +195,7 @@ def protrusion(obj, depth, edge, window, camera: CameraIntrinsics, cfg, ops: Mor
     tip = points[::step][int(np.argmax(out))]
     sticks_out = float(out.max())
     if sticks_out < cfg.min_protrusion_m:
-        return "too wide: a wall, a table or a body" if wide.any() else "too small"
+        return TOO_WIDE if wide.any() else "too small"
     near_tip = np.sum((points - tip) ** 2, axis=1) <= length**2
     out = distance_beyond(points[near_tip], centres, radii)
     keep = np.flatnonzero(near_tip)[out >= sticks_out - length]
@@ -240,16 +259,22 @@ def _image_border(crop_shape, window, shape, width: int = 3) -> np.ndarray:
 
 def nearby_pieces(region: HandRegion, depth: np.ndarray, camera: CameraIntrinsics, centre_m, reach_m: float, cfg):
     """Pieces (H, W) bool of other objects in the hand's depth range whose centre lies within
-    ``reach_m`` of the palm ``centre_m`` (3,): a fingertip cut off by a depth gap."""
+    ``reach_m`` of the palm ``centre_m`` (3,): a fingertip cut off by a depth gap. Only
+    finger-sized pieces: ``min_fingertip_area_m2`` to ``max_fingertip_area_m2`` in area and no
+    more than a finger's length (10 cm) across (not a strip of the table the hand is over)."""
     stats, labels = region.stats, region.labels
     out = np.zeros(labels.shape, dtype=bool)
     top = region.far_m
-    for k in np.flatnonzero(~region.own & (stats[:, AREA] >= cfg.min_fingertip_area_m2)):
+    sized = (stats[:, AREA] >= cfg.min_fingertip_area_m2) & (stats[:, AREA] <= cfg.max_fingertip_area_m2)
+    for k in np.flatnonzero(~region.own & sized):
         if k == 0 or stats[k, NEAR] > top:
             continue
         z = 0.5 * (stats[k, NEAR] + stats[k, FAR])
         u, v = 0.5 * (stats[k, U0] + stats[k, U1]), 0.5 * (stats[k, V0] + stats[k, V1])
         point = np.array([(u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z])
+        across = np.hypot((stats[k, U1] - stats[k, U0]) / camera.fx, (stats[k, V1] - stats[k, V0]) / camera.fy)
+        if np.hypot(across * z, stats[k, FAR] - stats[k, NEAR]) > _FINGER_M:
+            continue
         if np.linalg.norm(point - centre_m) <= reach_m:
             window = _box(stats[k : k + 1], labels.shape, 0)
             out[window] |= (labels[window] == k) & (depth[window] <= top)

@@ -5,21 +5,26 @@ Steps, each of which can end the frame with a reason:
 1. **Working volume**: keep depths within ``[min_depth_m, max_depth_m]`` (and an optional box
    in the camera frame). Nothing left: ``empty``.
 2. **The hand among the objects** (:mod:`handik.preprocess.candidates`): depth-continuous
-   pieces, joined where one object (a curled hand) split; each object's near part
-   (``hand_depth_m`` behind its own nearest surface) is a candidate, the nearest hand-like one
-   (``min_blob_area_m2`` of area or more, no disc wider than ``max_hand_radius_m`` in it) is
-   the hand. None: ``too small``, ``too wide: a wall, a table or a body``, or ``too far``
-   (nearer than ``max_hand_depth_m`` there is nothing).
+   pieces, joined where one object (a curled hand) split; large flat surfaces (a table the
+   hand touches) taken out (:mod:`handik.preprocess.surfaces`); each object's near part
+   (``hand_depth_m`` behind its own nearest surface), or where the image border cuts that or
+   it holds a disc wider than a hand, the part that sticks out farthest from the border and
+   the wide parts. The nearest hand-like candidate (``min_blob_area_m2`` of area or more, no
+   disc wider than ``max_hand_radius_m``, a base no wider than ``max_base_m``) is the hand.
+   None: ``too small``, ``too wide: a wall, a table or a body``, ``no free end: a limb
+   between a body and the image border`` or ``too far``.
 3. **Skin colour** (optional, with a colour image): keep pixels inside the YCrCb skin box of
    Chai & Ngan (1999), ``Cr in [133, 173]``, ``Cb in [77, 127]``.
-4. **Forearm removal**: the palm centre is the blob pixel farthest from the blob's border (a
-   metric distance transform), searched within ``palm_search_m`` of the blob's far end when an
-   arm enters from the image border. The forearm is the widest piece of the blob outside the
-   palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
-   ``min_forearm_area_m2`` in area); points more than ``forearm_keep_m`` past the palm's edge
-   in its direction are dropped. The hand model has a forearm stub, so a little forearm is
-   kept on purpose. Then pieces of other objects in the hand's depth range within
-   ``finger_reach_m`` of the palm centre are added: a fingertip cut off by a depth gap.
+4. **Forearm removal**: with an arm attached (the blob meets the image border, or its object
+   goes on beyond it), the hand is the far end: within ``hand_length_m`` of the tip, cut
+   ``forearm_keep_m`` past the palm (the widest place within ``palm_search_m`` of the tip)
+   but never nearer the tip than ``min_hand_length_m``. Without, the palm centre is the
+   blob's widest place (a metric distance transform) and the forearm the widest piece of the
+   blob outside the palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
+   ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the palm's edge. The hand
+   model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized pieces
+   of other objects in the hand's depth range within ``finger_reach_m`` of the palm centre
+   are added: a fingertip cut off by a depth gap.
 5. **Uniform subsampling** to ``n_points`` pixels (seeded), with a normal per point estimated
    from the depth image's neighbours.
 """
@@ -51,12 +56,13 @@ class SegmentConfig:
     box_max_m: tuple[float, float, float] | None = None
     hand_depth_m: float = 0.15
     jump_m: float = 0.02
-    join_px: int = 2
-    join_m: float = 0.035
+    join_px: int = 4
+    join_m: float = 0.05
     min_piece_area_m2: float = 1e-4
     max_hand_radius_m: float = 0.065
     finger_reach_m: float = 0.12
     min_fingertip_area_m2: float = 0.5e-4
+    max_fingertip_area_m2: float = 15e-4
     max_hand_depth_m: float = 1.2
     min_blob_area_m2: float = 0.002
     use_skin: bool = True
@@ -64,6 +70,7 @@ class SegmentConfig:
     forearm_keep_m: float = 0.03
     palm_search_m: float = 0.14
     hand_length_m: float = 0.2
+    min_hand_length_m: float = 0.15
     max_base_m: float = 0.14
     min_protrusion_m: float = 0.05
     min_surface_area_m2: float = 0.01
@@ -83,8 +90,9 @@ class Segmentation:
     Attributes
     ----------
     reason : str
-        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``, ``"too few points"``),
-        ``""`` where one was found.
+        Why there is no hand (``"empty"``, ``"too far"``, ``"too small"``, ``"too wide: a wall,
+        a table or a body"``, ``"no free end: a limb between a body and the image border"``,
+        ``"too few points"``), ``""`` where one was found.
     mask : ndarray of bool, shape (H, W)
         The hand pixels kept (before subsampling).
     points : ndarray, shape (k, 3)
@@ -195,8 +203,17 @@ def segment_hand(
     centre, forearm = (None, 0)
     if cfg.remove_forearm:
         # where the hand's object goes on beyond its depth range: an arm attached at that end
-        beyond = region.object[window] & ~region.pieces[window]
-        attached = _touching(blob, beyond, depth, cfg.join_px, cfg.join_m) if beyond.any() else None
+        # (looked for in the window grown by join_px: the object beyond may lie just outside it)
+        r = cfg.join_px
+        g0, g1 = max(v0 - r, 0), min(v1 + r, full_shape[0])
+        h0, h1 = max(u0 - r, 0), min(u1 + r, full_shape[1])
+        beyond = region.object[g0:g1, h0:h1] & ~region.pieces[g0:g1, h0:h1]
+        attached = None
+        if beyond.any():
+            grown = np.zeros((g1 - g0, h1 - h0), dtype=bool)
+            grown[v0 - g0 : v1 - g0, u0 - h0 : u1 - h0] = blob
+            touching = _touching(grown, beyond, full_depth[g0:g1, h0:h1], r, cfg.join_m)
+            attached = touching[v0 - g0 : v1 - g0, u0 - h0 : u1 - h0]
         blob, centre, forearm = _remove_forearm(
             blob, depth, camera, area, cfg, morphology, origin, attached, full_shape, region.pieces[window], region.tip
         )
@@ -342,7 +359,10 @@ def _hand_end(blob, rows, cols, points, metric, corner, exits, inner, cfg, ops: 
     # and no further towards the arm than forearm_keep_m past the palm's edge
     towards = ends.mean(axis=0) - points[palm]
     towards /= max(float(np.linalg.norm(towards)), 1e-12)
-    hand &= (points - points[palm]) @ towards <= radius[palm] + cfg.forearm_keep_m
+    # (and never nearer the tip than min_hand_length_m: side on, the fingers side by side can
+    # look wider than the palm)
+    past_palm = (points - points[palm]) @ towards <= radius[palm] + cfg.forearm_keep_m
+    hand &= past_palm | ((points - points[tip]) @ towards <= cfg.min_hand_length_m)
     keep = np.zeros_like(blob)
     keep[rows[hand], cols[hand]] = True
     labels, _ = ops.label(keep)  # what is cut off must not come back as a separate island
