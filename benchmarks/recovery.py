@@ -84,6 +84,7 @@ def bench_reacquire(model, camera, quick: bool) -> None:
         f"{'re-acquisition on':>24s} | statuses at the return"
     )
     methods = ("adaptive", "full") if not quick else ("adaptive",)
+    within, cases = 0, 0
     for name in SCENARIOS[:2] if quick else SCENARIOS:
         for leave in (40, 100):
             base = scenario(name, model).theta[: leave + GAP + 40]
@@ -95,7 +96,7 @@ def bench_reacquire(model, camera, quick: bool) -> None:
                 runs = {}
                 for label, cfg, seen in (
                     ("no gap", config, None),
-                    ("off", replace(config, reacquire=False), visible),
+                    ("off", replace(config, reacquire=False, monitor=None), visible),
                     ("on", config, visible),
                 ):
                     results = track_prepared(Tracker(model, camera, config=cfg, initial_theta=truth[0]), prepared, seen)
@@ -112,6 +113,8 @@ def bench_reacquire(model, camera, quick: bool) -> None:
                         frames_to_reacquire(position, ref_position, back, 2.0),
                     )
                     k = None if None in counts else max(counts)
+                    if label == "on":
+                        within, cases = within + (k is not None and k <= 5), cases + 1
                     after = f"{angle[back + 5 :].mean():.1f} / {position[back + 5 :].mean():.0f}"
                     cells.append(f"{'-' if k is None else k:>3} frames, {after:>11s}")
                 statuses = [r.status for r in runs["on"][2]]
@@ -123,6 +126,7 @@ def bench_reacquire(model, camera, quick: bool) -> None:
                     f"gap {'no-hand' if gap_ok else '??'}, {statuses[back]}, then {after}",
                     flush=True,
                 )
+    print(f"re-acquired within 5 frames (re-acquisition and the fit monitor on): {within} of {cases} cases")
 
 
 def bench_scale(model, camera, quick: bool) -> None:

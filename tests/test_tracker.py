@@ -40,7 +40,8 @@ def test_every_method_tracks_a_slow_motion(model, sequence, method):
     best = joint_angle_error_deg(tracker.subspace().project(truth[:10]), truth[:10]) if method != "full" else 0.0
     assert error[:10].mean() < np.mean(best) + 1.5, (error[:10], best)
     assert np.mean([r.constraint_error_mm for r in results]) < 3.0
-    assert set(results[-1].timings_ms) == {"segment", "track", "refine", "adapt"}
+    assert set(results[-1].timings_ms) == {"segment", "track", "refine", "adapt", "monitor", "recover"}
+    assert all(r.check.passed for r in results)
 
 
 def test_no_hand_keeps_the_last_estimate(model, sequence):
@@ -95,11 +96,12 @@ def test_default_synergy_and_config_checks(model):
 def test_hand_leaving_the_view_and_coming_back(model, sequence):
     """No-hand frames keep the estimate; the first frame back is fitted by the search (status
     "reinitialised"), later ones are tracked; with re-initialisation of lost frames on and every
-    fit declared lost (lost_distance_m = 0) each frame back is refitted."""
+    fit declared lost (lost_distance_m = 0) each frame back is refitted (the data-distance test
+    of fits without the monitor)."""
     camera, truth, depth = sequence
     frames = list(depth[:10]) + [np.zeros_like(depth[0])] * 5 + list(depth[10:20])
     for reinitialise in (False, True):
-        config = TrackerConfig(method="full", reinitialise=reinitialise, lost_distance_m=0.0)
+        config = TrackerConfig(method="full", reinitialise=reinitialise, lost_distance_m=0.0, monitor=None)
         tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
         results = [tracker.process(d) for d in frames]
         statuses = [r.status for r in results]
@@ -128,32 +130,26 @@ def _errors(model, results, truth):
     return joint_angle_error_deg(theta, truth), keypoint_errors_mm(model, theta, truth).mean(axis=-1)
 
 
-# adaptive: with the pointing finger segmented (it was cut away before the segmentation chose
-# among candidates), the re-acquired run matches the run without the gap for 9 frames, then
-# falls into another minimum (50-64 mm against 32-38 mm from frame 79 on); the run without the
-# gap is itself 14 mm off on average here. Open in issue 15 (recovery).
-_ADAPTIVE_DRIFTS = pytest.mark.xfail(strict=True, reason="re-acquired adaptive run leaves the reference at frame 79")
-
-
-@pytest.mark.parametrize("method", [pytest.param("adaptive", marks=_ADAPTIVE_DRIFTS), "full"])
+@pytest.mark.parametrize("method", ["adaptive", "full"])
 def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, method):
     """The hand leaves the view for 30 frames and comes back elsewhere. The tracker reports
     no-hand, then re-acquires: back at "normal accuracy" (the error on the same frames of a run
     that saw the motion without the gap, within max(1 deg, 10%) in joint angles and max(2 mm,
     10%) in joint positions from then on) within 5 frames, the definition of re-acquired in
-    ``docs/recovery.md``. Without re-acquisition (tracking on from where the hand left)
-    neither gets back."""
+    ``docs/recovery.md``. Without re-acquisition (tracking on from where the hand left, and
+    without the fit monitor, which would find the hand again) neither gets back."""
     camera, truth, visible, frames = leaves_and_returns
     config = TrackerConfig(method=method, n_points=128)
     runs = {}
     for label, cfg, seen in (
         ("no gap", config, None),
         ("on", config, visible),
-        ("off", replace(config, reacquire=False), visible),
+        ("off", replace(config, reacquire=False, monitor=None), visible),
     ):
         runs[label] = track_prepared(Tracker(model, camera, config=cfg, initial_theta=truth[0]), frames, seen)
     statuses = [r.status for r in runs["on"]]
-    assert statuses == ["ok"] * 40 + ["no-hand"] * 30 + ["reinitialised"] + ["ok"] * 19
+    assert statuses[40:71] == ["no-hand"] * 30 + ["reinitialised"]
+    assert all(s.trusted for s in statuses[:40] + statuses[71:])  # (the monitor may refit a frame)
     angle, position = _errors(model, runs["on"], truth)
     ref_angle, ref_position = _errors(model, runs["no gap"], truth)
     off_angle, off_position = _errors(model, runs["off"], truth)
@@ -167,14 +163,21 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
 
 
 def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):
+    """Without the monitor only tracked frames teach (a re-acquired fit may be wrong); with it,
+    tracked frames and re-acquired ones it passed, never a suspect one."""
     camera, truth, visible, frames = leaves_and_returns
     config = TrackerConfig(method="adaptive", n_points=128, buffer_size=5, adapt_before_full=True, s_min_rad=0.0)
-    tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+    tracker = Tracker(model, camera, config=replace(config, monitor=None), initial_theta=truth[0])
     anchor = tracker.adaptive.anchor_.components_.copy()
     results = track_prepared(tracker, frames, visible)
     assert tracker.adaptive.n_samples_seen_ == sum(r.status == Status.OK for r in results) == 59
     assert not results[70].adapted and results[71].adapted
     np.testing.assert_array_equal(tracker.adaptive.anchor_.components_, anchor)
+    tracker = Tracker(model, camera, config=config, initial_theta=truth[0])
+    results = track_prepared(tracker, frames, visible)
+    teaching = [r.status in (Status.OK, Status.REINITIALISED) and r.check.passed for r in results if r.has_hand]
+    assert tracker.adaptive.n_samples_seen_ == sum(teaching) >= 55
+    assert all(not r.adapted for r in results if r.status in (Status.SUSPECT, Status.NO_HAND))
 
 
 def test_implausible_jumps_count_as_lost(model, sequence):
@@ -184,7 +187,7 @@ def test_implausible_jumps_count_as_lost(model, sequence):
     start = truth[0].copy()
     start[0] += 0.03  # the previous estimate 3 cm off: the fit moves 3 cm in one frame
     for max_jump_m, refitted in ((0.1, False), (0.01, True)):
-        config = TrackerConfig(method="full", reinitialise=True, max_jump_m=max_jump_m)
+        config = TrackerConfig(method="full", reinitialise=True, max_jump_m=max_jump_m, monitor=None)
         result = Tracker(model, camera, config=config, initial_theta=start).process(depth[0])
         if refitted:  # reinitialised if the search explains the points better, else lost
             assert result.status in ("reinitialised", "lost") and result.reason.startswith("the wrist jumped")
@@ -192,7 +195,7 @@ def test_implausible_jumps_count_as_lost(model, sequence):
             assert (result.status, result.reason) == ("ok", "")
     turned = truth[0].copy()
     turned[3:6] = matrix_to_rotvec(rotvec_to_matrix([0.0, 0.0, np.deg2rad(20.0)]) @ rotvec_to_matrix(truth[0, 3:6]))
-    config = TrackerConfig(method="full", reinitialise=True, max_jump_deg=10.0)
+    config = TrackerConfig(method="full", reinitialise=True, max_jump_deg=10.0, monitor=None)
     result = Tracker(model, camera, config=config, initial_theta=turned).process(depth[0])
     assert result.status in ("reinitialised", "lost") and result.reason.startswith("the hand turned"), result.reason
 
@@ -346,3 +349,21 @@ def test_pipelined_track_stops_cleanly(model, sequence):
     assert not [t for t in threading.enumerate() if t.name.startswith("handik-preprocess")]
     with pytest.raises(ValueError, match=r"depth image has shape \(5, 5\)"):
         list(tracker.track([depth[0], np.zeros((5, 5))], threads=2))
+
+
+def test_inconsistent_keypoints_literal_cases():
+    """A keypoint is inconsistent where the camera measured nothing within 3 px of its
+    projection, or only surfaces more than 20 mm behind it."""
+    from handik.tracker.monitor import inconsistent_keypoints
+
+    camera = CameraIntrinsics(64, 48, 50.0, 50.0, 32.0, 24.0, 0.001)
+    depth = np.zeros((48, 64))
+    depth[20:30, 28:38] = 0.5  # a patch at 50 cm around the image centre
+    points = np.array([
+        [0.0, 0.0, 0.49],  # in front of the patch: consistent
+        [0.0, 0.0, 0.47],  # 30 mm in front of it: seen through
+        [0.0, 0.0, 0.55],  # behind it: occluded, consistent
+        [0.2, 0.0, 0.5],  # over nothing: inconsistent
+        [5.0, 0.0, 0.5],  # outside the image: no evidence
+    ])  # fmt: skip
+    assert inconsistent_keypoints(points, depth, camera).tolist() == [False, True, False, True, False]

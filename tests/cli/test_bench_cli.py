@@ -34,15 +34,19 @@ def test_bench_track_json_has_the_documented_keys():
     result = CliRunner().invoke(bench, args)
     assert result.exit_code == 0, result.output
     rows = json.loads(result.output)
-    assert [(r["method"], r["backend"]) for r in rows] == [
-        ("adaptive", "fast"), ("adaptive", "reference"), ("full", "fast"), ("full", "reference")
+    assert [(r["method"], r["backend"], r["monitor"]) for r in rows] == [
+        ("adaptive", "fast", True), ("adaptive", "fast", False), ("adaptive", "reference", True),
+        ("adaptive", "reference", False), ("full", "fast", True), ("full", "fast", False),
+        ("full", "reference", True), ("full", "reference", False),
     ]  # fmt: skip
     for r in rows:
-        assert {"fps", "ms_per_stage", "k", "method", "resolution", "backend"} <= set(r)
+        assert {"fps", "ms_per_stage", "k", "method", "resolution", "backend", "searched_frames"} <= set(r)
         assert r["k"] == 64 and r["resolution"] == "160x120" and r["fps"] > 0 and r["frames"] == 3
-        stages = {"preprocess", "track", "refine", "adapt", "correspondences", "normal_equations", "solve", "energy"}
+        stages = {"preprocess", "track", "refine", "adapt", "monitor", "recover", "correspondences",
+                  "normal_equations", "solve", "energy"}  # fmt: skip
         assert stages == set(r["ms_per_stage"])
-    fast, reference = rows[0], rows[1]
+        assert (r["ms_per_stage"]["monitor"] > 0) == r["monitor"]
+    fast, reference = rows[0], rows[2]
     assert (
         fast["joint_error_deg"] == reference["joint_error_deg"]
         or abs(fast["joint_error_deg"] - reference["joint_error_deg"]) < 1e-6

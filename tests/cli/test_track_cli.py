@@ -245,3 +245,33 @@ def test_bvh_waits_for_the_calibrated_size(folder, tmp_path, model):
     assert parsed.nframes == FRAMES
     offsets = np.array([parsed.joint_offset(n) for n in parsed.get_joints_names()[1:]]) / 100.0
     np.testing.assert_allclose(offsets, model.with_scale(scale).arrays.offsets[1:], atol=1e-8)
+
+
+def test_frames_without_a_hand_are_empty_rows_and_the_bvh_holds_the_pose(folder, tmp_path):
+    """A frame without a hand: empty theta and keypoint cells (status no-hand), nulls over UDP;
+    the BVH, which needs a pose per frame, repeats the last one."""
+    import socket
+
+    bvh = pytest.importorskip("bvh")
+    rec = Recording(folder)
+    depth = np.stack([rec.raw(i) for i in range(FRAMES)])
+    depth[2] = 0
+    write_npz(tmp_path / "s.npz", depth, rec.camera, rec.ground_truth)
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5.0)
+    out, kp, motion = tmp_path / "r.csv", tmp_path / "k.csv", tmp_path / "r.bvh"
+    assert main(["track", str(tmp_path / "s.npz"), "--out", str(out), *TRACK, "--keypoints", str(kp), "--bvh",
+                 str(motion), "--stream", f"udp://127.0.0.1:{listener.getsockname()[1]}"]) == 0  # fmt: skip
+    messages = [json.loads(listener.recv(65536)) for _ in range(FRAMES)]
+    listener.close()
+    cells = [row.split(",") for row in rows(out)]
+    assert [c[27] for c in cells] == ["ok", "ok", "no-hand", "reinitialised", "ok"]
+    assert cells[2][1:27] == [""] * 26 and all(v != "" for c in cells[:2] + cells[3:] for v in c[1:27])
+    keypoint_cells = [row.split(",") for row in rows(kp)]
+    assert keypoint_cells[2][1] == "no-hand" and keypoint_cells[2][2:] == [""] * 63
+    assert messages[2]["status"] == "no-hand" and messages[2]["theta"] == [None] * 26
+    assert all(p == [None] * 3 for p in messages[2]["keypoints"])
+    assert all(v is not None for v in messages[1]["theta"])
+    parsed = bvh.Bvh(motion.read_text())
+    assert parsed.nframes == FRAMES and parsed.frames[2] == parsed.frames[1]

@@ -72,8 +72,8 @@ def test_track_cli_matches_the_in_memory_evaluation(model, small_runs, tmp_path,
     assert main(["synth", str(tmp_path / "gt.csv"), "--out", str(tmp_path / "rec")]) == 0
     for method, label in (("full", "full"), ("adaptive", "adaptive-3+3")):
         out = tmp_path / f"{method}.csv"
-        assert main(["track", str(tmp_path / "rec"), "--method", method, "--out", str(out), "--no-reinitialise",
-                     "--summary", str(tmp_path / f"{method}.json")]) == 0  # fmt: skip
+        assert main(["track", str(tmp_path / "rec"), "--method", method, "--out", str(out), "--no-monitor",
+                     "--no-reinitialise", "--summary", str(tmp_path / f"{method}.json")]) == 0  # fmt: skip
         summary = json.loads((tmp_path / f"{method}.json").read_text())
         assert summary["frames"] == len(frames.truth)
         assert summary["joint_error_deg"] == pytest.approx(runs[label].summary.joint_error_deg, rel=1e-9)

@@ -19,6 +19,7 @@ backend run in the same process, one after the other, so their ratio is measured
 from __future__ import annotations
 
 import gc
+import itertools
 import time
 from dataclasses import asdict, dataclass, replace
 
@@ -39,7 +40,7 @@ METHOD_CONFIGS: dict[str, TrackerConfig] = {
     "pca-refine": TrackerConfig(method="pca-refine", n_components=6),
     "adaptive": TrackerConfig(method="adaptive", n_components=3, n_correctives=3),
 }
-TRACKER_STAGES = ("preprocess", "track", "refine", "adapt")
+TRACKER_STAGES = ("preprocess", "track", "refine", "adapt", "monitor", "recover")
 
 
 @dataclass(frozen=True)
@@ -51,11 +52,13 @@ class TrackTiming:
     resolution: str
     backend: str
     threads: int
+    monitor: bool
     fps: float
     ms_per_frame: float
     ms_per_stage: dict
     frames: int
     joint_error_deg: float
+    searched_frames: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -97,13 +100,15 @@ def bench_track(
     reference_frames: int | None = None,
     warmup: int = 10,
     threads: int = 1,
+    monitors=(True,),
     progress=None,
 ) -> list[TrackTiming]:
     """Time the tracker for every combination; see the module docstring.
 
     ``n_frames`` frames are timed after ``warmup`` untimed ones (``reference_frames`` on the
     reference backend, default the same). ``threads``: 1 runs everything on one core (numba set
-    to one thread too), 2 overlaps segmentation with tracking. ``progress(label)`` is called
+    to one thread too), 2 overlaps segmentation with tracking. ``monitors``: with the fit
+    monitor on (True) and/or off (False), each in the same run. ``progress(label)`` is called
     before each configuration.
     """
     model = HandModel.default()
@@ -117,11 +122,13 @@ def bench_track(
             truth, frames = benchmark_frames(camera, longest, model)
             for method in methods:
                 for k in ks:
-                    for name in backends:
+                    for name, monitor in itertools.product(backends, monitors):
                         count = ((reference_frames or n_frames) if name == "reference" else n_frames) + warmup + 1
                         config = replace(METHOD_CONFIGS[method], n_points=k)
+                        if not monitor:
+                            config = replace(config, monitor=None)
                         if progress is not None:
-                            progress(f"{method} k={k} {width}x{height} {name}")
+                            progress(f"{method} k={k} {width}x{height} {name} monitor {'on' if monitor else 'off'}")
                         timing = _time_one(config, BACKENDS[name], model, camera, truth[:count], frames[:count],
                                            warmup, threads)  # fmt: skip
                         out.append(replace(timing, method=method, resolution=f"{width}x{height}"))
@@ -137,11 +144,12 @@ def _time_one(config, backend, model, camera, truth, frames, warmup, threads) ->
     later = results[warmup:]
     stages = {
         name: float(np.median([r.timings_ms.get(key, 0.0) for r in later]))
-        for name, key in zip(TRACKER_STAGES, ("segment", "track", "refine", "adapt"), strict=True)
+        for name, key in zip(TRACKER_STAGES, ("segment", "track", "refine", "adapt", "monitor", "recover"), strict=True)
     }
+    searched = sum(r.status != "ok" for r in later)
     stages.update(zip(STAGES, inner.tolist(), strict=True))
     error = float(np.mean(joint_angle_error_deg(np.array([r.theta for r in later]), truth[warmup:])))
     median = float(np.median(ms))
     stages = {name: float(v) for name, v in stages.items()}
-    return TrackTiming(config.method, config.n_points, "", backend.name, threads, 1e3 / median, median, stages,
-                       len(ms), error)  # fmt: skip
+    return TrackTiming(config.method, config.n_points, "", backend.name, threads, config.monitor is not None,
+                       1e3 / median, median, stages, len(ms), error, searched)  # fmt: skip

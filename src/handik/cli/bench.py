@@ -101,7 +101,9 @@ def _resolution(text: str) -> tuple[int, int]:
 @click.option("--warmup", default=10, show_default=True, type=click.IntRange(min=0), help="Untimed frames first.")
 @click.option("--threads", default=1, show_default=True, type=click.IntRange(1, 2),
               help="1: one core; 2: segment the next frame while tracking the current one.")  # fmt: skip
-def track(as_json, methods, ks, resolutions, backends, frames, reference_frames, warmup, threads) -> None:
+@click.option("--monitor", "monitors", default="on,off", show_default=True,
+              help="The fit monitor on, off, or both (each in the same run).")  # fmt: skip
+def track(as_json, methods, ks, resolutions, backends, frames, reference_frames, warmup, threads, monitors) -> None:
     """Frames per second and milliseconds per stage of the whole tracking pipeline, on the fast
     and the reference backend in the same run (the benchmark scenario, rendered with noise)."""
     from handik.bench.track import METHOD_CONFIGS, bench_track
@@ -119,12 +121,15 @@ def track(as_json, methods, ks, resolutions, backends, frames, reference_frames,
     except ValueError:
         raise click.BadParameter(f"expected comma-separated integers, got {ks!r}", param_hint="--k") from None
     res_list = [_resolution(r) for r in resolutions.split(",")]
+    monitor_list = [m for m in monitors.split(",") if m]
+    if not monitor_list or any(m not in ("on", "off") for m in monitor_list):
+        raise click.BadParameter(f"expected on and/or off, got {monitors!r}", param_hint="--monitor")
 
     def progress(label: str) -> None:
         click.echo(f"  {label} ...", err=True)
 
     results = bench_track(method_list, k_list, res_list, backend_list, frames, reference_frames, warmup, threads,
-                          None if as_json else progress)  # fmt: skip
+                          [m == "on" for m in monitor_list], None if as_json else progress)  # fmt: skip
     if as_json:
         click.echo(json.dumps([r.to_dict() for r in results]))
         return
@@ -132,23 +137,34 @@ def track(as_json, methods, ks, resolutions, backends, frames, reference_frames,
     from handik.solve.lm import STAGES
 
     click.echo(f"Tracking speed on {_machine()}, {threads} thread(s); median over {frames} frames after {warmup}")
-    header = f"{'method':<11}{'k':>5} {'resolution':>10} {'backend':>9} {'fps':>8} " + "".join(
+    header = f"{'method':<11}{'k':>5} {'resolution':>10} {'backend':>9} {'monitor':>8} {'fps':>8} " + "".join(
         f"{s:>11}" for s in TRACKER_STAGES
     ) + "  | IK: " + " ".join(f"{s:>16}" for s in STAGES)  # fmt: skip
     click.echo(header)
-    fast = {(r.method, r.k, r.resolution): r for r in results if r.backend == "fast"}
+    fast = {(r.method, r.k, r.resolution, r.monitor): r for r in results if r.backend == "fast"}
     for r in results:
-        row = f"{r.method:<11}{r.k:>5} {r.resolution:>10} {r.backend:>9} {r.fps:8.1f} "
+        row = (
+            f"{r.method:<11}{r.k:>5} {r.resolution:>10} {r.backend:>9} {'on' if r.monitor else 'off':>8} {r.fps:8.1f} "
+        )
         row += "".join(f"{r.ms_per_stage[s]:11.3f}" for s in TRACKER_STAGES) + "  |     "
         row += " ".join(f"{r.ms_per_stage[s]:16.3f}" for s in STAGES)
         click.echo(row)
     ratios = [
-        f"{r.method} k={r.k} {r.resolution}: {fast[r.method, r.k, r.resolution].fps / r.fps:.1f}x"
+        f"{r.method} k={r.k} {r.resolution}: {fast[r.method, r.k, r.resolution, r.monitor].fps / r.fps:.1f}x"
         for r in results
-        if r.backend == "reference" and (r.method, r.k, r.resolution) in fast
+        if r.backend == "reference" and (r.method, r.k, r.resolution, r.monitor) in fast
     ]
     if ratios:
         click.echo("\nFast / reference: " + ", ".join(ratios))
+    off = {(r.method, r.k, r.resolution, r.backend): r for r in results if not r.monitor}
+    costs = [
+        f"{r.method} k={r.k} {r.resolution} {r.backend}: {r.ms_per_frame - o.ms_per_frame:+.2f} ms/frame "
+        f"({r.searched_frames} of {r.frames + 1} frames not ok)"
+        for r in results
+        if r.monitor and (o := off.get((r.method, r.k, r.resolution, r.backend))) is not None
+    ]
+    if costs:
+        click.echo("\nThe fit monitor costs: " + ", ".join(costs))
     click.echo("Stages in ms (median per frame); IK stages: mean per frame from an instrumented pass.")
 
 

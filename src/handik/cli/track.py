@@ -59,8 +59,13 @@ class FpsLine:
 @click.option("--view", is_flag=True, help='Stream every frame to a rerun viewer (pip install "handik[viewer]").')
 @click.option("--save-rrd", type=click.Path(dir_okay=False, path_type=Path),
               help="Record depth, points, capsules, keypoints and joint angles to a rerun .rrd file.")  # fmt: skip
+@click.option("--monitor/--no-monitor", default=True, show_default=True,
+              help="Check each fit against the depth image; refit a failed one by the search, keep the better "
+                   "(status suspect when none passes).")  # fmt: skip
+@click.option("--search-every", default=0, show_default=True, type=click.IntRange(min=0),
+              help="With the monitor: also search every N frames and keep a clearly better fit (0: off).")  # fmt: skip
 @click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
-              help="Refit from scratch when a frame's fit looks lost.")  # fmt: skip
+              help="Without the monitor: refit from scratch when a fit looks lost by its data distance.")  # fmt: skip
 @click.option("--reacquire/--no-reacquire", default=True, show_default=True,
               help="Search for the hand again on the first frame back after frames without it.")  # fmt: skip
 @click.option("--hand-scale", type=click.FloatRange(min=0, min_open=True),
@@ -70,8 +75,8 @@ class FpsLine:
 @click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Hand model JSON (HandModel.save_json) instead of the default hand.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
-          keypoints_csv, stream, bvh_path, fps, view, save_rrd, reinitialise, reacquire, hand_scale,
-          calibrate_frames, hand_model) -> None:  # fmt: skip
+          keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, reinitialise, reacquire,
+          hand_scale, calibrate_frames, hand_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -86,6 +91,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.run.track import track_source
     from handik.sensor.sources import open_source
     from handik.tracker import TrackerConfig
+    from handik.tracker.monitor import MonitorConfig
 
     started = time.perf_counter()
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
@@ -93,7 +99,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
         components = 6 if method in ("pca", "pca-refine") else 3
     config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
                            reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
-                           reacquire=reacquire)  # fmt: skip
+                           reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
+                           search_every=search_every)  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:

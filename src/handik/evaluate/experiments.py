@@ -21,13 +21,15 @@ from handik.synergy.pca import SynergyModel
 from handik.synthetic.render import SensorNoise, render_hand
 from handik.tracker import FAST, Backend, FrameResult, Tracker, TrackerConfig
 
-# The paper's comparison (section 6.1 and 6.2): label -> tracker settings.
+# The paper's comparison (section 6.1 and 6.2): label -> tracker settings. The fit monitor is
+# off: its recovery reports a full-DoF pose where a subspace estimate fails it, and the
+# comparison is of the paper's methods as they are.
 PAPER_METHODS: dict[str, TrackerConfig] = {
-    "full": TrackerConfig(method="full"),
-    "pca-6": TrackerConfig(method="pca", n_components=6),
-    "pca-refine": TrackerConfig(method="pca-refine", n_components=6),
-    "adaptive-3+3": TrackerConfig(method="adaptive", n_components=3, n_correctives=3),
-    "adaptive-3+6": TrackerConfig(method="adaptive", n_components=3, n_correctives=6),
+    "full": TrackerConfig(method="full", monitor=None),
+    "pca-6": TrackerConfig(method="pca", n_components=6, monitor=None),
+    "pca-refine": TrackerConfig(method="pca-refine", n_components=6, monitor=None),
+    "adaptive-3+3": TrackerConfig(method="adaptive", n_components=3, n_correctives=3, monitor=None),
+    "adaptive-3+6": TrackerConfig(method="adaptive", n_components=3, n_correctives=6, monitor=None),
 }
 
 

@@ -105,6 +105,9 @@ class Segmentation:
         ``(v, u)`` of the palm centre.
     forearm_pixels : int
         Blob pixels dropped as forearm.
+    depth_m : ndarray, shape (H, W), or None
+        Where a hand was found: the depth image it was found in (m, 0 where nothing was
+        measured; the caller's array when it held no NaN), for the fit monitor.
     """
 
     reason: str
@@ -114,6 +117,7 @@ class Segmentation:
     pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     palm_centre_px: tuple[int, int] | None = None
     forearm_pixels: int = 0
+    depth_m: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def found(self) -> bool:
@@ -233,7 +237,8 @@ def segment_hand(
     if int(blob.sum()) < cfg.min_points:
         return Segmentation("too few points", _uncrop(blob, full_shape, origin), palm_centre_px=centre,
                             forearm_pixels=forearm)  # fmt: skip
-    result = Segmentation("", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm)
+    result = Segmentation("", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm,
+                          depth_m=full_depth)  # fmt: skip
     result.pixels, result.points, result.normals = subsample(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )

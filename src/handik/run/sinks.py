@@ -36,7 +36,8 @@ class FrameSink(Protocol):
             The tracker's output (``theta`` (26,), ``status``, ``constraint_error_mm``,
             ``points``: the target points fitted, None for a frame without).
         keypoints : ndarray, shape (21, 3)
-            The 21 keypoints of ``result.theta`` (metres, camera frame), NaN without an estimate.
+            The 21 keypoints of ``result.theta`` (metres, camera frame), NaN without an estimate
+            or without a hand in the frame.
         """
 
     def close(self) -> None: ...
@@ -62,7 +63,8 @@ class UDPSink:
         self._stream = UDPStream(url)
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
-        self._stream.send(frame.index, result.status, result.theta, keypoints, result.constraint_error_mm)
+        theta = result.theta if result.has_hand else np.full_like(result.theta, np.nan)  # (sent as nulls)
+        self._stream.send(frame.index, result.status, theta, keypoints, result.constraint_error_mm)
 
     def close(self) -> None:
         self._stream.close()
@@ -70,6 +72,9 @@ class UDPSink:
 
 class BVHSink:
     """The tracked motion as BVH (:class:`handik.io.bvh.BVHWriter`), one row per frame.
+
+    A BVH needs a pose in every frame: a frame without a hand (or skipped) holds the last
+    estimate; the per-frame CSV's ``status`` says which frames those are.
 
     The skeleton's offsets are those of the hand the tracker uses (:meth:`bind`). When the
     tracker calibrates the hand's size on its first frames, the rows wait in memory until it has

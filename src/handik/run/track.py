@@ -177,10 +177,12 @@ def track_source(
                     frame = taken.popleft()  # one result per frame, in order
                     run.tracking_seconds += sum(result.timings_ms.values()) / 1e3
                     run.results.append(replace(result, points=None))
-                    writer.write(frame.index, result.theta, result.status, result.reason, result.constraint_error_mm)
+                    # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
+                    shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)
+                    writer.write(frame.index, shown, result.status, result.reason, result.constraint_error_mm)
                     if sinks:
-                        finite = np.all(np.isfinite(result.theta))
-                        kp = keypoints(tracker.model, result.theta) if finite else np.full((N_KEYPOINTS, 3), np.nan)
+                        finite = np.all(np.isfinite(shown))
+                        kp = keypoints(tracker.model, shown) if finite else np.full((N_KEYPOINTS, 3), np.nan)
                         for sink in sinks:
                             sink.write(frame, result, kp)
                     if progress is not None:

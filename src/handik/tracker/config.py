@@ -12,6 +12,7 @@ from handik.preprocess.segment import SegmentConfig
 from handik.solve.calibrate import ScaleConfig
 from handik.solve.ik import IKConfig
 from handik.solve.initialise import SearchConfig
+from handik.tracker.monitor import MonitorConfig
 
 METHODS = ("full", "pca", "pca-refine", "adaptive")
 
@@ -69,6 +70,17 @@ class TrackerConfig:
         ``reinitialised``): the hand may come back anywhere.
     search : SearchConfig
         The starts of the from-scratch search (:func:`handik.solve.initialise.initialise`).
+    monitor : MonitorConfig or None
+        The fit monitor (:mod:`handik.tracker.monitor`): a frame whose fit it fails is fitted
+        again by the search, and the hypothesis with the lower monitor score is kept; a frame
+        still failing is ``suspect``. None: off (then ``reinitialise`` applies).
+    search_every : int
+        With the monitor: also search every this many frames tracked without a search, and
+        keep the search's fit where its score is lower by more than ``search_margin`` (a fit
+        that passes the monitor may still be a worse local minimum). 0: only on failed frames.
+    search_margin : float
+        How much lower (a share, 0-1) the background search's score must be to replace a fit
+        that passed the monitor.
     hand_scale : float or None
         Global size of the hand model (None: the model's own).
     calibrate_frames : int
@@ -107,6 +119,9 @@ class TrackerConfig:
     max_jump_deg: float = 60.0
     reacquire: bool = True
     search: SearchConfig = field(default_factory=SearchConfig)
+    monitor: MonitorConfig | None = field(default_factory=MonitorConfig)
+    search_every: int = 0
+    search_margin: float = 0.05
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
@@ -125,6 +140,8 @@ class TrackerConfig:
         for name in ("damping", "subspace_damping"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
+        if self.search_every < 0:
+            raise ValueError(f"search_every must be 0 (off) or more, got {self.search_every}")
         if self.calibrate_frames < 0:
             raise ValueError(f"calibrate_frames must be 0 (off) or more, got {self.calibrate_frames}")
 

@@ -15,9 +15,15 @@ Methods (``TrackerConfig.method``):
 - ``adaptive``: IK in ``M_A = [[I, 0, 0], [0, P, C]]`` with ``C`` learned online from the
   refined estimates (section 5); the subspace estimate is reported.
 
-Recovery (``docs/recovery.md``): a frame after frames without a hand is fitted by the search
-of :func:`handik.solve.initialise.initialise` (status ``reinitialised``); with ``reinitialise``
-on, so is a frame whose fit looks lost. Lost and re-acquired frames do not teach the adaptive
+Recovery (``docs/recovery.md``): the fit monitor (:mod:`handik.tracker.monitor`) renders each
+frame's fit and compares it with the depth image. A frame it fails, and every
+``search_every``-th frame, is fitted again by the search of
+:func:`handik.solve.initialise.initialise`, and whichever hypothesis the monitor's score
+prefers is kept (status ``reinitialised`` when it is the search's); a frame still failing is
+``suspect``, and ``ok`` means the monitor passed it. A frame after frames without a hand is
+fitted by the search too. Without the monitor (``monitor=None``, or target points given
+without their image) ``reinitialise`` judges fits by their data distance alone (status
+``lost``). Tracked frames, and with the monitor re-acquired ones it passed, teach the adaptive
 model. Hand size: ``hand_scale`` sets the model's global scale, ``calibrate_frames`` fits it to
 the first frames (:mod:`handik.solve.calibrate`).
 """
@@ -26,7 +32,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -44,6 +50,7 @@ from handik.synergy.adaptive import AdaptiveSynergy
 from handik.synergy.pca import SynergyModel
 from handik.tracker.backend import FAST, Backend
 from handik.tracker.config import TrackerConfig
+from handik.tracker.monitor import FitCheck, FitMonitor
 from handik.tracker.result import FrameResult, Status
 
 
@@ -100,6 +107,8 @@ class Tracker:
         self.theta = None if initial_theta is None else np.asarray(initial_theta, dtype=np.float64).copy()
         self.last_good_theta = None if self.theta is None else self.theta.copy()  # of the last frame not lost
         self.frames_without_hand = 0  # consecutive, up to now
+        self.frames_since_search = 0  # frames tracked since the search last ran
+        self.monitor = None if cfg.monitor is None else FitMonitor(camera, cfg.monitor)
         self.calibration: ScaleCalibration | None = None
         self._calibration_frames: list[tuple] = []  # (points, normals, theta) of the frames so far
         self._calibration_start: np.ndarray | None = None
@@ -203,7 +212,7 @@ class Tracker:
             result = self.no_hand(seg.reason)
             result.timings_ms = {"segment": segment_ms}
             return result
-        result = self.track_points(seg.points, seg.normals)
+        result = self.track_points(seg.points, seg.normals, seg)
         result.timings_ms = {"segment": segment_ms, **result.timings_ms}
         return result
 
@@ -220,105 +229,204 @@ class Tracker:
     def _estimate(self) -> np.ndarray:
         return self.theta.copy() if self.theta is not None else np.full(N_PARAMS, np.nan)
 
-    def track_points(self, points: np.ndarray, normals: np.ndarray | None = None) -> FrameResult:
-        """Track from already segmented target points (k, 3) with optional normals (k, 3)."""
+    def track_points(
+        self, points: np.ndarray, normals: np.ndarray | None = None, segmentation: Segmentation | None = None
+    ) -> FrameResult:
+        """Track from already segmented target points (k, 3) with optional normals (k, 3); the
+        fit monitor judges the fit where the ``segmentation`` they came from (its depth image
+        and hand mask) is given."""
         cfg = self.config
         calibrating = self.calibrating
         if calibrating and not self._calibration_frames:
             self._calibration_start = None if self.theta is None else self.theta.copy()
         # frames tracked before the hand size is known must not teach the adaptive model
-        result = self._track(points, normals, learn=not calibrating)
-        if calibrating and result.status != Status.LOST:
+        result = self._track(points, normals, segmentation, learn=not calibrating)
+        if calibrating and result.status.trusted:
             start = result.refined_theta if result.refined_theta is not None else result.theta
-            self._calibration_frames.append((np.array(points), None if normals is None else np.array(normals), start))
+            self._calibration_frames.append(
+                (np.array(points), None if normals is None else np.array(normals), start, segmentation)
+            )
             if len(self._calibration_frames) == cfg.calibrate_frames:
                 t0 = time.perf_counter()
                 result = self._calibrate()
                 result.timings_ms["calibrate"] = (time.perf_counter() - t0) * 1e3
         return result
 
-    def _initialise(self, points: np.ndarray, normals: np.ndarray | None, starts=()):
-        """A fit by the search of :mod:`handik.solve.initialise`: from the posture database's
-        mean, the flat hand and the last good posture, plus ``starts`` (26,) fitted as given."""
+    def _search(self, points: np.ndarray, normals: np.ndarray | None, starts=()) -> list:
+        """Fits by the search of :mod:`handik.solve.initialise`: from the posture database's
+        mean, the flat hand and the last good posture, plus ``starts`` (26,) fitted as given.
+        The search runs in the full space whatever the method (a synergy subspace that cannot
+        yet express the posture sends it into wrong poses). For ``full``: ``[its fit]``; for a
+        subspace method: ``[the subspace fit from its result, its fit]`` (the second one is
+        a hypothesis when the subspace cannot express the posture)."""
         guess = self._fixed.mean[N_POSE:].copy() if self._fixed is not None else self.synergy.mean_.copy()
         postures = [guess, np.zeros_like(guess)]
         if self.last_good_theta is not None:
             postures.append(self.last_good_theta[N_POSE:])
         found = initialise(
-            self.initialiser, points, np.array(postures), normals, self.subspace(), starts, self.config.search,
+            self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, self.config.search,
             self.screener,
         )  # fmt: skip
-        return found.fit
+        if self.config.method == "full":
+            return [found.fit]
+        fit = self.solver.solve(points, found.fit.theta, normals, subspace=self.subspace())
+        fit.iterations += found.fit.iterations
+        return [fit, found.fit]
 
-    def _track(self, points: np.ndarray, normals: np.ndarray | None, learn: bool = True) -> FrameResult:
+    def _track(
+        self, points: np.ndarray, normals: np.ndarray | None, seg: Segmentation | None = None, learn: bool = True
+    ) -> FrameResult:
         cfg = self.config
         if not cfg.use_normals:
             normals = None
+        view = self._view(seg)
         t0 = time.perf_counter()
-        status, reason = Status.OK, ""
+        status, reason, searched = Status.OK, "", True
         if self.theta is None:
-            fit = self._initialise(points, normals)
+            fits = self._search(points, normals)
             status = Status.INITIALISED
         elif self.frames_without_hand and cfg.reacquire:
             # the hand may come back anywhere: search, and also start from where it left
-            fit = self._initialise(points, normals, starts=[self.last_good_theta])
+            fits = self._search(points, normals, starts=[self.last_good_theta])
             status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
         else:
-            fit = self.solver.solve(points, self.theta, normals, subspace=self.subspace())
-            why = self._lost(fit, points) if cfg.reinitialise else ""
-            if why and cfg.method != "full" and not self._lost(self.refiner.solve(points, fit.theta, normals), points):
+            searched = False
+            fits = [self.solver.solve(points, self.theta, normals, subspace=self.subspace())]
+            why = self._lost(fits[0], points) if cfg.reinitialise and view is None else ""
+            if (
+                why
+                and cfg.method != "full"
+                and not self._lost(self.refiner.solve(points, fits[0].theta, normals), points)
+            ):
                 why = ""  # the subspace cannot express the posture, but the pose is right
             if why:
-                again = self._initialise(points, normals, starts=[self.last_good_theta])
-                if again.mean_distance_m < fit.mean_distance_m:
-                    fit, status = again, Status.REINITIALISED
+                searched = True
+                again = self._search(points, normals, starts=[self.last_good_theta])[0]
+                if again.mean_distance_m < fits[0].mean_distance_m:
+                    fits, status = [again], Status.REINITIALISED
                 else:
                     status = Status.LOST
                 reason = why
         self.frames_without_hand = 0
         t1 = time.perf_counter()
-        theta, iterations, refined, adapted = fit.theta, fit.iterations, None, False
-        error_m = fit.mean_distance_m
-        if cfg.method in ("pca-refine", "adaptive"):
-            refinement = self.refiner.solve(points, theta, normals)
-            refined = refinement.theta
-            iterations += refinement.iterations
-            if cfg.method == "pca-refine":
-                theta, error_m = refined, refinement.mean_distance_m
+        first = [self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)]
+        best = self._best(first)
         t2 = time.perf_counter()
-        if self.adaptive is not None and status == Status.OK and learn:  # lost and re-acquired frames do not teach
-            rejected = self.adaptive.n_rejected_
-            self.adaptive.partial_fit(refined[N_POSE:])
-            adapted = self.adaptive.n_rejected_ == rejected
+        if view is not None and not searched and best.check.doubtful and cfg.method != "full":
+            # the subspace may not express the posture while the hand is not lost: its full-DoF
+            # refinement, and a full-DoF fit from the previous frame, before any search
+            full = [self._hypothesis(self.refiner.solve(points, self.theta, normals), points, normals, view, True)]
+            if best.refined is not None:
+                full.insert(0, best.refined_hypothesis())
+            for h in full:
+                if h.check is None:
+                    h.check = self.monitor.check(self.model, h.theta, *view)
+            alternative = self._best(full)
+            if alternative.check.score < best.check.score:
+                c = best.check
+                reason = (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
+                          f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
+                best = alternative
+        if view is not None and not searched:
+            due = cfg.search_every and self.frames_since_search + 1 >= cfg.search_every
+            if best.check.doubtful or due:
+                starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
+                fits = self._search(points, normals, starts=starts)
+                again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
+                searched = True
+                # never a worse hypothesis; a passing one gives way only to a clearly better one
+                # (a doubtful one to any better one)
+                margin = 0.0 if best.check.doubtful else cfg.search_margin
+                if again.check.score < best.check.score - margin:
+                    why = best.check.reason or (
+                        f"doubtful: {best.check.free_space:.0%} of the model in free space"
+                        if best.check.doubtful
+                        else "the background search found a better fit"
+                    )
+                    best, status, reason = again, Status.REINITIALISED, why
         t3 = time.perf_counter()
-        self.theta = theta.copy()
-        if status != Status.LOST:
-            self.last_good_theta = theta.copy()
+        if best.check is not None and not best.check.passed:
+            status = Status.SUSPECT
+            reason = (
+                best.check.reason if not reason or reason == best.check.reason else f"{reason}; {best.check.reason}"
+            )
+        self.frames_since_search = 0 if searched else self.frames_since_search + 1
+        # the adaptive model learns from trusted fits only: tracked ones, and re-acquired ones the
+        # monitor passed (without it, a re-acquired fit may be wrong: it does not teach)
+        teaches = status == Status.OK or (status == Status.REINITIALISED and best.check is not None)
+        adapted = False
+        if self.adaptive is not None and teaches and learn:
+            rejected = self.adaptive.n_rejected_
+            self.adaptive.partial_fit(best.refined[N_POSE:])
+            adapted = self.adaptive.n_rejected_ == rejected
+        t4 = time.perf_counter()
+        self.theta = best.theta.copy()
+        if status.trusted:
+            self.last_good_theta = best.theta.copy()
+        first_check_ms = sum(h.check_ms for h in first)
+        timings = {"track": (t1 - t0) * 1e3, "refine": (t2 - t1) * 1e3 - first_check_ms, "adapt": (t4 - t3) * 1e3}
+        if view is not None:
+            timings["monitor"] = first_check_ms
+            timings["recover"] = (t3 - t2) * 1e3
         return FrameResult(
-            theta=theta,
+            theta=best.theta,
             status=status,
             reason=reason,
-            constraint_error_mm=error_m * 1e3,
-            iterations=iterations,
-            timings_ms={"track": (t1 - t0) * 1e3, "refine": (t2 - t1) * 1e3, "adapt": (t3 - t2) * 1e3},
+            constraint_error_mm=best.error_m * 1e3,
+            iterations=best.iterations,
+            timings_ms=timings,
             n_points=len(points),
-            refined_theta=refined,
+            refined_theta=best.refined,
             adapted=adapted,
+            check=best.check,
         )
+
+    @staticmethod
+    def _best(hypotheses: list) -> _Hypothesis:
+        """The hypothesis of a frame the monitor's score prefers (the first one without the
+        monitor, or on a tie)."""
+        if hypotheses[0].check is None:
+            return hypotheses[0]
+        return min(hypotheses, key=lambda h: h.check.score)
+
+    def _view(self, seg: Segmentation | None):
+        """``(depth_m, hand mask)`` the monitor judges a fit by, or None (no monitor, no image)."""
+        if self.monitor is None or seg is None or seg.depth_m is None:
+            return None
+        return seg.depth_m, seg.mask
+
+    def _hypothesis(self, fit, points: np.ndarray, normals: np.ndarray | None, view, full: bool = False):
+        """A fit made a frame's result: refined (``pca-refine``, ``adaptive``) and judged by the
+        monitor (the pose reported). ``full``: a full-DoF fit offered to a subspace method
+        (reported as it is: its refinement is itself)."""
+        theta, iterations, refined, error_m = fit.theta, fit.iterations, None, fit.mean_distance_m
+        refined_error_m = error_m
+        if self.config.method in ("pca-refine", "adaptive"):
+            refinement = self.refiner.solve(points, theta, normals)
+            refined, refined_error_m = refinement.theta, refinement.mean_distance_m
+            iterations += refinement.iterations
+            if self.config.method == "pca-refine" or full:
+                theta, error_m = refined, refined_error_m
+        check, ms = None, 0.0
+        if view is not None:
+            t0 = time.perf_counter()
+            check = self.monitor.check(self.model, theta, *view)
+            ms = (time.perf_counter() - t0) * 1e3
+        return _Hypothesis(theta, refined, error_m, refined_error_m, iterations, check, ms)
 
     def _calibrate(self) -> FrameResult:
         """Fit the hand's scale to the buffered frames, switch to it, and track those frames
         again with it from where they started (so the state goes on as if the size had been
         known from the start); returns the last frame's result."""
         frames, self._calibration_frames = self._calibration_frames, []
-        points = [p for p, _, _ in frames]
-        thetas = np.array([t for _, _, t in frames])
+        points = [f[0] for f in frames]
+        thetas = np.array([f[2] for f in frames])
         self.calibration = calibrate_scale(self.model, points, thetas, self.config.calibration, self.backend.loop)
         self.set_model(self.model.with_scale(self.calibration.scale))
         start = self._calibration_start if self._calibration_start is not None else self.calibration.thetas[0]
         self.theta, self.last_good_theta, self.frames_without_hand = start.copy(), start.copy(), 0
-        for p, n, _ in frames:
-            result = self._track(p, n)
+        for p, n, _, seg in frames:
+            result = self._track(p, n, seg)
         result.reason = f"hand scale calibrated to {self.calibration.scale:.3f} on {len(frames)} frames"
         return result
 
@@ -339,6 +447,26 @@ class Tracker:
         if angle > cfg.max_jump_deg:
             return f"the hand turned {angle:.0f} degrees"
         return ""
+
+
+@dataclass
+class _Hypothesis:
+    """One fit of a frame as it would be reported: ``theta`` (26,), its full-DoF ``refined``
+    pose or None, the mean data distances of both (``error_m``, ``refined_error_m``, m), the
+    Gauss-Newton ``iterations``, the monitor's verdict on ``theta`` (``check``, None without it) and its cost (ms)."""
+
+    theta: np.ndarray
+    refined: np.ndarray | None
+    error_m: float
+    refined_error_m: float
+    iterations: int
+    check: FitCheck | None
+    check_ms: float
+
+    def refined_hypothesis(self) -> _Hypothesis:
+        """This fit with its refinement reported (not yet judged: ``check`` None)."""
+        return _Hypothesis(self.refined, self.refined, self.refined_error_m, self.refined_error_m, self.iterations,
+                           None, 0.0)  # fmt: skip
 
 
 def _no_directions(synergy: SynergyModel) -> SynergyModel:

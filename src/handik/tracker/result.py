@@ -7,14 +7,17 @@ from enum import Enum
 
 import numpy as np
 
+from handik.tracker.monitor import FitCheck
+
 
 class Status(str, Enum):
     """What the tracker made of a frame (the ``status`` column of every output)."""
 
-    OK = "ok"  # tracked from the previous frame
+    OK = "ok"  # tracked from the previous frame, and the fit monitor passed it
     INITIALISED = "initialised"  # fitted from scratch: the first frame without a given pose
     REINITIALISED = "reinitialised"  # fitted by the search: back after frames without a hand, or it looked lost
-    LOST = "lost"  # it looked lost and the search did no better
+    LOST = "lost"  # it looked lost and the search did no better (without the fit monitor)
+    SUSPECT = "suspect"  # the fit monitor failed it, and the search found nothing it prefers
     NO_HAND = "no-hand"  # segmentation found no hand; the estimate is kept
     SKIPPED = "skipped"  # the frame could not be read; the reason names the file
 
@@ -24,7 +27,12 @@ class Status(str, Enum):
     @property
     def has_hand(self) -> bool:
         """Whether a frame of this status was fitted."""
-        return self in (Status.OK, Status.INITIALISED, Status.REINITIALISED, Status.LOST)
+        return self in (Status.OK, Status.INITIALISED, Status.REINITIALISED, Status.LOST, Status.SUSPECT)
+
+    @property
+    def trusted(self) -> bool:
+        """Whether a frame of this status was fitted and not doubted (not ``lost`` or ``suspect``)."""
+        return self in (Status.OK, Status.INITIALISED, Status.REINITIALISED)
 
 
 @dataclass
@@ -38,6 +46,9 @@ class FrameResult:
     status : Status
     reason : str
         Why a frame is not ``ok`` (and, on the frame that calibrated the hand size, the scale).
+    check : FitCheck or None
+        The fit monitor's verdict on the frame's fit (None without a hand, or without the
+        monitor).
     constraint_error_mm : float
         Mean distance from the target points to the fitted model surface (NaN without a hand).
     iterations : int
@@ -67,11 +78,12 @@ class FrameResult:
     adapted: bool = False
     frame: int = -1
     points: np.ndarray | None = field(default=None, repr=False)
+    check: FitCheck | None = None
 
     def __post_init__(self) -> None:
         self.status = Status(self.status)  # also from its string, "ok"
 
     @property
     def has_hand(self) -> bool:
-        """Whether the frame was fitted (``ok``, ``initialised``, ``reinitialised`` or ``lost``)."""
+        """Whether the frame was fitted (``ok``, ``initialised``, ``reinitialised``, ``lost`` or ``suspect``)."""
         return self.status.has_hand

@@ -1,0 +1,50 @@
+"""The fit monitor: the true pose passes, a wrong pose that explains the points is flagged."""
+
+import numpy as np
+
+from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
+from handik.preprocess.segment import SegmentConfig, segment_hand
+from handik.sensor.camera import CameraIntrinsics
+from handik.solve.ik import IKSolver
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
+from handik.tracker import TrackerConfig
+from handik.tracker.monitor import FitMonitor, MonitorConfig
+
+
+def _frame(model, camera, theta):
+    depth = SensorNoise().apply(render_hand(model, theta, camera), camera, np.random.default_rng(0))
+    return depth, segment_hand(depth, camera, SegmentConfig(n_points=256))
+
+
+def test_the_truth_passes_and_a_hand_turned_over_is_flagged(model):
+    camera = CameraIntrinsics.default()
+    theta = scenario("benchmark", model).theta[40]
+    depth, seg = _frame(model, camera, theta)
+    monitor = FitMonitor(camera)
+    truth = monitor.check(model, theta, depth, seg.mask)
+    assert truth.passed and truth.free_space < 0.05 and truth.unexplained < 0.05 and truth.overlap > 0.5
+    # turned 180 degrees about the hand's long axis and fitted to the points: the data
+    # distance stays small (the back explains the palm's points), the model's side does not
+    R = rotvec_to_matrix(theta[3:6])
+    start = theta.copy()
+    start[3:6] = matrix_to_rotvec(rotvec_to_matrix(R[:, 0] * np.pi) @ R)
+    fitted = IKSolver(model, TrackerConfig(method="full").ik_config()).solve(seg.points, start).theta
+    wrong = monitor.check(model, fitted, depth, seg.mask)
+    assert not wrong.passed and wrong.score > truth.score and "free space" in wrong.reason
+    moved = theta.copy()
+    moved[0] += 0.1  # 10 cm beside the hand: nothing of the hand explained, the model over nothing
+    away = monitor.check(model, moved, depth, seg.mask)
+    assert not away.passed and away.unexplained > 0.9 and away.free_space > 0.5
+
+
+def test_the_grid_samples_the_camera_exactly(model):
+    """Cell (i, j) of the grid is pixel (i * step + step // 2, j * step + step // 2): the
+    coarse render equals the full render at those pixels."""
+    camera = CameraIntrinsics.default(640, 480)
+    theta = scenario("benchmark", model).theta[0]
+    monitor = FitMonitor(camera, MonitorConfig())
+    assert monitor.step == 4 and (monitor.grid.width, monitor.grid.height) == (160, 120)
+    coarse = monitor.render(model, theta)
+    full = render_hand(model, theta, camera).depth_m
+    np.testing.assert_allclose(coarse, monitor.on_grid(full), atol=1e-9)

@@ -1,0 +1,40 @@
+"""Tracking the shared SR305 sequences as given (every 20th frame of a recording: fast motion),
+judged by the real data alone: no ground truth exists for them."""
+
+import numpy as np
+import pytest
+
+from handik.hand.keypoints import keypoints
+from handik.sensor.recording import Recording
+from handik.solve.initialise import initialise
+from handik.synergy.pca import SynergyModel
+from handik.tracker import Tracker, TrackerConfig
+from handik.tracker.monitor import inconsistent_keypoints
+
+# spread-fingers: the default hand's thumb tip ends beyond the measured thumb in most frames
+# (its proportions are not this user's; only a global scale is fitted, which grows the hand
+# here and makes it worse): 92 % of the keypoints consistent. Per-segment hand calibration is
+# issue 16.
+_PROPORTIONS = pytest.mark.xfail(strict=True, reason="the default hand's thumb is longer than the user's")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["sr305-open-hand", pytest.param("sr305-spread-fingers", marks=_PROPORTIONS)])
+def test_sr305_sequences_are_tracked_as_well_as_fitted_from_scratch(model, shared_data, name):
+    """Every frame tracked (full DoF, the fit monitor on), each frame's mean data distance
+    within 1 mm of a from-scratch fit of that frame's points, and >= 95 % of the tracked
+    keypoints consistent with free space (nothing measured within 3 px, or only more than
+    20 mm behind the keypoint, is inconsistent)."""
+    rec = Recording(shared_data / "depth" / name)
+    tracker = Tracker(model, rec.camera, config=TrackerConfig(method="full"))
+    inconsistent, gaps = [], []
+    for result, frame in zip(tracker.track(rec.depth(i) for i in range(len(rec))), range(len(rec)), strict=True):
+        assert result.has_hand, (frame, result.status, result.reason)
+        scratch = initialise(tracker.initialiser, result.points, SynergyModel.default().mean_).fit
+        gaps.append(result.constraint_error_mm - scratch.mean_distance_m * 1e3)
+        depth = rec.depth(frame)
+        inconsistent.extend(inconsistent_keypoints(keypoints(model, result.theta), depth, rec.camera))
+    print(name, "data distance minus the from-scratch fit's (mm):", np.round(gaps, 2))
+    print(name, f"keypoints consistent: {1 - np.mean(inconsistent):.1%}")
+    assert max(gaps) < 1.0
+    assert 1 - np.mean(inconsistent) >= 0.95
