@@ -62,9 +62,10 @@ def main() -> None:
     parser.add_argument("--max-unexplained", type=float, default=MonitorConfig().max_unexplained)
     parser.add_argument("--max-false", type=float, default=0.02, help="False alarms allowed in calibration.")
     parser.add_argument("--no-search", action="store_true", help="Leave out the from-scratch search's fits.")
+    parser.add_argument("--not-behind", action="store_true", help="Do not count the model behind the hand's surface.")
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
-    config = MonitorConfig(edge_cells=args.edge, max_unexplained=args.max_unexplained)
+    config = MonitorConfig(edge_cells=args.edge, max_unexplained=args.max_unexplained, behind_hand=not args.not_behind)
     t0 = time.perf_counter()
     calibration = examples(args.calibration, scales, args.step, config, not args.no_search)
     rows = table(f"calibration ({args.calibration})", calibration, THRESHOLDS, args.max_unexplained)

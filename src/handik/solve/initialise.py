@@ -19,7 +19,7 @@ How often it finds the pose, and at what cost: ``docs/recovery.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -87,17 +87,23 @@ class SearchConfig:
         )  # fmt: skip
 
 
+# A scored search keeps the best-scoring fit among those within this of the smallest mean point
+# distance: (factor, metres), distance <= factor * smallest + metres.
+SCORED_DISTANCE_SLACK = (1.5, 0.001)
+
 # The first version: the four principal-axis frames alone, plain closest points.
 AXES_ONLY = SearchConfig(shifts_m=(0.0,), rolls_deg=(0.0,), pitches_deg=(0.0,), keep=4, view_cos=None)
 
 
 @dataclass
 class Initialisation:
-    """The best fit, the starts fitted in full, and each one's mean point distance (m)."""
+    """The best fit, the starts fitted in full, each one's mean point distance (m), and their
+    fits (in the order of ``candidates``)."""
 
     fit: IKResult
     candidates: list[np.ndarray]
     distances_m: list[float]
+    fits: list[IKResult] = field(default_factory=list)
 
 
 def pose_candidates(
@@ -153,6 +159,7 @@ def initialise(
     starts=(),
     search: SearchConfig | None = None,
     screen: IKSolver | None = None,
+    score=None,
 ) -> Initialisation:
     """Fit the hand to ``points`` from scratch and keep the fit that explains them best.
 
@@ -176,6 +183,11 @@ def initialise(
         every start is fitted in full without screening.
     screen : IKSolver, optional
         The screening fit (default: one with ``search.screen_config()`` on the solver's model).
+    score : callable, optional
+        ``score(theta (26,)) -> float``, lower is better: evidence besides the data distance
+        (the tracker's fit monitor). The fit kept is then the lowest-scoring of those whose mean
+        point distance is within ``SCORED_DISTANCE_SLACK`` of the smallest (a wrong minimum can
+        explain the points as well as the right one; the score must not pick one that does not).
     """
     search = SearchConfig() if search is None else search
     points = np.asarray(points, dtype=np.float64)
@@ -209,15 +221,19 @@ def initialise(
         chosen = _distinct([screened[i].theta for i in firsts], search.keep)
         chosen = _distinct([screened[i].theta for i in order], search.keep, chosen)
     chosen = chosen + [np.asarray(theta, dtype=np.float64) for theta in starts]
-    best, distances = None, []
+    fits = []
     for theta in chosen:
         fit = solver.solve(points, theta, normals, subspace)
         if normals is not given:  # into the basin with the view rule, then the tracker's own energy
             fit = solver.solve(points, fit.theta, given, subspace)
-        distances.append(fit.mean_distance_m)
-        if best is None or fit.mean_distance_m < best.mean_distance_m:
-            best = fit
-    return Initialisation(best, chosen, distances)
+        fits.append(fit)
+    distances = [f.mean_distance_m for f in fits]
+    best = fits[int(np.argmin(distances))]
+    if score is not None:
+        factor, extra_m = SCORED_DISTANCE_SLACK
+        eligible = [f for f in fits if f.mean_distance_m <= factor * best.mean_distance_m + extra_m]
+        best = min(eligible, key=lambda f: score(f.theta))
+    return Initialisation(best, chosen, distances, fits)
 
 
 def view_normals(points: np.ndarray) -> np.ndarray:

@@ -44,6 +44,9 @@ class MonitorConfig:
     ``grid_px``: a cell every this many pixels (0: ``max(1, round(width / 160))``).
     ``edge_cells``: the model's silhouette is shrunk by this many cells before the free space
     is counted (its edge is where a right fit of a hand of another size meets free space).
+    ``behind_hand``: also count model cells where the segmented hand's own surface lies more
+    than ``free_space_m`` in front of the model (the model sunk into the hand; another object
+    in front is an occluder, no evidence).
     ``search_free_space``: a fit that passes with more than this share in free space is
     doubtful: the tracker searches for a better one (it keeps its own if none scores lower).
     """
@@ -54,6 +57,7 @@ class MonitorConfig:
     free_space_m: float = 0.02
     grid_px: int = 0
     edge_cells: int = 1
+    behind_hand: bool = True
 
 
 @dataclass(frozen=True)
@@ -131,6 +135,8 @@ class FitMonitor:
             core = core & ~_grow(~core)
         n_core = int(core.sum())
         seen_through = core & ((observed <= 0) | (observed > rendered + cfg.free_space_m))
+        if cfg.behind_hand:  # the hand's own surface in front of the model: the model is inside it
+            seen_through |= core & hand & (observed > 0) & (observed < rendered - cfg.free_space_m)
         free = float(seen_through.sum()) / n_core if n_core else 1.0
         covered = _grow(inside)
         unexplained = float((hand & ~covered).sum()) / max(n_hand, 1)

@@ -252,20 +252,23 @@ class Tracker:
                 result.timings_ms["calibrate"] = (time.perf_counter() - t0) * 1e3
         return result
 
-    def _search(self, points: np.ndarray, normals: np.ndarray | None, starts=()) -> list:
+    def _search(self, points: np.ndarray, normals: np.ndarray | None, starts=(), view=None) -> list:
         """Fits by the search of :mod:`handik.solve.initialise`: from the posture database's
         mean, the flat hand and the last good posture, plus ``starts`` (26,) fitted as given.
         The search runs in the full space whatever the method (a synergy subspace that cannot
         yet express the posture sends it into wrong poses). For ``full``: ``[its fit]``; for a
         subspace method: ``[the subspace fit from its result, its fit]`` (the second one is
-        a hypothesis when the subspace cannot express the posture)."""
+        a hypothesis when the subspace cannot express the posture). With the monitor's ``view``
+        the search keeps the fit the monitor scores best among those that explain the points
+        about as well as the closest."""
         guess = self._fixed.mean[N_POSE:].copy() if self._fixed is not None else self.synergy.mean_.copy()
         postures = [guess, np.zeros_like(guess)]
         if self.last_good_theta is not None:
             postures.append(self.last_good_theta[N_POSE:])
+        score = None if view is None else (lambda theta: self.monitor.check(self.model, theta, *view).score)
         found = initialise(
             self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, self.config.search,
-            self.screener,
+            self.screener, score,
         )  # fmt: skip
         if self.config.method == "full":
             return [found.fit]
@@ -283,11 +286,11 @@ class Tracker:
         t0 = time.perf_counter()
         status, reason, searched = Status.OK, "", True
         if self.theta is None:
-            fits = self._search(points, normals)
+            fits = self._search(points, normals, view=view)
             status = Status.INITIALISED
         elif self.frames_without_hand and cfg.reacquire:
             # the hand may come back anywhere: search, and also start from where it left
-            fits = self._search(points, normals, starts=[self.last_good_theta])
+            fits = self._search(points, normals, starts=[self.last_good_theta], view=view)
             status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
         else:
             searched = False
@@ -331,7 +334,7 @@ class Tracker:
             due = cfg.search_every and self.frames_since_search + 1 >= cfg.search_every
             if best.check.doubtful or due:
                 starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
-                fits = self._search(points, normals, starts=starts)
+                fits = self._search(points, normals, starts=starts, view=view)
                 again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
                 searched = True
                 # never a worse hypothesis; a passing one gives way only to a clearly better one
