@@ -101,6 +101,32 @@ def render_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment, norm
                     normals[v, u, 2] = (pz - az - k * ez) / r
 
 
+@numba.njit(cache=True, nogil=True)
+def render_depth_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment):
+    """:func:`render_into` without the normals, on one thread and without Python's lock: the fit
+    monitor's coarse render (a few thousand rays, where a parallel launch costs more than it
+    saves, beside the segmentation of the next frame on the other thread)."""
+    H, W = depth.shape
+    depth[:] = 0.0
+    segment[:] = -1
+    for s in range(starts.shape[0]):
+        ax, ay, az = starts[s, 0], starts[s, 1], starts[s, 2]
+        bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
+        r = radii[s]
+        for v in range(max(boxes[s, 2], 0), min(boxes[s, 3], H - 1) + 1):
+            ry = (v - cy) / fy
+            for u in range(max(boxes[s, 0], 0), min(boxes[s, 1], W - 1) + 1):
+                rx = (u - cx) / fx
+                inv = 1.0 / math.sqrt(rx * rx + ry * ry + 1.0)
+                t = _ray_capsule(rx * inv, ry * inv, inv, ax, ay, az, bx, by, bz, r)
+                if t <= 0.0:
+                    continue
+                z = t * inv
+                if depth[v, u] == 0.0 or z < depth[v, u]:
+                    depth[v, u] = z
+                    segment[v, u] = s
+
+
 def capsule_boxes(camera: CameraIntrinsics, starts: np.ndarray, ends: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Conservative pixel bounding boxes (S, 4) ``(u0, u1, v0, v1)`` of capsules (S, 3), (S,).
 

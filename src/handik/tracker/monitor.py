@@ -23,12 +23,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from handik.hand.kinematics import capsules
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.synthetic.render import capsule_boxes, render_into
+from handik.synthetic.render import capsule_boxes, render_depth_into
 
 # The forearm stub is not judged for free space: the segmentation cuts the forearm away, and its
 # direction relative to the palm (the wrist's flexion) is not modelled, so it lies anywhere
@@ -99,7 +100,6 @@ class FitMonitor:
         )  # fmt: skip
         self._depth = np.zeros((rows, cols))
         self._segment = np.full((rows, cols), -1, dtype=np.int64)
-        self._normals = np.zeros((rows, cols, 3))
 
     def on_grid(self, image: np.ndarray) -> np.ndarray:
         """An image (H, W) of the camera sampled at the grid's cells (h, w)."""
@@ -111,8 +111,8 @@ class FitMonitor:
         starts, ends, radii = capsules(model, np.asarray(theta, dtype=np.float64))
         starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in (starts, ends, radii))
         g = self.grid
-        render_into(starts, ends, radii, capsule_boxes(g, starts, ends, radii), g.fx, g.fy, g.cx, g.cy,
-                    self._depth, self._segment, self._normals)  # fmt: skip
+        render_depth_into(starts, ends, radii, capsule_boxes(g, starts, ends, radii), g.fx, g.fy, g.cx, g.cy,
+                          self._depth, self._segment)  # fmt: skip
         return self._depth.copy()
 
     @property
@@ -124,24 +124,14 @@ class FitMonitor:
         """The verdict on the fit ``theta`` (26,) of ``model`` to the metric ``depth_m`` (H, W)
         (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool."""
         cfg = self.config
-        rendered = self.render(model, theta)
-        observed = self.on_grid(depth_m)
-        hand = self.on_grid(hand_mask)
-        inside = rendered > 0
-        n_model, n_hand = int(inside.sum()), int(hand.sum())
-        unjudged = [i for i, name in enumerate(model.segment_names) if name in UNJUDGED_SEGMENTS]
-        core = inside & ~np.isin(self._segment, unjudged)
-        for _ in range(cfg.edge_cells):
-            core = core & ~_grow(~core)
-        n_core = int(core.sum())
-        seen_through = core & ((observed <= 0) | (observed > rendered + cfg.free_space_m))
-        if cfg.behind_hand:  # the hand's own surface in front of the model: the model is inside it
-            seen_through |= core & hand & (observed > 0) & (observed < rendered - cfg.free_space_m)
-        free = float(seen_through.sum()) / n_core if n_core else 1.0
-        covered = _grow(inside)
-        unexplained = float((hand & ~covered).sum()) / max(n_hand, 1)
-        union = int((inside | hand).sum())
-        overlap = float((inside & hand).sum()) / union if union else 0.0
+        self.render(model, theta)
+        judged = np.array([name not in UNJUDGED_SEGMENTS for name in model.segment_names])
+        counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
+                        cfg.edge_cells, cfg.free_space_m, cfg.behind_hand)  # fmt: skip
+        n_model, n_hand, n_core, n_seen_through, n_unexplained, n_both, n_union = counts
+        free = n_seen_through / n_core if n_core else 1.0
+        unexplained = n_unexplained / max(n_hand, 1)
+        overlap = n_both / n_union if n_union else 0.0
         reasons = []
         if free > cfg.max_free_space:
             reasons.append(f"{free:.0%} of the model in free space")
@@ -151,15 +141,63 @@ class FitMonitor:
         return FitCheck(free, unexplained, overlap, n_model, n_hand, not reasons, "; ".join(reasons), doubtful)
 
 
-def _grow(mask: np.ndarray) -> np.ndarray:
-    """``mask`` (h, w) bool grown by one cell (3 x 3)."""
-    out = mask.copy()
-    out[1:] |= mask[:-1]
-    out[:-1] |= mask[1:]
-    grown = out.copy()
-    grown[:, 1:] |= out[:, :-1]
-    grown[:, :-1] |= out[:, 1:]
-    return grown
+@numba.njit(cache=True, nogil=True)
+def _judge(rendered, segments, judged, observed, hand, edge_cells, free_space_m, behind_hand):
+    """The counts of :meth:`FitMonitor.check` on the grid (h, w), in one pass over the box of
+    the model and the hand and without Python's lock (the tracker may segment the next frame on
+    another thread meanwhile): ``(model cells, hand cells, judged core cells, of them seen
+    through, hand cells unexplained, cells of both, cells of either)``. The core is the judged
+    model cells shrunk ``edge_cells`` times (3 x 3; the image's edge does not shrink it); a hand
+    cell is explained where a model cell lies within its 3 x 3 neighbourhood."""
+    h, w = rendered.shape
+    v0, v1, u0, u1 = h, -1, w, -1
+    for v in range(h):
+        for u in range(w):
+            if rendered[v, u] > 0.0 or hand[v, u]:
+                v0, v1, u0, u1 = min(v0, v), max(v1, v), min(u0, u), max(u1, u)
+    if v1 < 0:
+        return 0, 0, 0, 0, 0, 0, 0
+    v0, u0 = max(v0 - 1 - edge_cells, 0), max(u0 - 1 - edge_cells, 0)
+    v1, u1 = min(v1 + 2 + edge_cells, h), min(u1 + 2 + edge_cells, w)
+    core = np.zeros((v1 - v0, u1 - u0), dtype=np.bool_)
+    for v in range(v0, v1):
+        for u in range(u0, u1):
+            core[v - v0, u - u0] = rendered[v, u] > 0.0 and judged[segments[v, u]]
+    shrunk = core.copy()
+    for _ in range(edge_cells):
+        for v in range(v1 - v0):
+            for u in range(u1 - u0):
+                keep = core[v, u]
+                for dv in range(-1, 2):
+                    for du in range(-1, 2):
+                        a, b = v + dv, u + du
+                        # (beyond the box lies only the image's edge: the box has a margin)
+                        if keep and 0 <= a < v1 - v0 and 0 <= b < u1 - u0 and not core[a, b]:
+                            keep = False
+                shrunk[v, u] = keep
+        core[:] = shrunk
+    n_model = n_hand = n_core = n_through = n_unexplained = n_both = n_union = 0
+    for v in range(v0, v1):
+        for u in range(u0, u1):
+            z = rendered[v, u]
+            inside = z > 0.0
+            seen = observed[v, u]
+            own = hand[v, u]
+            n_model += inside
+            n_hand += own
+            n_both += inside and own
+            n_union += inside or own
+            if core[v - v0, u - u0]:
+                n_core += 1
+                if seen <= 0.0 or seen > z + free_space_m or (behind_hand and own and seen < z - free_space_m):
+                    n_through += 1
+            if own and not inside:
+                covered = False
+                for a in range(max(v - 1, 0), min(v + 2, h)):
+                    for b in range(max(u - 1, 0), min(u + 2, w)):
+                        covered = covered or rendered[a, b] > 0.0
+                n_unexplained += not covered
+    return n_model, n_hand, n_core, n_through, n_unexplained, n_both, n_union
 
 
 def inconsistent_keypoints(

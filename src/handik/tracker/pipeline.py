@@ -317,14 +317,12 @@ class Tracker:
         t2 = time.perf_counter()
         if view is not None and not searched and best.check.doubtful and cfg.method != "full":
             # the subspace may not express the posture while the hand is not lost: its full-DoF
-            # refinement, and a full-DoF fit from the previous frame, before any search
-            full = [self._hypothesis(self.refiner.solve(points, self.theta, normals), points, normals, view, True)]
+            # refinement, and a full-DoF fit from the previous frame (both: a refinement of a
+            # wrong subspace estimate can pass the monitor while far worse), before any search
+            full = [self._hypothesis(self.refiner.solve(points, self.theta, normals), points, normals, None, True)]
             if best.refined is not None:
                 full.insert(0, best.refined_hypothesis())
-            for h in full:
-                if h.check is None:
-                    h.check = self.monitor.check(self.model, h.theta, *view)
-            alternative = self._best(full)
+            alternative = self._best([self._judged(h, view) for h in full])
             if alternative.check.score < best.check.score:
                 c = best.check
                 reason = (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
@@ -383,6 +381,12 @@ class Tracker:
             adapted=adapted,
             check=best.check,
         )
+
+    def _judged(self, hypothesis: _Hypothesis, view) -> _Hypothesis:
+        """``hypothesis`` with the monitor's verdict on its reported pose (set if not yet)."""
+        if hypothesis.check is None:
+            hypothesis.check = self.monitor.check(self.model, hypothesis.theta, *view)
+        return hypothesis
 
     @staticmethod
     def _best(hypotheses: list) -> _Hypothesis:
