@@ -5,7 +5,8 @@ three without a flag; ``--quick``: fewer frames and cases).
 
 - ``--initialise``: single frames fitted from scratch, every 20th frame of five scenarios:
   how often the pose is found (wrist within 15 mm, orientation within 15 degrees), the four
-  principal-axis frames alone against the search of :func:`handik.solve.initialise.initialise`.
+  principal-axis frames alone against the search of :func:`handik.solve.initialise.initialise`,
+  and the search keeping the fit the fit monitor scores best (as the tracker does).
 - ``--reacquire``: the hand leaves the view for 30 frames and comes back 6 cm away and turned
   by 33 degrees (:func:`handik.evaluate.recovery.leave_and_return`); frames after the return
   until the joint-angle error stays within max(1 degree, 10%) and the joint-position error
@@ -55,17 +56,20 @@ def bench_initialise(model, camera, quick: bool) -> None:
         frames = list(range(30, len(truth), 40 if quick else 20))
         prepared = prepare_synthetic(truth[frames], model, camera, n_points=256)
         searches = (
-            ("axes only", AXES_ONLY),
-            ("axes + view", replace(AXES_ONLY, view_cos=SearchConfig().view_cos)),
-            ("search", SearchConfig()),
+            ("axes only", AXES_ONLY, False),
+            ("axes + view", replace(AXES_ONLY, view_cos=SearchConfig().view_cos), False),
+            ("search", SearchConfig(), False),
+            ("+ monitor", SearchConfig(), True),  # the fit kept by the fit monitor's score (the tracker's)
         )
-        for label, search in searches:
+        for label, search, scored in searches:
             found, errors, seconds = 0, [], 0.0
             for j, i in enumerate(frames):
                 postures = np.array([mean, np.zeros(20), truth[i - 30, 6:]])
                 t0 = time.perf_counter()
                 solver = tracker.initialiser if search.view_cos is not None else plain
-                fit = initialise(solver, prepared.points[j], postures, search=search).fit
+                seg = prepared.segmentations[j]
+                score = (lambda t, s=seg: tracker.monitor.check(model, t, s.depth_m, s.mask).score) if scored else None
+                fit = initialise(solver, prepared.points[j], postures, search=search, score=score).fit
                 seconds += time.perf_counter() - t0
                 position_m = np.linalg.norm(fit.theta[:3] - truth[i, :3])
                 found += int(position_m < 0.015 and rotation_error_deg(fit.theta, truth[i]) < 15.0)
