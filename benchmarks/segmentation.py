@@ -25,9 +25,11 @@ def main() -> None:
     parser.add_argument("--scenes", default=",".join(SCENE_NAMES))
     parser.add_argument("--step", type=int, default=1, help="Every n-th frame.")
     parser.add_argument("--points", type=int, default=256)
+    parser.add_argument("--working-width", type=int, default=SegmentConfig().working_width,
+                        help="Segment wider images on every f-th pixel (0: full resolution).")  # fmt: skip
     args = parser.parse_args()
     model = HandModel.default()
-    config = SegmentConfig(n_points=args.points)
+    config = SegmentConfig(n_points=args.points, working_width=args.working_width)
     all_scores, failures = [], Counter()
     print(f"{'scene':<18}{'camera':>10}{'frames':>7}{'hand %':>8}  {'ms':>5}  outcomes")
     for name in args.scenes.split(","):

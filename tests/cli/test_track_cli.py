@@ -275,3 +275,12 @@ def test_frames_without_a_hand_are_empty_rows_and_the_bvh_holds_the_pose(folder,
     assert all(v is not None for v in messages[1]["theta"])
     parsed = bvh.Bvh(motion.read_text())
     assert parsed.nframes == FRAMES and parsed.frames[2] == parsed.frames[1]
+
+
+def test_working_width_segments_on_every_other_pixel(folder, tmp_path):
+    """--working-width 160 on a 320x240 recording segments it at 160x120: every frame still
+    tracked."""
+    out = tmp_path / "r.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--working-width", "160"]) == 0
+    statuses = [row.split(",")[27] for row in rows(out)]
+    assert len(statuses) == FRAMES and set(statuses) <= {"ok", "reinitialised"}, statuses

@@ -174,3 +174,23 @@ def test_a_mask_restricts_the_segmentation(model, camera, tmp_path):
     np.testing.assert_array_equal(recording.mask(0), hand.depth_m > 0)
     with pytest.raises(ValueError, match="mask is 5x5"):
         recording.mask(1)
+
+
+def test_a_wide_image_segmented_at_the_working_width_finds_the_same_hand(model):
+    """640x480 segmented on every 2nd pixel (working_width 320): the hand found, the mask in
+    full-image pixels close to the full-resolution one, and every target point a measured pixel
+    of the full image (its pixel's back-projection)."""
+    from handik.bench.track import benchmark_frames
+
+    camera = CameraIntrinsics.default(640, 480)
+    _, frames = benchmark_frames(camera, 3, model)
+    for depth in frames:
+        full = segment_hand(depth, camera, SegmentConfig(n_points=256))
+        small = segment_hand(depth, camera, SegmentConfig(n_points=256, working_width=320))
+        assert full.found and small.found and small.mask.shape == depth.shape
+        iou = (full.mask & small.mask).sum() / (full.mask | small.mask).sum()
+        assert iou > 0.9, iou
+        v, u = small.pixels[:, 0], small.pixels[:, 1]
+        assert np.all(small.mask[v, u]) and np.all(v % 2 == 0) and np.all(u % 2 == 0)
+        np.testing.assert_allclose(small.points, camera.backproject_pixels(u, v, depth[v, u]), atol=1e-12)
+        assert small.depth_m is not None and small.depth_m.shape == depth.shape

@@ -102,14 +102,16 @@ def bench_track(
     threads: int = 1,
     monitors=(True,),
     progress=None,
+    working_width: int = 0,
 ) -> list[TrackTiming]:
     """Time the tracker for every combination; see the module docstring.
 
     ``n_frames`` frames are timed after ``warmup`` untimed ones (``reference_frames`` on the
     reference backend, default the same). ``threads``: 1 runs everything on one core (numba set
     to one thread too), 2 overlaps segmentation with tracking. ``monitors``: with the fit
-    monitor on (True) and/or off (False), each in the same run. ``progress(label)`` is called
-    before each configuration.
+    monitor on (True) and/or off (False), each in the same run. ``working_width``: the
+    segmentation's (:class:`handik.preprocess.segment.SegmentConfig`). ``progress(label)`` is
+    called before each configuration.
     """
     model = HandModel.default()
     out = []
@@ -125,6 +127,7 @@ def bench_track(
                     for name, monitor in itertools.product(backends, monitors):
                         count = ((reference_frames or n_frames) if name == "reference" else n_frames) + warmup + 1
                         config = replace(METHOD_CONFIGS[method], n_points=k)
+                        config = replace(config, segment=replace(config.segment, working_width=working_width))
                         if not monitor:
                             config = replace(config, monitor=None)
                         if progress is not None:

@@ -103,7 +103,10 @@ def _resolution(text: str) -> tuple[int, int]:
               help="1: one core; 2: segment the next frame while tracking the current one.")  # fmt: skip
 @click.option("--monitor", "monitors", default="on,off", show_default=True,
               help="The fit monitor on, off, or both (each in the same run).")  # fmt: skip
-def track(as_json, methods, ks, resolutions, backends, frames, reference_frames, warmup, threads, monitors) -> None:
+@click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
+              help="Segment wider images on every f-th pixel, f = width // N (0: full resolution).")  # fmt: skip
+def track(as_json, methods, ks, resolutions, backends, frames, reference_frames, warmup, threads, monitors,
+          working_width) -> None:  # fmt: skip
     """Frames per second and milliseconds per stage of the whole tracking pipeline, on the fast
     and the reference backend in the same run (the benchmark scenario, rendered with noise)."""
     from handik.bench.track import METHOD_CONFIGS, bench_track
@@ -129,14 +132,16 @@ def track(as_json, methods, ks, resolutions, backends, frames, reference_frames,
         click.echo(f"  {label} ...", err=True)
 
     results = bench_track(method_list, k_list, res_list, backend_list, frames, reference_frames, warmup, threads,
-                          [m == "on" for m in monitor_list], None if as_json else progress)  # fmt: skip
+                          [m == "on" for m in monitor_list], None if as_json else progress, working_width)  # fmt: skip
     if as_json:
         click.echo(json.dumps([r.to_dict() for r in results]))
         return
     from handik.bench.track import TRACKER_STAGES
     from handik.solve.lm import STAGES
 
-    click.echo(f"Tracking speed on {_machine()}, {threads} thread(s); median over {frames} frames after {warmup}")
+    width_note = f", segmented at working width {working_width}" if working_width else ""
+    click.echo(f"Tracking speed on {_machine()}, {threads} thread(s){width_note}; median over {frames} frames after "
+               f"{warmup}")  # fmt: skip
     header = f"{'method':<11}{'k':>5} {'resolution':>10} {'backend':>9} {'monitor':>8} {'fps':>8} " + "".join(
         f"{s:>11}" for s in TRACKER_STAGES
     ) + "  | IK: " + " ".join(f"{s:>16}" for s in STAGES)  # fmt: skip

@@ -64,6 +64,9 @@ class FpsLine:
                    "(status suspect when none passes).")  # fmt: skip
 @click.option("--search-every", default=0, show_default=True, type=click.IntRange(min=0),
               help="With the monitor: also search every N frames and keep a clearly better fit (0: off).")  # fmt: skip
+@click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
+              help="Segment images at least twice as wide on every f-th pixel, f = width // N (320: a 640x480 "
+                   "camera about twice as fast, docs/recovery.md); 0: full resolution.")  # fmt: skip
 @click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
               help="Without the monitor: refit from scratch when a fit looks lost by its data distance.")  # fmt: skip
 @click.option("--reacquire/--no-reacquire", default=True, show_default=True,
@@ -75,8 +78,8 @@ class FpsLine:
 @click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Hand model JSON (HandModel.save_json) instead of the default hand.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
-          keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, reinitialise, reacquire,
-          hand_scale, calibrate_frames, hand_model) -> None:  # fmt: skip
+          keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
+          reacquire, hand_scale, calibrate_frames, hand_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -87,6 +90,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     """
     from handik.files import write_json_atomic
     from handik.hand.model import HandModel
+    from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
     from handik.run.track import track_source
     from handik.sensor.sources import open_source
@@ -100,7 +104,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
                            reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
                            reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
-                           search_every=search_every)  # fmt: skip
+                           search_every=search_every, segment=SegmentConfig(working_width=working_width))  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:

@@ -31,7 +31,7 @@ Steps, each of which can end the frame with a reason:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -47,7 +47,10 @@ class SegmentConfig:
 
     ``min_points``: fewer hand pixels than this after the forearm cut is no hand (``too few
     points``): a fit to a handful of pixels is no estimate. ``normals``: estimate a normal per
-    target point (the tracker skips it unless it matches with normals).
+    target point (the tracker skips it unless it matches with normals). ``working_width``
+    (pixels): an image at least twice as wide is segmented on every ``f``-th pixel of every
+    ``f``-th row, ``f = width // working_width`` (a 640x480 frame at 320x240; the target points
+    are a few hundred pixels either way), and the mask scaled back up; 0: at full resolution.
     """
 
     min_depth_m: float = 0.1
@@ -81,6 +84,7 @@ class SegmentConfig:
     min_points: int = 16
     seed: int = 0
     normals: bool = True
+    working_width: int = 0
 
 
 @dataclass
@@ -170,6 +174,9 @@ def segment_hand(
         depth = np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0)
     if depth.shape != (camera.height, camera.width):
         raise ValueError(f"depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})")
+    factor = camera.width // cfg.working_width if cfg.working_width > 0 else 1
+    if factor >= 2:
+        return _decimated(depth, camera, cfg, colour, mask, morphology, factor)
     valid = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
     if mask is not None:
         mask = np.asarray(mask, dtype=bool)
@@ -243,6 +250,33 @@ def segment_hand(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )
     return result
+
+
+def _decimated(depth, camera: CameraIntrinsics, cfg: SegmentConfig, colour, mask, morphology, f: int) -> Segmentation:
+    """:func:`segment_hand` on every ``f``-th pixel of every ``f``-th row of ``depth`` (H, W)
+    (pixel ``(v, u)`` of the small image is ``(f v, f u)`` of the full one, so its camera is the
+    full one's with ``fx, fy, cx, cy`` divided by ``f``), its result in full-image pixels: the
+    mask scaled up by ``f`` (within the measured pixels), the target points as found."""
+    H, W = depth.shape
+    small = CameraIntrinsics(len(range(0, W, f)), len(range(0, H, f)), camera.fx / f, camera.fy / f, camera.cx / f,
+                             camera.cy / f, camera.depth_unit_m)  # fmt: skip
+    if colour is not None and colour.shape[:2] != depth.shape:
+        raise ValueError(f"colour image has shape {colour.shape[:2]}, the depth image {depth.shape}")
+    if mask is not None and np.shape(mask) != depth.shape:
+        raise ValueError(f"mask has shape {np.shape(mask)}, the depth image {depth.shape}")
+    inner = segment_hand(
+        np.ascontiguousarray(depth[::f, ::f]), small, replace(cfg, working_width=0),
+        None if colour is None else colour[::f, ::f], None if mask is None else np.asarray(mask)[::f, ::f], morphology,
+    )  # fmt: skip
+    full = np.zeros((H, W), dtype=bool)
+    if inner.mask.any():  # (scaled up within the mask's box: most of the image is not the hand)
+        v0, v1, u0, u1 = morphology.window(inner.mask)
+        block = np.repeat(np.repeat(inner.mask[v0:v1, u0:u1], f, axis=0), f, axis=1)
+        rows, cols = slice(v0 * f, min(v1 * f, H)), slice(u0 * f, min(u1 * f, W))
+        full[rows, cols] = block[: rows.stop - rows.start, : cols.stop - cols.start] & (depth[rows, cols] > 0)
+    centre = None if inner.palm_centre_px is None else (inner.palm_centre_px[0] * f, inner.palm_centre_px[1] * f)
+    return Segmentation(inner.reason, full, inner.points, inner.normals, inner.pixels * f, centre,
+                        inner.forearm_pixels * f * f, None if inner.depth_m is None else depth)  # fmt: skip
 
 
 def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -> np.ndarray:
