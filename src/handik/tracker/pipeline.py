@@ -315,36 +315,16 @@ class Tracker:
         first = [self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)]
         best = self._best(first)
         t2 = time.perf_counter()
-        if view is not None and not searched and best.check.doubtful and cfg.method != "full":
-            # the subspace may not express the posture while the hand is not lost: its full-DoF
-            # refinement, and a full-DoF fit from the previous frame (both: a refinement of a
-            # wrong subspace estimate can pass the monitor while far worse), before any search
-            full = [self._hypothesis(self.refiner.solve(points, self.theta, normals), points, normals, None, True)]
-            if best.refined is not None:
-                full.insert(0, best.refined_hypothesis())
-            alternative = self._best([self._judged(h, view) for h in full])
-            if alternative.check.score < best.check.score:
-                c = best.check
-                reason = (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
-                          f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
-                best = alternative
         if view is not None and not searched:
+            if best.check.doubtful and cfg.method != "full":
+                best, why = self._full_dof_instead(best, points, normals, view)
+                reason = why or reason
             due = cfg.search_every and self.frames_since_search + 1 >= cfg.search_every
             if best.check.doubtful or due:
-                starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
-                fits = self._search(points, normals, starts=starts, view=view)
-                again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
                 searched = True
-                # never a worse hypothesis; a passing one gives way only to a clearly better one
-                # (a doubtful one to any better one)
-                margin = 0.0 if best.check.doubtful else cfg.search_margin
-                if again.check.score < best.check.score - margin:
-                    why = best.check.reason or (
-                        f"doubtful: {best.check.free_space:.0%} of the model in free space"
-                        if best.check.doubtful
-                        else "the background search found a better fit"
-                    )
-                    best, status, reason = again, Status.REINITIALISED, why
+                found, why = self._search_instead(best, points, normals, view)
+                if found is not best:
+                    best, status, reason = found, Status.REINITIALISED, why
         t3 = time.perf_counter()
         if best.check is not None and not best.check.passed:
             status = Status.SUSPECT
@@ -381,6 +361,38 @@ class Tracker:
             adapted=adapted,
             check=best.check,
         )
+
+    def _full_dof_instead(self, best: _Hypothesis, points, normals, view) -> tuple[_Hypothesis, str]:
+        """A doubtful subspace estimate ``best`` against its full-DoF refinement and a full-DoF
+        fit from the previous frame (both: a refinement of a wrong subspace estimate can pass the
+        monitor while far worse; the fit from the previous frame is refined once more): the
+        subspace may not express the posture while the hand is not lost. ``(the hypothesis the
+        monitor scores best, the reason where it is not best)``."""
+        full = [self._hypothesis(self.refiner.solve(points, self.theta, normals), points, normals, None, True)]
+        if best.refined is not None:
+            full.insert(0, best.refined_hypothesis())
+        alternative = self._best([self._judged(h, view) for h in full])
+        if alternative.check.score >= best.check.score:
+            return best, ""
+        c = best.check
+        return alternative, (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
+                             f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
+
+    def _search_instead(self, best: _Hypothesis, points, normals, view) -> tuple[_Hypothesis, str]:
+        """The from-scratch search's hypotheses against ``best``, never a worse one: a doubtful
+        ``best`` gives way to any that scores lower, a passing one (the background search) only
+        to one lower by ``search_margin``. ``(the hypothesis kept, why best gave way)``."""
+        starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
+        fits = self._search(points, normals, starts=starts, view=view)
+        again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
+        margin = 0.0 if best.check.doubtful else self.config.search_margin
+        if again.check.score >= best.check.score - margin:
+            return best, ""
+        if best.check.reason:
+            return again, best.check.reason
+        if best.check.doubtful:
+            return again, f"doubtful: {best.check.free_space:.0%} of the model in free space"
+        return again, "the background search found a better fit"
 
     def _judged(self, hypothesis: _Hypothesis, view) -> _Hypothesis:
         """``hypothesis`` with the monitor's verdict on its reported pose (set if not yet)."""
