@@ -120,14 +120,15 @@ def _without_surfaces(obj, depth, window, camera: CameraIntrinsics, cfg, ops: Mo
     z = depth[rows, cols]
     if float(np.sum(z**2)) / (camera.fx * camera.fy) < cfg.min_surface_area_m2:
         return [(obj, float(z.min()))], False
-    points = _points(rows, cols, depth, window, camera)
-    sample = points[_grid_pick(rows, cols, 1000)]
+    pick = _grid_pick(rows, cols, 1000)
+    sample = _points(rows[pick], cols[pick], depth, window, camera)
     if np.linalg.norm(sample.max(axis=0) - sample.min(axis=0)) < _SURFACE_M:
         return [(obj, float(z.min()))], False  # (too small to hold a surface; a hand alone)
     surface = find_surface(sample, cfg.surface_m)
     if surface is None:
         return [(obj, float(z.min()))], False
     normal, offset = surface
+    points = _points(rows, cols, depth, window, camera)
     rest = np.zeros_like(obj)
     off = np.abs(points @ normal - offset) > cfg.surface_m
     rest[rows[off], cols[off]] = True
