@@ -46,7 +46,7 @@ PERTURBATIONS = (
 @dataclass
 class MonitorExamples:
     """Per fit: the scene and frame, how it was made (``"truth"``, ``"search"`` or a
-    perturbation's index as text), the worst keypoint error (mm) and the monitor's measures."""
+    perturbation's index as text), the worst keypoint error (mm) and the monitor's two shares."""
 
     scene: list[str]
     frame: list[int]
@@ -54,12 +54,10 @@ class MonitorExamples:
     worst_mm: list[float]
     free_space: list[float]
     unexplained: list[float]
-    overlap: list[float]
-    constraint_mm: list[float]
 
     @classmethod
     def empty(cls) -> MonitorExamples:
-        return cls([], [], [], [], [], [], [], [])
+        return cls([], [], [], [], [], [])
 
     def extend(self, other: MonitorExamples) -> None:
         for name in self.__dataclass_fields__:
@@ -111,8 +109,6 @@ def monitor_examples(
             out.worst_mm.append(float(keypoint_errors_mm(model, fitted, theta, truth_model).max()))
             out.free_space.append(check.free_space)
             out.unexplained.append(check.unexplained)
-            out.overlap.append(check.overlap)
-            out.constraint_mm.append(float(np.abs(tracker.solver.distances(fitted, seg.points)).mean() * 1e3))
     return out
 
 

@@ -60,6 +60,17 @@ def _ray_capsule(dx, dy, dz, ax, ay, az, bx, by, bz, r):
     return -1.0
 
 
+@numba.njit(cache=True, inline="always")
+def _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, r):
+    """``(t, dx, dy, dz)``: pixel ``(u, v)``'s unit ray from the camera and where it meets the
+    capsule ``a``-``b`` of radius ``r`` (``t`` metres along it; -1 where it does not)."""
+    rx = (u - cx) / fx
+    ry = (v - cy) / fy
+    inv = 1.0 / math.sqrt(rx * rx + ry * ry + 1.0)
+    dx, dy, dz = rx * inv, ry * inv, inv
+    return _ray_capsule(dx, dy, dz, ax, ay, az, bx, by, bz, r), dx, dy, dz
+
+
 @numba.njit(cache=True, parallel=True)
 def render_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment, normals):
     """Ray-cast capsules into ``depth`` (H, W) metres (0 = no hit), ``segment`` (H, W) int
@@ -78,11 +89,7 @@ def render_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment, norm
             bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
             r = radii[s]
             for u in range(boxes[s, 0], boxes[s, 1] + 1):
-                rx = (u - cx) / fx
-                ry = (v - cy) / fy
-                inv = 1.0 / math.sqrt(rx * rx + ry * ry + 1.0)
-                dx, dy, dz = rx * inv, ry * inv, inv
-                t = _ray_capsule(dx, dy, dz, ax, ay, az, bx, by, bz, r)
+                t, dx, dy, dz = _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, r)
                 if t <= 0.0:
                     continue
                 z = t * dz
@@ -114,14 +121,11 @@ def render_depth_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment
         bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
         r = radii[s]
         for v in range(max(boxes[s, 2], 0), min(boxes[s, 3], H - 1) + 1):
-            ry = (v - cy) / fy
             for u in range(max(boxes[s, 0], 0), min(boxes[s, 1], W - 1) + 1):
-                rx = (u - cx) / fx
-                inv = 1.0 / math.sqrt(rx * rx + ry * ry + 1.0)
-                t = _ray_capsule(rx * inv, ry * inv, inv, ax, ay, az, bx, by, bz, r)
+                t, _, _, dz = _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, r)
                 if t <= 0.0:
                     continue
-                z = t * inv
+                z = t * dz
                 if depth[v, u] == 0.0 or z < depth[v, u]:
                     depth[v, u] = z
                     segment[v, u] = s

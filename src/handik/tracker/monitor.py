@@ -21,6 +21,7 @@ thresholds are calibrated on synthetic sequences with ground truth (``benchmarks
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numba
@@ -106,8 +107,8 @@ class FitMonitor:
         return image[self.offset :: self.step, self.offset :: self.step]
 
     def render(self, model: HandModel, theta: np.ndarray) -> np.ndarray:
-        """The model's depth (h, w) on the grid (m; 0 where it is not); :attr:`segments` holds
-        the capsule seen at each cell (-1 where none)."""
+        """The model's depth (h, w) on the grid (m; 0 where it is not); the capsule seen at each
+        cell (-1 where none) stays in ``self._segment`` for :meth:`check`."""
         starts, ends, radii = capsules(model, np.asarray(theta, dtype=np.float64))
         starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in (starts, ends, radii))
         g = self.grid
@@ -115,17 +116,12 @@ class FitMonitor:
                           self._depth, self._segment)  # fmt: skip
         return self._depth.copy()
 
-    @property
-    def segments(self) -> np.ndarray:
-        """The capsule index (h, w) of the last :meth:`render` at each cell (-1 where none)."""
-        return self._segment
-
     def check(self, model: HandModel, theta: np.ndarray, depth_m: np.ndarray, hand_mask: np.ndarray) -> FitCheck:
         """The verdict on the fit ``theta`` (26,) of ``model`` to the metric ``depth_m`` (H, W)
         (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool."""
         cfg = self.config
         self.render(model, theta)
-        judged = np.array([name not in UNJUDGED_SEGMENTS for name in model.segment_names])
+        judged = _judged(model.segment_names)
         counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
                         cfg.edge_cells, cfg.free_space_m, cfg.behind_hand)  # fmt: skip
         n_model, n_hand, n_core, n_seen_through, n_unexplained, n_both, n_union = counts
@@ -139,6 +135,12 @@ class FitMonitor:
             reasons.append(f"{unexplained:.0%} of the hand unexplained")
         doubtful = bool(reasons) or free > cfg.search_free_space
         return FitCheck(free, unexplained, overlap, n_model, n_hand, not reasons, "; ".join(reasons), doubtful)
+
+
+@functools.cache
+def _judged(segment_names: tuple[str, ...]) -> np.ndarray:
+    """(S,) bool: which capsules the free-space share judges (not :data:`UNJUDGED_SEGMENTS`)."""
+    return np.array([name not in UNJUDGED_SEGMENTS for name in segment_names])
 
 
 @numba.njit(cache=True, nogil=True)

@@ -110,7 +110,7 @@ class Tracker:
         self.frames_since_search = 0  # frames tracked since the search last ran
         self.monitor = None if cfg.monitor is None else FitMonitor(camera, cfg.monitor)
         self.calibration: ScaleCalibration | None = None
-        self._calibration_frames: list[tuple] = []  # (points, normals, theta) of the frames so far
+        self._calibration_frames: list[tuple] = []  # (points, normals, theta, segmentation) so far
         self._calibration_start: np.ndarray | None = None
 
     def set_model(self, model: HandModel) -> None:
