@@ -38,3 +38,17 @@ def test_sr305_sequences_are_tracked_as_well_as_fitted_from_scratch(model, share
     print(name, f"keypoints consistent: {1 - np.mean(inconsistent):.1%}")
     assert max(gaps) < 1.0
     assert 1 - np.mean(inconsistent) >= 0.95
+
+
+@pytest.mark.parametrize("name", ["sr305-open-hand", "sr305-spread-fingers"])
+def test_sr305_frames_segment_the_raised_hand_not_the_head(shared_data, name):
+    """The same hand in every frame: the segmented points' centre within 15 cm of the
+    sequence's median centre (in spread-fingers the person's head, behind and beside the hand,
+    was taken for it in frames 1 and 7: its body object's nearest surface, the other arm at
+    the border, is nearer than the hand)."""
+    from handik.preprocess.segment import segment_hand
+
+    rec = Recording(shared_data / "depth" / name)
+    centres = np.array([segment_hand(rec.depth(i), rec.camera).points.mean(axis=0) for i in range(len(rec))])
+    off = np.linalg.norm(centres - np.median(centres, axis=0), axis=1)
+    assert off.max() < 0.15, np.round(off, 3)

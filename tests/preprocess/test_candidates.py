@@ -34,6 +34,9 @@ def _frame(hand_model, name, i, seed=0):
         ("scene-partial", 90),  # fingers cut by the top border, the arm leaving through the bottom
         ("scene-table", 40),  # the thumb touching a table seen at a grazing angle
         ("scene-curled", 100),
+        # a flat hand joined to the body by its arm (no plane through it is a table), and the
+        # other arm's end on the border nearer the camera (no whole hand: chosen only alone)
+        ("scene-other-arm", 51),
     ],
 )
 def test_the_hand_is_chosen_not_the_forearm_or_the_scene(hand_model, name, i):

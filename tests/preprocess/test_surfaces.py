@@ -30,3 +30,21 @@ def test_a_hand_sized_plane_and_a_torso_are_not():
     torso = np.stack([0.17 * np.sin(angle), height, 0.8 - 0.17 * np.cos(angle)], axis=-1).reshape(-1, 3)
     assert find_surface(torso) is None
     assert find_surface(torso[:2]) is None
+
+
+def test_a_plane_through_a_hand_and_bands_far_from_it_is_no_surface():
+    """A flat hand (19 x 9 cm) and two strips (3 x 40 cm) 30 cm away in the same plane (where it crosses a
+    body): together they spread like a table, but on the image's grid they are three patches,
+    and the largest, the hand, is no surface."""
+    u, v = _grid(19, 9, 0.01)
+    hand = np.stack([u, v, np.full_like(u, 0.4)], axis=1)
+    su, sv = _grid(3, 40, 0.01)  # strips 3 x 40 cm
+    strips = [np.stack([su + x, sv - 0.15, np.full_like(su, 0.4)], axis=1) for x in (-0.3, 0.5)]
+    points = np.concatenate([hand, *strips])
+    cells = np.rint(points[:, :2] / 0.01).astype(int)  # (a 1 cm grid: the strips 30 cm away)
+    assert find_surface(points) is not None  # (without the grid: the spread of a surface)
+    assert find_surface(points, cells=cells) is None
+    # a table's grid cells are one patch: still a surface
+    table_u, table_v = _grid(60, 20, 0.01)
+    table = np.stack([table_u, table_v, np.full_like(table_u, 0.6)], axis=1)
+    assert find_surface(table, cells=np.rint(table[:, :2] / 0.01).astype(int)) is not None

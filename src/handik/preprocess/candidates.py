@@ -79,8 +79,10 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
     ids = np.flatnonzero(eligible)
     roots = np.unique(group[ids])
     near = np.array([stats[ids[group[ids] == r], NEAR].min() for r in roots])
-    reason, cut_wide = "too small", None
+    reason, cut_wide, best, best_stub = "too small", None, None, None
     for k in np.argsort(near, kind="stable"):
+        if best is not None and near[k] >= best.near_m:
+            break  # (no candidate of this object or the ones after it is nearer)
         if near[k] > cfg.max_hand_depth_m:
             reason = "too far" if reason == "too small" else reason
             break
@@ -88,7 +90,7 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
         window = _box(stats[members], labels.shape, 2)
         own = np.zeros(n + 1, dtype=bool)
         own[members] = True
-        parts, surface = _without_surfaces(own[labels[window]], depth[window], window, camera, cfg, ops)
+        parts, surface = _without_surfaces(own[labels[window]], depth[window], window, camera, cfg, ops, stats[members])
         if surface and reason == "too small":
             reason = TOO_WIDE  # (unless what is left of it holds a hand)
         for obj, near_m in parts:
@@ -97,34 +99,50 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
                 if found != "too small":
                     reason = found  # (a small near object does not hide why a large one is no hand)
                 continue
-            crop, near_m, far_m, base_m, tip = found
+            crop, near_m, far_m, base_m, tip, stub = found
             pieces, whole = np.zeros(labels.shape, dtype=bool), np.zeros(labels.shape, dtype=bool)
             pieces[window], whole[window] = crop, obj
             region = HandRegion(pieces, near_m, far_m, far, labels, stats, own, whole, tip)
             if base_m <= cfg.max_base_m:
-                return region
+                # the nearest candidate, not the one of the nearest object: an object's near
+                # surface (the other arm reaching out of the image, joined to the body) may lie
+                # far from the candidate it holds (the head on the body's shoulders); and a
+                # stub on the border (an arm's end, or a hand partly outside the image) only
+                # where no whole hand is in view
+                if stub:
+                    best_stub = best_stub if best_stub is not None and best_stub.near_m <= region.near_m else region
+                elif best is None or region.near_m < best.near_m:
+                    best = region
+                continue
             # cut wide (by the image border, or where it goes on): more likely the body or the
             # scene beyond the hand, chosen only if no other object is a hand
             cut_wide = cut_wide or region
+    if best is not None or best_stub is not None:
+        return best if best is not None else best_stub
     if cut_wide is not None:
         return cut_wide
     return reason
 
 
-def _without_surfaces(obj, depth, window, camera: CameraIntrinsics, cfg, ops: Morphology):
+def _without_surfaces(obj, depth, window, camera: CameraIntrinsics, cfg, ops: Morphology, stats):
     """``([(object (h, w) bool, nearest depth m), ...], surface found)``: ``obj`` itself, or,
     where it holds a large flat surface (:func:`~handik.preprocess.surfaces.find_surface`; only
     objects of at least ``min_surface_area_m2`` are looked at), its pieces without the surface,
-    nearest first. ``obj`` and ``depth`` are a crop at ``window`` (slices)."""
+    nearest first. ``obj`` and ``depth`` are a crop at ``window`` (slices), ``stats`` the
+    :func:`~handik.preprocess.regions.regions` rows of its pieces."""
+    if _box_extent_m(stats, camera) < _SURFACE_M:
+        # (too small to hold a surface, whatever the sample below: a hand alone; found from the
+        # pieces' boxes, which spares a pass over the object's pixels in most frames)
+        return [(obj, float(stats[:, NEAR].min()))], False
     rows, cols = np.nonzero(obj)
     z = depth[rows, cols]
     if float(np.sum(z**2)) / (camera.fx * camera.fy) < cfg.min_surface_area_m2:
         return [(obj, float(z.min()))], False
-    pick = _grid_pick(rows, cols, 1000)
+    pick, stride = _grid_pick(rows, cols, 1000, stride=True)
     sample = _points(rows[pick], cols[pick], depth, window, camera)
     if np.linalg.norm(sample.max(axis=0) - sample.min(axis=0)) < _SURFACE_M:
         return [(obj, float(z.min()))], False  # (too small to hold a surface; a hand alone)
-    surface = find_surface(sample, cfg.surface_m)
+    surface = find_surface(sample, cfg.surface_m, cells=np.stack([rows[pick], cols[pick]], axis=1) // stride)
     if surface is None:
         return [(obj, float(z.min()))], False
     normal, offset = surface
@@ -150,7 +168,9 @@ def _candidate(obj, depth, window, shape, near_m, camera: CameraIntrinsics, cfg,
     or holds a disc wider than a hand: then the arm enters there, or the hand touches the body,
     and the candidate is the part of the object that sticks out farthest (:func:`protrusion`).
     ``base_m`` is how wide (m) the candidate's base is (where it meets the border or the wide
-    part; 0 where it meets neither), ``tip`` (3,) the point farthest out (None for a near part)."""
+    part; 0 where it meets neither), ``tip`` (3,) the point farthest out (None for a near part),
+    ``stub`` whether it sticks out less than a hand's length (``min_hand_length_m``) from
+    there: the end of an arm the border cuts, or a hand partly outside the image."""
     far_m = near_m + cfg.hand_depth_m
     crop = obj & (depth <= far_m)
     edge = _image_border(crop.shape, window, shape)
@@ -158,29 +178,32 @@ def _candidate(obj, depth, window, shape, near_m, camera: CameraIntrinsics, cfg,
         found = protrusion(obj, depth, edge, window, camera, cfg, ops)
         if isinstance(found, str):
             return found
-        crop, base_m, tip = found
+        crop, base_m, tip, sticks_out = found
+        stub = sticks_out < cfg.min_hand_length_m
         if _inscribed_radius_m(crop, depth, camera, ops) > cfg.max_hand_radius_m:
             return TOO_WIDE  # (a head on the shoulders)
         far_m = float(depth[crop].max()) + cfg.jump_m  # (the rims of its pieces too)
     else:
-        base_m, tip = 0.0, None
+        base_m, tip, stub = 0.0, None, False
     z = depth[crop]
     area = float(np.sum(z**2) / (camera.fx * camera.fy))
     if area < cfg.min_blob_area_m2:
         return "too small"
-    return crop, float(z.min()), far_m, base_m, tip
+    return crop, float(z.min()), far_m, base_m, tip, stub
 
 
 def protrusion(obj, depth, edge, window, camera: CameraIntrinsics, cfg, ops: Morphology):
     """The part of ``obj`` (h, w) bool that sticks out farthest from the image border ``edge``
     (h, w) bool and from the object's parts wider than a hand (discs of more than
-    ``max_hand_radius_m``): ``(crop (h, w) bool, base_m, tip (3,))``, or why there is none.
+    ``max_hand_radius_m``): ``(crop (h, w) bool, base_m, tip (3,),
+    sticks_out)``, or why there is none.
 
     How far a pixel sticks out is its distance (3D) beyond the nearest border pixel or wide
     disc; the tip sticks out farthest, and the candidate is the pixels within ``hand_length_m +
     forearm_keep_m`` of it that stick out no more than that less. Nothing sticks out
     ``min_protrusion_m``: a wall, a table or a body. ``base_m``: the extent (m) of the
-    candidate's pixels within 2 cm of the border or a wide disc."""
+    candidate's pixels within 2 cm of the border or a wide disc; ``sticks_out`` (m) how far the
+    tip does (0 where the candidate is cut at both ends)."""
     rows, cols = np.nonzero(obj)
     points = _points(rows, cols, depth, window, camera)
     radius = _radius_map(obj, depth, camera, ops)[rows, cols]
@@ -224,15 +247,29 @@ def protrusion(obj, depth, edge, window, camera: CameraIntrinsics, cfg, ops: Mor
         near_tip = np.sum((points - tip) ** 2, axis=1) <= length**2
         crop = np.zeros_like(obj)
         crop[rows[near_tip], cols[near_tip]] = True
-    return crop, base_m, tip
+        sticks_out = 0.0
+    return crop, base_m, tip, sticks_out
 
 
-def _grid_pick(rows: np.ndarray, cols: np.ndarray, at_most: int) -> np.ndarray:
-    """Indices of at most about ``at_most`` of the pixels ``rows, cols``, spread on a grid."""
+def _box_extent_m(stats: np.ndarray, camera: CameraIntrinsics) -> float:
+    """An upper bound (m) of the 3D extent of the pixels of :func:`regions` rows ``stats``: the
+    diagonal of the box that holds every point back-projected from their pixel boxes and depth
+    ranges."""
+    z = np.array([stats[:, NEAR].min(), stats[:, FAR].max()])
+    x = (np.array([stats[:, U0].min(), stats[:, U1].max()]) - camera.cx) / camera.fx
+    y = (np.array([stats[:, V0].min(), stats[:, V1].max()]) - camera.cy) / camera.fy
+    xs, ys = np.outer(x, z), np.outer(y, z)  # (the extremes lie at the corners: x z is bilinear)
+    return float(np.linalg.norm([np.ptp(xs), np.ptp(ys), z[1] - z[0]]))
+
+
+def _grid_pick(rows: np.ndarray, cols: np.ndarray, at_most: int, stride: bool = False):
+    """Indices of at most about ``at_most`` of the pixels ``rows, cols``, spread on a grid of
+    every s-th pixel of every s-th row (and s, with ``stride``)."""
     if len(rows) <= at_most:
-        return np.arange(len(rows))
-    stride = int(np.ceil(np.sqrt(len(rows) / at_most)))
-    return np.flatnonzero((rows % stride == 0) & (cols % stride == 0))
+        return (np.arange(len(rows)), 1) if stride else np.arange(len(rows))
+    s = int(np.ceil(np.sqrt(len(rows) / at_most)))
+    pick = np.flatnonzero((rows % s == 0) & (cols % s == 0))
+    return (pick, s) if stride else pick
 
 
 def _radius_map(mask: np.ndarray, depth: np.ndarray, camera: CameraIntrinsics, ops: Morphology) -> np.ndarray:

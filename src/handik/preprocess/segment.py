@@ -170,7 +170,7 @@ def segment_hand(
     """
     cfg = config or SegmentConfig()
     depth = np.asarray(depth_m, dtype=np.float64)
-    if not np.isfinite(depth).all():  # (checking first spares a copy of every clean frame)
+    if not np.isfinite(depth.sum()):  # (a sum is finite only if every depth is: a copy spared)
         depth = np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0)
     if depth.shape != (camera.height, camera.width):
         raise ValueError(f"depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})")

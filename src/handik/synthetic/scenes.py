@@ -199,11 +199,14 @@ def arm(theta: np.ndarray, length_m: float = 0.5, radius_m: float = 0.026, to=No
     return capsule_objects(*items, label=ARM)
 
 
-def torso(centre_x: float, top_y: float, z: float, radius_m: float = 0.17, head: bool = True) -> SceneObjects:
-    """A torso (a vertical capsule from ``top_y`` down out of the image) at depth ``z``, with a head."""
+def torso(
+    centre_x: float, top_y: float, z: float, radius_m: float = 0.17, head: bool = True, head_radius_m: float = 0.085
+) -> SceneObjects:
+    """A torso (a vertical capsule from ``top_y`` down out of the image) at depth ``z``, with a
+    head (a narrower ``head_radius_m``: a face whose sides the sensor lost, as real ones do)."""
     items = [((centre_x, top_y + radius_m, z), (centre_x, top_y + 1.2, z), radius_m)]
     if head:
-        items.append(((centre_x, top_y - 0.13, z - 0.02), (centre_x, top_y - 0.05, z - 0.02), 0.085))
+        items.append(((centre_x, top_y - 0.13, z - 0.02), (centre_x, top_y - 0.05, z - 0.02), head_radius_m))
     return capsule_objects(*items)
 
 
@@ -241,6 +244,8 @@ SCENE_DESCRIPTIONS = {
     "scene-mug": "a mug held, seen from the pinky side, the body behind",
     "scene-partial": "the hand partly outside the image (its upper right corner)",
     "scene-curled": "curled hands seen from the side and from above, the arm behind",
+    "scene-other-arm": "a hand raised in front of the head and torso, the other arm reaching towards the camera "
+    "out of the image (nearer than the hand, and joined to the body)",
     "scene-jumps": "every 20th frame of the benchmark (large jumps between frames), the body behind",
     "scene-close": "the hand close to a short-range camera (28 cm), arm from below",
     "no-hand-wall": "a flat wall moving from 30 to 50 cm",
@@ -341,6 +346,14 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
     add("scene-mug", d1280, _grasp_motion(model, "ulnar", 3), with_mug)
     add("scene-partial", sr305, _placed(motion("fast"), offset=(0.17, -0.14, 0.0)), arm_only(0.5))
     add("scene-curled", sr640, _placed(motion("occlusion"), offset=(0.0, 0.02, 0.05)), arm_only(0.5), flying=0.3)
+
+    def other_arm(i, t):
+        # the other arm from the right shoulder to the lower right, out of the image, its near
+        # end 10-20 cm nearer the camera than the hand (the body's nearest surface)
+        reach = capsule_objects(((0.17, 0.1, 0.8), (0.3, 0.3, 0.26 + 0.004 * (i % 25)), 0.04), label=OTHER)
+        return arm(t, 0.3, to=(-0.17, 0.1, 0.82)).plus(torso(0.0, -0.02, 0.84, head_radius_m=0.06)).plus(reach)
+
+    add("scene-other-arm", sr640, _placed(motion("spread"), offset=(-0.1, -0.04, 0.0)), other_arm)
     add("scene-jumps", sr305, motion("benchmark")[::20], body((0.1, 0.15, 0.8), (0.0, 0.0, 0.82)))
     add("scene-close", d405, _placed(motion("thumb-touch"), scale_z=0.62), arm_only(0.5))
     # scenes without a hand: nothing there must be reported as one
