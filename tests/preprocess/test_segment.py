@@ -194,3 +194,17 @@ def test_a_wide_image_segmented_at_the_working_width_finds_the_same_hand(model):
         assert np.all(small.mask[v, u]) and np.all(v % 2 == 0) and np.all(u % 2 == 0)
         np.testing.assert_allclose(small.points, camera.backproject_pixels(u, v, depth[v, u]), atol=1e-12)
         assert small.depth_m is not None and small.depth_m.shape == depth.shape
+
+
+def test_a_palm_seen_edge_on_is_not_cut_off_as_the_forearm(model, camera):
+    """Benchmark frame 518, rendered without noise: the palm edge on, nearer the camera than the
+    model's forearm stub, which is wider in the image. The widest place is the stub; the hand,
+    the larger piece and the nearer, is kept (it was cut off as the forearm: 0 % of it kept)."""
+    from handik.synthetic.scenarios import scenario
+
+    theta = scenario("benchmark", model).theta[518]
+    frame = render_hand(model, theta, camera)
+    hand = (frame.segment >= 0) & (frame.segment != model.segment_names.index("forearm"))
+    result = segment_hand(frame.depth_m, camera, SegmentConfig(n_points=256))
+    assert (result.mask & hand).sum() > 0.9 * hand.sum()
+    assert result.forearm_pixels > 0

@@ -369,14 +369,35 @@ def _remove_forearm(
     arm = int(np.argmax(score)) + 1
     if score[arm - 1] < cfg.min_forearm_radius_m:  # only fingers stick out: no forearm seen
         return blob, (int(cv), int(cu)), 0
-    direction = points[labels[rows, cols] == arm].mean(axis=0) - centre
-    direction /= np.linalg.norm(direction)
-    keep = np.zeros_like(blob)
-    keep[rows, cols] = (points - centre) @ direction <= palm_radius + cfg.forearm_keep_m
-    # what is cut off must not come back as a separate island: keep the palm's component
-    labels, _ = ops.label(keep)
-    keep = labels == labels[cv, cu]
+    on_arm = labels[rows, cols] == arm
+    keep = _palm_side(blob, rows, cols, points, (cv, cu), centre, palm_radius, points[on_arm].mean(axis=0), cfg, ops)
+    kept = keep[rows, cols]
+    if 2 * int(kept.sum()) < len(rows) and points[on_arm, 2].mean() < points[kept, 2].mean() - _NEARER_M:
+        # more cut off than kept, and what is cut off is nearer the camera: the widest place
+        # was the forearm (a palm seen edge on is narrower), and the "forearm" the hand (a hand
+        # is held towards the camera, the arm goes back); the palm is the widest place of that
+        # piece, and the forearm lies towards the place first taken for the palm
+        widest = np.flatnonzero(on_arm)[np.argmax(full[rows[on_arm], cols[on_arm]])]
+        cv, cu, towards = rows[widest], cols[widest], centre
+        centre, palm_radius = points[widest], full[cv, cu]
+        keep = _palm_side(blob, rows, cols, points, (cv, cu), centre, palm_radius, towards, cfg, ops)
     return keep, (int(cv), int(cu)), int(blob.sum() - keep.sum())
+
+
+_NEARER_M = 0.01  # see _remove_forearm: how much nearer the piece cut off must be to be the hand
+
+
+def _palm_side(blob, rows, cols, points, palm_px, palm, palm_radius, towards_arm, cfg, ops: Morphology):
+    """The pixels of ``blob`` (crop bool) on the palm's side of a cut ``forearm_keep_m`` past
+    the palm's edge (``palm`` (3,) its centre at crop pixel ``palm_px``, ``palm_radius`` m) on
+    the way to the point ``towards_arm`` (3,), connected to the palm (what is cut off must not
+    come back as a separate island). ``rows, cols, points``: the blob's pixels and points."""
+    direction = towards_arm - palm
+    direction /= max(float(np.linalg.norm(direction)), 1e-12)
+    keep = np.zeros_like(blob)
+    keep[rows, cols] = (points - palm) @ direction <= palm_radius + cfg.forearm_keep_m
+    labels, _ = ops.label(keep)
+    return labels == labels[palm_px]
 
 
 def _hand_end(blob, rows, cols, points, metric, corner, exits, inner, cfg, ops: Morphology, tip_m=None):
