@@ -18,6 +18,7 @@ import numpy as np
 from handik.hand.layout import N_JOINTS, N_PARAMS, N_POSE
 from handik.hand.model import HandModel
 from handik.solve import lm
+from handik.solve.silhouette import NO_MAP, SilhouetteMap, model_samples
 from handik.solve.subspace import Subspace
 
 
@@ -62,6 +63,11 @@ class IKConfig:
         In a subspace, weight of the penalty ``0.5 w (theta - clip(theta))^2`` that keeps the
         angles in their limits (m^2 per rad^2: 0.1 makes a 1 degree violation cost as much as
         a mean point error of about 5 mm).
+    silhouette_weight : float
+        Weight of the silhouette term (:mod:`handik.solve.silhouette`) where a solve is given
+        the hand mask: the model's samples outside it, each pulled to the nearest mask pixel,
+        weigh ``silhouette_weight / n`` each against the data term's total of one (0: the
+        paper's energy, data to model only).
     """
 
     max_rounds: int = 100
@@ -80,6 +86,7 @@ class IKConfig:
     min_normal_cos: float = 0.0
     max_step_rad: float = 0.05
     limit_weight: float = 0.1
+    silhouette_weight: float = 0.0
 
     def settings(self, with_normals: bool) -> lm.Settings:
         """The loop's settings (a fit without target normals has no normal test)."""
@@ -89,6 +96,7 @@ class IKConfig:
             float(self.step_tolerance), float(self.energy_tolerance), float(self.min_energy),
             np.inf if self.max_distance_m is None else float(self.max_distance_m), float(self.plane_weight),
             float(self.max_step_rad), float(self.limit_weight), float(self.min_normal_cos) if with_normals else -2.0,
+            float(self.silhouette_weight),
         )  # fmt: skip
 
 
@@ -162,6 +170,7 @@ class IKSolver:
         # posture DoFs not on a digit's base joint (the joint attached to the palm)
         base = {int(d) for j in range(N_JOINTS) if model.parents[j] == 0 for d in model.joint_dofs[j] if d >= 0}
         self._distal_mask = np.array([d >= N_POSE and d not in base for d in range(N_PARAMS)])
+        self._samples = model_samples(model)
 
     def solve(
         self,
@@ -169,6 +178,7 @@ class IKSolver:
         theta0: np.ndarray,
         target_normals: np.ndarray | None = None,
         subspace: Subspace | None = None,
+        silhouette: SilhouetteMap | None = None,
     ) -> IKResult:
         """Fit the hand to ``targets``.
 
@@ -186,6 +196,9 @@ class IKSolver:
             Optimise ``theta = M alpha + mu`` (default: the full space). ``theta0`` is first
             moved to the nearest point of the subspace, which is also how an estimate made in
             one basis is carried into another.
+        silhouette : SilhouetteMap, optional
+            The sensor's hand mask: with ``config.silhouette_weight > 0`` the model is also
+            pulled inside it (:mod:`handik.solve.silhouette`).
         """
         targets = np.ascontiguousarray(targets, dtype=np.float64)
         if targets.ndim != 2 or targets.shape[1] != 3:
@@ -205,11 +218,14 @@ class IKSolver:
         if len(targets) == 0:
             return IKResult(theta, False, 0, 0.0, "no_points")
         out = np.empty(N_PARAMS)
+        pulled = silhouette is not None and self.config.silhouette_weight > 0
+        sample_joints, sample_local = self._samples if pulled else _NO_SAMPLES
         iterations, energy, reason, rounds, distance = self.loop.solve(
             self.model.arrays, self._settings[target_normals is not None], targets,
             targets if target_normals is None else target_normals, theta,
             _IDENTITY if subspace is None else subspace.basis, subspace is not None, self._distal_mask,
-            self._threads(), out, _NO_TIMINGS if self.profile is None else self.profile,
+            self._threads(), out, _NO_TIMINGS if self.profile is None else self.profile, sample_joints, sample_local,
+            silhouette.arrays() if pulled else NO_MAP,
         )  # fmt: skip
         return IKResult(
             theta=out,
@@ -239,6 +255,7 @@ class IKSolver:
 _IDENTITY = np.eye(N_PARAMS)
 _IDENTITY.setflags(write=False)  # read-only like every Subspace basis: one compiled signature
 _NO_TIMINGS = np.zeros(0)
+_NO_SAMPLES = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
 
 
 def solve_ik(model: HandModel, targets: np.ndarray, theta0: np.ndarray, config: IKConfig | None = None) -> IKResult:

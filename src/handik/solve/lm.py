@@ -36,6 +36,7 @@ from handik.geometry.rotations import compose_rotvec_into
 from handik.hand.jacobian import N_MOMENTS
 from handik.hand.kinematics import world_capsules_into
 from handik.hand.layout import N_POSE
+from handik.solve.silhouette import silhouette_targets
 from handik.solve.stages import closest_points, energy, joint_frames, normal_equations
 
 # the profiling clock leaves the GIL-free code for a moment, which numba warns about once
@@ -71,6 +72,7 @@ class Settings(NamedTuple):
     max_step_rad: float
     limit_weight: float
     min_normal_cos: float  # -2: no normal test
+    silhouette_weight: float  # 0: no silhouette term
 
 
 @numba.njit(cache=True)
@@ -215,9 +217,14 @@ def subspace_step(theta, H, g, energy, lam, damping, mode, M, lower, upper, limi
 
 
 def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subspace, distal_mask, n_threads,
-               theta_out, timings):  # fmt: skip
+               theta_out, timings, sample_joints, sample_local, silhouette):  # fmt: skip
     """Fit the hand to ``targets`` (k, 3) from ``theta0`` (26,), already clipped (full space) or
     projected onto the subspace of ``basis`` (26, m) (``use_subspace``).
+
+    With ``settings.silhouette_weight > 0``, the model points ``sample_joints`` (n,),
+    ``sample_local`` (n, 3) that project outside the hand mask ``silhouette`` (the arrays of
+    :meth:`handik.solve.silhouette.SilhouetteMap.arrays`) are pulled towards it in each round
+    (:func:`handik.solve.silhouette.silhouette_targets`); n = 0: no silhouette term.
 
     ``model`` is the :class:`handik.hand.model.KinematicArrays` of the hand; ``target_normals``
     (k, 3) is read only when ``settings.min_normal_cos > -1``; ``distal_mask`` (26,) marks the
@@ -241,10 +248,18 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     surface = np.empty((k, 3))
     dist = np.empty(k)
     normals = np.empty((k, 3))
-    joints = np.empty(k, dtype=np.int64)
-    local = np.empty((k, 3))
-    local_normals = np.empty((k, 3))
-    weights = np.empty(k)
+    # the attached points: the k data correspondences, then the n silhouette samples
+    n_samples = sample_joints.shape[0] if s.silhouette_weight > 0.0 else 0
+    joints = np.empty(k + n_samples, dtype=np.int64)
+    local = np.empty((k + n_samples, 3))
+    local_normals = np.zeros((k + n_samples, 3))  # (the silhouette's stay zero: point to point)
+    weights = np.empty(k + n_samples)
+    all_targets = np.empty((k + n_samples, 3))
+    all_targets[:k] = targets
+    for i in range(n_samples):
+        joints[k + i] = sample_joints[i]
+        local[k + i] = sample_local[i]
+    sil_inside, sil_v, sil_u, sil_grid = silhouette
     H = np.empty((n_params, n_params))
     g = np.empty(n_params)
     moments = np.empty((n_joints, N_MOMENTS))
@@ -272,8 +287,11 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
                    local_normals, weights) == 0.0:  # fmt: skip
             reason = NO_POINTS
             break
+        if n_samples > 0:
+            silhouette_targets(frames, sample_joints, sample_local, sil_inside, sil_v, sil_u, sil_grid,
+                               s.silhouette_weight, all_targets[k:], weights[k:])  # fmt: skip
         start_energy = limit_energy(theta, model.lower, model.upper, s.limit_weight) + energy(
-            frames, joints, local, targets, weights, local_normals, s.plane_weight
+            frames, joints, local, all_targets, weights, local_normals, s.plane_weight
         )
         if profile:
             t1 = _clock()
@@ -288,8 +306,8 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
                 t0 = _clock()
             joint_frames(theta, model.parents, model.offsets, model.rest_rotations, model.joint_dofs,
                          model.dof_axes, frames, axes_w, origins)  # fmt: skip
-            energy_now = normal_equations(frames, axes_w, origins, model.chain_dofs, joints, local, targets, weights,
-                                          local_normals, s.plane_weight, moments, H, g)  # fmt: skip
+            energy_now = normal_equations(frames, axes_w, origins, model.chain_dofs, joints, local, all_targets,
+                                          weights, local_normals, s.plane_weight, moments, H, g)  # fmt: skip
             if profile:
                 t1 = _clock()
                 timings[1] += t1 - t0
@@ -305,7 +323,7 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
             joint_frames(candidate, model.parents, model.offsets, model.rest_rotations, model.joint_dofs,
                          model.dof_axes, frames, axes_w, origins)  # fmt: skip
             new_energy = limit_energy(candidate, model.lower, model.upper, s.limit_weight) + energy(
-                frames, joints, local, targets, weights, local_normals, s.plane_weight
+                frames, joints, local, all_targets, weights, local_normals, s.plane_weight
             )
             if profile:
                 timings[3] += _clock() - t0

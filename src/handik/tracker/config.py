@@ -90,6 +90,10 @@ class TrackerConfig:
         with the calibrated model, from where they started, and tracking goes on from there.
     calibration : ScaleConfig
         Search range and refit of the calibration.
+    silhouette_weight : float
+        Weight of the silhouette term in the frame-to-frame fits and refinements (model
+        points the camera would see outside the segmented hand pulled back in;
+        :mod:`handik.solve.silhouette`; against the data term's one). 0: the paper's energy.
     segment : SegmentConfig
         Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
     """
@@ -125,6 +129,7 @@ class TrackerConfig:
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
+    silhouette_weight: float = 0.0
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
@@ -137,7 +142,7 @@ class TrackerConfig:
             raise ValueError(f"n_correctives must be in 1..{N_POSTURE - self.n_components}, got {self.n_correctives}")
         if self.hand_scale is not None and not (np.isfinite(self.hand_scale) and self.hand_scale > 0):
             raise ValueError(f"hand_scale must be a positive number, got {self.hand_scale}")
-        for name in ("damping", "subspace_damping"):
+        for name in ("damping", "subspace_damping", "silhouette_weight"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
         if self.search_every < 0:
@@ -150,6 +155,7 @@ class TrackerConfig:
         return IKConfig(
             max_rounds=rigid_rounds + rounds, iterations_per_round=self.iterations_per_round, damping=damping,
             rigid_rounds=rigid_rounds, base_rounds=0, step_tolerance=1e-6, energy_tolerance=1e-6, max_distance_m=0.05,
+            silhouette_weight=self.silhouette_weight,
         )  # fmt: skip
 
     def ik_config(self) -> IKConfig:

@@ -45,6 +45,7 @@ from handik.sensor.frames import Frame
 from handik.solve.calibrate import ScaleCalibration, calibrate_scale
 from handik.solve.ik import IKSolver
 from handik.solve.initialise import initialise
+from handik.solve.silhouette import SilhouetteMap
 from handik.solve.subspace import Subspace
 from handik.synergy.adaptive import AdaptiveSynergy
 from handik.synergy.pca import SynergyModel
@@ -107,6 +108,7 @@ class Tracker:
         self.theta = None if initial_theta is None else np.asarray(initial_theta, dtype=np.float64).copy()
         self.last_good_theta = None if self.theta is None else self.theta.copy()  # of the last frame not lost
         self.frames_without_hand = 0  # consecutive, up to now
+        self._silhouette: SilhouetteMap | None = None  # the frame being tracked's hand mask (silhouette term)
         self.frames_since_search = 0  # frames tracked since the search last ran
         self.monitor = None if cfg.monitor is None else FitMonitor(camera, cfg.monitor)
         self.calibration: ScaleCalibration | None = None
@@ -270,6 +272,10 @@ class Tracker:
             self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, self.config.search,
             self.screener, score,
         )  # fmt: skip
+        if self._silhouette is not None:  # (the search's fits are of the data term alone)
+            polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette)
+            polished.iterations += found.fit.iterations
+            found = replace(found, fit=polished)
         if self.config.method == "full":
             return [found.fit]
         fit = self.solver.solve(points, found.fit.theta, normals, subspace=self.subspace())
@@ -283,6 +289,7 @@ class Tracker:
         if not cfg.use_normals:
             normals = None
         view = self._view(seg)
+        self._silhouette = self._silhouette_of(seg)
         t0 = time.perf_counter()
         status, reason, searched = Status.OK, "", True
         if self.theta is None:
@@ -294,7 +301,8 @@ class Tracker:
             status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
         else:
             searched = False
-            fits = [self.solver.solve(points, self.theta, normals, subspace=self.subspace())]
+            sil = self._silhouette
+            fits = [self.solver.solve(points, self.theta, normals, subspace=self.subspace(), silhouette=sil)]
             why = self._lost(fits[0], points) if cfg.reinitialise and view is None else ""
             if (
                 why
@@ -368,7 +376,8 @@ class Tracker:
         monitor while far worse; the fit from the previous frame is refined once more): the
         subspace may not express the posture while the hand is not lost. ``(the hypothesis the
         monitor scores best, the reason where it is not best)``."""
-        full = [self._hypothesis(self.refiner.solve(points, self.theta, normals), points, normals, None, True)]
+        refit = self.refiner.solve(points, self.theta, normals, silhouette=self._silhouette)
+        full = [self._hypothesis(refit, points, normals, None, True)]
         if best.refined is not None:
             full.insert(0, best.refined_hypothesis())
         alternative = self._best([self._judged(h, view) for h in full])
@@ -408,6 +417,28 @@ class Tracker:
             return hypotheses[0]
         return min(hypotheses, key=lambda h: h.check.score)
 
+    def _silhouette_of(self, seg: Segmentation | None) -> SilhouetteMap | None:
+        """Where the camera saw something as near as the hand in ``seg``, for the silhouette
+        term (None where it is off, or there is no image), on the fit monitor's grid of every
+        ``width / 160``-th pixel: every measured pixel around the hand no farther than its
+        farthest target point (and 3 cm), not only the segmented hand's. The mask leaves out
+        fingertips the segmentation cut (with the forearm, or across a depth gap) and whatever
+        hides the hand; only where the camera saw through the model is it surely wrong."""
+        if self.config.silhouette_weight <= 0 or seg is None or not seg.found or seg.depth_m is None:
+            return None
+        step = max(self.camera.width // 160, 1)
+        margin = 15 * step
+        rows, cols = np.nonzero(seg.mask)
+        H, W = seg.mask.shape
+        window = np.s_[
+            max(rows.min() - margin, 0) : rows.max() + margin + 1, max(cols.min() - margin, 0) : cols.max() + margin + 1
+        ]
+        depth = seg.depth_m[window]
+        near = np.zeros((H, W), dtype=bool)
+        near[window] = (depth > 0) & (depth <= float(seg.points[:, 2].max()) + _SILHOUETTE_DEPTH_M)
+        c = self.camera
+        return SilhouetteMap.from_mask(near, (c.fx, c.fy, c.cx, c.cy), step, margin_px=0, grow_px=step)
+
     def _view(self, seg: Segmentation | None):
         """``(depth_m, hand mask)`` the monitor judges a fit by, or None (no monitor, no image)."""
         if self.monitor is None or seg is None or seg.depth_m is None:
@@ -421,7 +452,7 @@ class Tracker:
         theta, iterations, refined, error_m = fit.theta, fit.iterations, None, fit.mean_distance_m
         refined_error_m = error_m
         if self.config.method in ("pca-refine", "adaptive"):
-            refinement = self.refiner.solve(points, theta, normals)
+            refinement = self.refiner.solve(points, theta, normals, silhouette=self._silhouette)
             refined, refined_error_m = refinement.theta, refinement.mean_distance_m
             iterations += refinement.iterations
             if self.config.method == "pca-refine" or full:
@@ -486,6 +517,9 @@ class _Hypothesis:
         """This fit with its refinement reported (not yet judged: ``check`` None)."""
         return _Hypothesis(self.refined, self.refined, self.refined_error_m, self.refined_error_m, self.iterations,
                            None, 0.0)  # fmt: skip
+
+
+_SILHOUETTE_DEPTH_M = 0.03  # the silhouette term's mask: as far as the hand's farthest point and this
 
 
 def _no_directions(synergy: SynergyModel) -> SynergyModel:

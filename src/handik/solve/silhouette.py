@@ -1,0 +1,143 @@
+"""The silhouette term: model points that the camera would see outside the hand pulled back in.
+
+The paper's energy matches data to model only (each target point to its closest model point), so
+nothing keeps a finger from lying where the camera saw empty space: a hidden or too-long finger
+costs nothing. The silhouette term of the strongest model-based trackers (Tagliasacchi et al.
+2015; Tkach et al. 2016) adds the other direction: points sampled on the model (on each capsule's
+axis, and each fingertip's far end) are projected into the image, and each that falls outside
+the sensor's hand mask is pulled towards the nearest mask pixel.
+
+Here the pull is a 3D correspondence like the data term's: the model point's target is the
+nearest mask pixel back-projected at the model point's own depth, so the term enters the same
+normal equations (point to point, no plane term), with weight ``weight / n`` for each of the
+``n`` samples outside (the data term's weights sum to one). The nearest mask pixel comes from a
+distance transform of the mask on a grid of every ``step``-th pixel around the hand
+(:class:`SilhouetteMap`, built once per frame); projections beyond the map are clamped to its
+edge.
+
+Units: metres, pixels; the camera frame of :mod:`handik.hand.kinematics`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.ndimage as ndi
+from numba.extending import overload
+
+from handik.hand.model import HandModel
+
+UNPULLED_SEGMENTS = ("forearm",)  # the segmentation keeps only a few cm of the forearm
+TIP_SUFFIX = "_dp"  # a digit's last segment: its far end is a sample too
+
+
+@dataclass(frozen=True)
+class SilhouetteMap:
+    """The sensor's hand mask for the silhouette term, on a grid of every ``step``-th pixel.
+
+    ``inside`` (h, w) bool: grid cell ``(a, b)`` (pixel ``(v0 + a step, u0 + b step)``) is hand;
+    ``nearest_v, nearest_u`` (h, w) float: the image pixel ``(v, u)`` of the nearest hand cell;
+    ``intrinsics`` ``(fx, fy, cx, cy)`` (pixels) of the image.
+    """
+
+    inside: np.ndarray
+    nearest_v: np.ndarray
+    nearest_u: np.ndarray
+    v0: int
+    u0: int
+    step: int
+    intrinsics: tuple[float, float, float, float]
+
+    @classmethod
+    def from_mask(
+        cls, mask: np.ndarray, intrinsics, step: int = 1, margin_px: int = 60, grow_px: int = 2
+    ) -> SilhouetteMap | None:
+        """The map of a hand ``mask`` (H, W) bool: its cells on the grid of every ``step``-th
+        pixel within its bounding box widened by ``margin_px``, the mask grown by ``grow_px``
+        first (sensor noise and the rim the segmentation erodes). None for an empty mask."""
+        mask = np.asarray(mask, dtype=bool)
+        if not mask.any():
+            return None
+        step = max(int(step), 1)
+        if grow_px > 0:
+            mask = ndi.binary_dilation(mask, iterations=int(grow_px))
+        rows, cols = np.nonzero(mask)
+        H, W = mask.shape
+        v0, v1 = max(rows.min() - margin_px, 0), min(rows.max() + margin_px + 1, H)
+        u0, u1 = max(cols.min() - margin_px, 0), min(cols.max() + margin_px + 1, W)
+        v0, u0 = v0 - v0 % step, u0 - u0 % step  # (cells on the image's grid)
+        inside = np.ascontiguousarray(mask[v0:v1:step, u0:u1:step])
+        # the nearest hand cell of every cell (the indices of the nearest zero of ~inside)
+        _, (a, b) = ndi.distance_transform_edt(~inside, return_indices=True)
+        fx, fy, cx, cy = (float(x) for x in intrinsics)
+        return cls(inside, (v0 + a * step).astype(np.float64), (u0 + b * step).astype(np.float64), int(v0), int(u0),
+                   step, (fx, fy, cx, cy))  # fmt: skip
+
+    def arrays(self) -> tuple:
+        """``(inside, nearest_v, nearest_u, grid (v0, u0, step, fx, fy, cx, cy))`` as the loop takes them."""
+        return self.inside, self.nearest_v, self.nearest_u, np.array([self.v0, self.u0, self.step, *self.intrinsics])
+
+
+# a map with no cell: the loop's arguments where there is no silhouette term (one signature)
+NO_MAP = (np.zeros((1, 1), dtype=np.bool_), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(7))
+
+
+def model_samples(model: HandModel) -> tuple[np.ndarray, np.ndarray]:
+    """The model points the silhouette term projects: ``(joints (n,) int, local (n, 3))``, each
+    in its joint's frame (m). Three points on each capsule's axis (its ends and middle; not
+    the forearm stub's) and each fingertip's far end (the last segment's end moved out by its
+    radius along its axis)."""
+    joints, local = [], []
+    for s, name in enumerate(model.segment_names):
+        if name in UNPULLED_SEGMENTS:
+            continue
+        start, end = model.segment_starts[s], model.segment_ends[s]
+        for t in (0.0, 0.5, 1.0):
+            joints.append(model.segment_joints[s])
+            local.append(start + t * (end - start))
+        if name.endswith(TIP_SUFFIX):
+            axis = end - start
+            joints.append(model.segment_joints[s])
+            local.append(end + model.segment_radii[s] * axis / max(float(np.linalg.norm(axis)), 1e-12))
+    return np.array(joints, dtype=np.int64), np.array(local, dtype=np.float64).reshape(-1, 3)
+
+
+def silhouette_targets(frames, sample_joints, sample_local, inside, nearest_v, nearest_u, grid, weight, targets,
+                       weights):  # fmt: skip
+    """The term's correspondences at the joint ``frames`` (J, 4, 4) (camera from joint): for
+    sample ``i`` (``sample_joints`` (n,), ``sample_local`` (n, 3)) whose projection's grid cell
+    is not ``inside``, ``targets[i]`` (3,) is the nearest hand pixel back-projected at the
+    sample's depth and ``weights[i] = weight / n``; else ``weights[i] = 0`` (and the target the
+    sample itself). Returns the number of samples outside. Plain Python that numba compiles
+    (the compiled loop gets it compiled, see below)."""
+    n = sample_joints.shape[0]
+    v0, u0, step, fx, fy, cx, cy = grid[0], grid[1], grid[2], grid[3], grid[4], grid[5], grid[6]
+    h, w = inside.shape
+    outside = 0
+    for i in range(n):
+        F = frames[sample_joints[i]]
+        p = np.empty(3)
+        for a in range(3):
+            p[a] = F[a, 0] * sample_local[i, 0] + F[a, 1] * sample_local[i, 1] + F[a, 2] * sample_local[i, 2] + F[a, 3]
+        targets[i, 0], targets[i, 1], targets[i, 2] = p[0], p[1], p[2]
+        weights[i] = 0.0
+        if p[2] <= 1e-6 or step <= 0.0:
+            continue
+        u = fx * p[0] / p[2] + cx
+        v = fy * p[1] / p[2] + cy
+        a_cell = min(max(int(np.floor((v - v0) / step + 0.5)), 0), h - 1)
+        b_cell = min(max(int(np.floor((u - u0) / step + 0.5)), 0), w - 1)
+        if inside[a_cell, b_cell] and abs(v - (v0 + a_cell * step)) <= step and abs(u - (u0 + b_cell * step)) <= step:
+            continue  # (a projection beyond the map's edge is outside, wherever it is clamped)
+        targets[i, 0] = (nearest_u[a_cell, b_cell] - cx) / fx * p[2]
+        targets[i, 1] = (nearest_v[a_cell, b_cell] - cy) / fy * p[2]
+        weights[i] = weight / n
+        outside += 1
+    return outside
+
+
+@overload(silhouette_targets, jit_options={"cache": True})
+def _silhouette_targets_compiled(frames, sample_joints, sample_local, inside, nearest_v, nearest_u, grid, weight,
+                                 targets, weights):  # fmt: skip
+    return silhouette_targets
