@@ -1,8 +1,8 @@
 """The ``handik`` command: a thin layer over library functions.
 
 Each subcommand lives in its own module, imported only when it runs (or when ``--help`` lists
-it), so starting the CLI stays quick. Known errors (bad input files or values) become one line
-on stderr and exit status 2.
+it), so starting the CLI stays quick. Known errors (bad input files or values, outputs refused by
+:mod:`handik.outputs`) become one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import sys
 import click
 
 from handik import __version__
+from handik.stop import Stopped, stop_signals
 
 EXIT_BAD_INPUT = 2
 
@@ -54,20 +55,26 @@ def cli() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit status."""
-    try:
-        cli.main(args=argv, prog_name="handik", standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
-    except click.ClickException as exc:
-        exc.show()
-        return exc.exit_code
-    except click.exceptions.Abort:
-        click.echo("handik: aborted", err=True)
-        return 130
-    except (ValueError, OSError) as exc:
-        click.echo(f"handik: error: {exc}", err=True)
-        return EXIT_BAD_INPUT
+    """Entry point of the console script; returns the exit status.
+
+    SIGINT (Ctrl-C), SIGTERM and SIGHUP end every command alike (:mod:`handik.stop`): the
+    outputs are finished and the status is 128 + the signal's number (130, 143, 129)."""
+    with stop_signals():
+        try:
+            cli.main(args=argv, prog_name="handik", standalone_mode=False)
+        except click.exceptions.Exit as exc:
+            return exc.exit_code
+        except click.ClickException as exc:
+            exc.show()
+            return exc.exit_code
+        except click.exceptions.Abort as exc:  # click's form of a KeyboardInterrupt
+            stopped = exc.__cause__ if isinstance(exc.__cause__, Stopped) else None
+            named = f" ({stopped.name})" if stopped is not None and stopped.name != "SIGINT" else ""
+            click.echo(f"handik: aborted{named}", err=True)
+            return 130 if stopped is None else stopped.exit_status
+        except (ValueError, OSError) as exc:
+            click.echo(f"handik: error: {exc}", err=True)
+            return EXIT_BAD_INPUT
     return 0
 
 

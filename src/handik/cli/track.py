@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -86,16 +87,26 @@ def track(source, method, out, summary, components, correctives, points, init, g
     RealSense recording (.db3, or .bag from older librealsense), or realsense:// for a live
     camera (realsense://SERIAL for a given one; ?width=W&height=H&fps=F picks the mode).
     RealSense input needs pip install "handik[realsense]". A camera runs until Ctrl-C or
-    --max-frames; every finished frame is in --out either way.
+    --max-frames; every finished frame is in --out either way. SIGTERM and SIGHUP stop a run as
+    Ctrl-C does (every output up to the last finished frame, the summary; exit status 128 + the
+    signal's number for a recording). No output may be an input, inside an input folder, or
+    another output's path.
     """
     from handik.files import write_json_atomic
     from handik.hand.model import HandModel
+    from handik.outputs import claim, output_file
     from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
     from handik.run.track import track_source
     from handik.sensor.sources import open_source
+    from handik.stop import Stopped, raise_held
     from handik.tracker import TrackerConfig
     from handik.tracker.monitor import MonitorConfig
+
+    outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
+               output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd)]  # fmt: skip
+    # refused before anything is written; each output locked until the command ends
+    click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model]))
 
     started = time.perf_counter()
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
@@ -163,6 +174,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     if result.source_error is not None:  # after the summary: the finished frames are all kept
         raise OSError(result.source_error)
     if result.interrupted:
-        click.echo(f"interrupted after {info['frames']} frames", err=True)
-        if not frames.is_live:  # Ctrl-C is how a camera run ends; a recording's run was cut short
-            raise click.exceptions.Abort()  # exit status 130, as for any Ctrl-C
+        click.echo(f"interrupted after {info['frames']} frames ({result.stop_signal})", err=True)
+        if not frames.is_live:  # a stop signal is how a camera run ends; a recording's run was cut short
+            raise Stopped(getattr(signal, result.stop_signal))  # exit status 128 + its number (Ctrl-C: 130)
+    raise_held()  # a signal after the last frame: every output is whole, but say that it came

@@ -3,7 +3,9 @@
 The source is anything :func:`handik.sensor.sources.open_source` opens: a recording folder, a
 ``.npz`` depth stack, a RealSense ``.bag``/``.db3`` recording or a live ``realsense://`` camera.
 Every frame's row of the CSV is written (and flushed) as soon as it is done, so an interrupted
-run keeps every finished frame; Ctrl-C ends a run cleanly (that is how a live run stops).
+run keeps every finished frame; Ctrl-C ends a run cleanly (that is how a live run stops), and so
+do SIGTERM and SIGHUP under :func:`handik.stop.stop_signals`, which also hold a signal back until
+the frame being written is in every output.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from handik.io.results import FrameCSVWriter
 from handik.run.sinks import FrameSink, KeypointCSVSink, UDPSink
 from handik.sensor.frames import Frame, FrameSource
 from handik.sensor.sources import open_source
+from handik.stop import Stopped, deferred, finishing
 from handik.synergy.pca import SynergyModel
 from handik.tracker import FrameResult, Status, Tracker, TrackerConfig
 
@@ -44,7 +47,11 @@ class TrackingRun:
         Time spent in the tracker's stages (the sum of the results' ``timings_ms``; reading
         and writing excluded).
     interrupted : bool
-        The run was ended by Ctrl-C (KeyboardInterrupt).
+        The run was ended by Ctrl-C (KeyboardInterrupt), or by SIGTERM or SIGHUP under
+        :func:`handik.stop.stop_signals` (as ``handik track`` runs it).
+    stop_signal : str or None
+        Which of them ended it: ``"SIGINT"`` (also for a KeyboardInterrupt raised otherwise),
+        ``"SIGTERM"``, ``"SIGHUP"``.
     source_error : str or None
         Why the source stopped delivering frames before its end (a camera unplugged), if it did.
     tracker : Tracker
@@ -56,6 +63,7 @@ class TrackingRun:
     results: list[FrameResult] = field(default_factory=list)
     tracking_seconds: float = 0.0
     interrupted: bool = False
+    stop_signal: str | None = None
     source_error: str | None = None
     tracker: Tracker | None = field(default=None, repr=False)
 
@@ -84,6 +92,7 @@ class TrackingRun:
                 info["calibrated_scale"] = self.tracker.calibration.scale
         if self.interrupted:
             info["interrupted"] = True
+            info["stop_signal"] = self.stop_signal
         if self.source_error is not None:
             info["source_error"] = self.source_error
         if self.skipped:
@@ -174,22 +183,25 @@ def track_source(
             results = tracker.track(frames)
             try:
                 for result in results:
-                    frame = taken.popleft()  # one result per frame, in order
-                    run.tracking_seconds += sum(result.timings_ms.values()) / 1e3
-                    run.results.append(replace(result, points=None))
-                    # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
-                    shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)
-                    writer.write(frame.index, shown, result.status, result.reason, result.constraint_error_mm)
-                    if sinks:
-                        finite = np.all(np.isfinite(shown))
-                        kp = keypoints(tracker.model, shown) if finite else np.full((N_KEYPOINTS, 3), np.nan)
-                        for sink in sinks:
-                            sink.write(frame, result, kp)
+                    with deferred():  # a stop signal waits until every output has this frame
+                        frame = taken.popleft()  # one result per frame, in order
+                        run.tracking_seconds += sum(result.timings_ms.values()) / 1e3
+                        run.results.append(replace(result, points=None))
+                        # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
+                        shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)
+                        writer.write(frame.index, shown, result.status, result.reason, result.constraint_error_mm)
+                        if sinks:
+                            finite = np.all(np.isfinite(shown))
+                            kp = keypoints(tracker.model, shown) if finite else np.full((N_KEYPOINTS, 3), np.nan)
+                            for sink in sinks:
+                                sink.write(frame, result, kp)
                     if progress is not None:
                         progress(len(run.results), total)
-            except KeyboardInterrupt:  # Ctrl-C: every finished frame is already written
+            except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: every finished frame is already written
                 run.interrupted = True
+                run.stop_signal = exc.name if isinstance(exc, Stopped) else "SIGINT"
             finally:  # the generators' clean-up (the source's) now, not when they are collected
+                finishing()  # no frame is left to lose: a stop signal now waits for the outputs and the summary
                 results.close()
                 frames.close()
                 if hasattr(delivered, "close"):
