@@ -25,13 +25,17 @@ def run_evaluation(
     """Render the scenario (or read ``recording`` and its ground truth), track it with every
     method, write the report; returns the JSON dict."""
     from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment
-    from handik.evaluate.report import results_json, summary_table, write_report
+    from handik.evaluate.report import REPORT_FILES, results_json, summary_table, write_report
     from handik.hand.model import HandModel
+    from handik.outputs import claim, output_folder
     from handik.sensor.camera import CameraIntrinsics
     from handik.synthetic.render import SensorNoise
     from handik.synthetic.scenarios import scenario
     from handik.tracker import BACKENDS
 
+    # refused before anything is written (handik.outputs); created and locked for the command
+    outputs = [output_folder("--out", out, REPORT_FILES)]
+    click.get_current_context().with_resource(claim(outputs, inputs=[recording, ground_truth]))
     model = HandModel.default()
     say = (lambda *a, **k: None) if quiet else click.echo
     t0 = time.perf_counter()

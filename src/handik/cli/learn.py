@@ -24,9 +24,11 @@ def learn(recordings, out, correctives, buffer_size, initial) -> None:
     import numpy as np
 
     from handik.hand.layout import N_POSTURE, POSTURE_NAMES
+    from handik.outputs import claim, output_file
     from handik.run.learn import learn_from_recordings
     from handik.synergy.pca import SynergyModel
 
+    click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=recordings))
     start = np.zeros(N_POSTURE) if initial == "flat" else SynergyModel.default().mean_
     synergy = learn_from_recordings(recordings, start, correctives, buffer_size)
     synergy.save(out)

@@ -143,8 +143,10 @@ def info(file, format_, clip, units, flexion_sign, abduction_sign, column_map, v
 def build(file, format_, clip, units, flexion_sign, abduction_sign, column_map, variable, handedness, rest_frame,
           components, out) -> None:  # fmt: skip
     """Fit the PCA anchor model to FILE and save it as .npz."""
+    from handik.outputs import claim, output_file
     from handik.synergy.pca import SynergyModel, reconstruction_errors
 
+    click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=[file]))
     data = _load(file, format_, clip, units, flexion_sign, abduction_sign, column_map, variable, handedness,
                  rest_frame)  # fmt: skip
     _describe(data)

@@ -20,14 +20,16 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
     """Segment the hand in each frame of RECORDING; print what was kept, write overlays to --out."""
     import numpy as np
 
+    from handik.outputs import claim, output_folder
     from handik.preprocess.overlay import write_overlay
     from handik.preprocess.segment import SegmentConfig, segment_hand
     from handik.sensor.recording import Recording
 
     rec = Recording(recording)
     config = SegmentConfig(max_depth_m=max_depth_m, hand_depth_m=hand_depth_m, n_points=points)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+    overlays = [f"{path.stem}_overlay.png" for path in rec.depth_files]
+    # refused before anything is written (handik.outputs); created and locked for the command
+    click.get_current_context().with_resource(claim([output_folder("--out", out, overlays)], inputs=[recording]))
     if fit:
         from handik.hand.model import HandModel
         from handik.synthetic.render import render_hand
@@ -55,6 +57,6 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
             model_mask = render_hand(model, fitted.theta, rec.camera).depth_m > 0
         click.echo(line)
         if out is not None:
-            write_overlay(out / f"{path.stem}_overlay.png", depth, result, model_mask)
+            write_overlay(out / overlays[i], depth, result, model_mask)
     if out is not None:
         click.echo(f"overlays written to {out}")

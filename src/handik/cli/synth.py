@@ -25,9 +25,12 @@ import click
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
 @click.option("--hand-scale", default=1.0, show_default=True, help="Size of the rendered hand (1 = default adult).")
 @click.option("--seed", default=0, show_default=True, help="Noise seed.")
+@click.option("--overwrite", is_flag=True,
+              help="Replace an existing recording folder at --out (the new one is written beside it and takes its "
+                   "place when complete).")  # fmt: skip
 @click.pass_context
 def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
-          axial_sigma_m_at_1m, dropout, hand_scale, seed) -> None:  # fmt: skip
+          axial_sigma_m_at_1m, dropout, hand_scale, seed, overwrite) -> None:  # fmt: skip
     """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out.
 
     The scenes (scene-*, no-hand-*) are real-like: the hand with an arm, a body, a table, a held
@@ -48,6 +51,7 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
         raise click.UsageError("--out is required")
     if (postures is None) == (scenario is None):
         raise click.UsageError("give either POSTURES.csv or --scenario NAME")
+    _claim_recording(ctx, out, postures, overwrite)
     if scenario in SCENE_DESCRIPTIONS:
         _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed)
         return
@@ -56,6 +60,7 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
 
     from handik.hand.model import HandModel
     from handik.io.pose_csv import read_theta_csv
+    from handik.outputs import staged_folder
     from handik.sensor.camera import CameraIntrinsics
     from handik.synthetic.render import SensorNoise
     from handik.synthetic.scenarios import scenario as make_scenario
@@ -72,13 +77,26 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
     sensor = (
         SensorNoise.none() if noise == "none" else SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
     )
-    with click.progressbar(length=len(theta), label="rendering") as bar:
-        result = synthesize(theta, out, camera, model, sensor, seed, progress=bar.update)
+    with click.progressbar(length=len(theta), label="rendering") as bar, staged_folder(out) as staging:
+        result = synthesize(theta, staging, camera, model, sensor, seed, progress=bar.update)
     empty = int((result.hand_pixels == 0).sum())
     click.echo(
         f"wrote {result.frames} frames ({width}x{height}) to {out}: median {int(np.median(result.hand_pixels))} hand "
         f"pixels per frame{f', {empty} frames without the hand in view' if empty else ''}"
     )
+
+
+def _claim_recording(ctx, out, postures, overwrite) -> None:
+    """Refuse --out where the policy does (handik.outputs) or where --overwrite would delete
+    files that are no part of a recording; lock it for the command."""
+    from handik.outputs import OutputError, claim, replaced_folder
+    from handik.synthetic.synth import foreign_files
+
+    if overwrite and out.is_dir():
+        foreign = foreign_files(out)
+        if foreign:
+            raise OutputError(f"{out} (--out) holds {foreign[0]}, which is no part of a recording; not replacing it")
+    ctx.with_resource(claim([replaced_folder("--out", out, overwrite)], inputs=[postures]))
 
 
 _CAMERA_OPTIONS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
@@ -88,6 +106,7 @@ def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale
     import numpy as np
 
     from handik.hand.model import HandModel
+    from handik.outputs import staged_folder
     from handik.synthetic.render import SensorNoise
     from handik.synthetic.scenes import scene
     from handik.synthetic.synth import synthesize_scene
@@ -101,8 +120,8 @@ def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale
     sensor = (
         SensorNoise.none() if noise == "none" else SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
     )
-    with click.progressbar(length=chosen.frames, label="rendering") as bar:
-        result = synthesize_scene(chosen, out, model, sensor, seed, progress=bar.update)
+    with click.progressbar(length=chosen.frames, label="rendering") as bar, staged_folder(out) as staging:
+        result = synthesize_scene(chosen, staging, model, sensor, seed, progress=bar.update)
     cam = chosen.camera
     hand = "no hand" if chosen.theta is None else f"median {int(np.median(result.hand_pixels))} hand pixels per frame"
     click.echo(

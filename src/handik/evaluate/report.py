@@ -136,6 +136,10 @@ def plot_hard_frame(runs: dict[str, MethodRun], frames: PreparedFrames, model: H
     return frame
 
 
+# what write_report writes into its folder
+REPORT_FILES = ("report.md", "results.json", "error_curves.png", "error_bars.png", "hard_frame.png")
+
+
 def write_report(
     out: str | Path,
     runs: dict[str, MethodRun],

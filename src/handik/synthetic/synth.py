@@ -10,7 +10,7 @@ from PIL import Image
 
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.recording import write_recording
+from handik.sensor.recording import COLOUR_FOLDER, GROUND_TRUTH, INTRINSICS, write_recording
 from handik.synthetic.render import SensorNoise, render_hand
 
 
@@ -96,3 +96,17 @@ def synthesize_scene(
     truth = None if scene.theta is None else scene.theta[: scene.frames]
     files = write_recording(out, scene.camera, frames(), ground_truth=truth)
     return SynthResult(out, len(files), np.asarray(pixels))
+
+
+def foreign_files(folder: str | Path) -> list[Path]:
+    """The files in ``folder`` that are not part of a recording folder (depth PNGs,
+    ``intrinsics.json``, ``ground_truth.csv``, PNGs in ``color/``, ``mask/`` and ``labels/``):
+    what ``handik synth --overwrite`` will not delete by replacing the folder."""
+    folder = Path(folder)
+    foreign = []
+    for path in sorted(folder.iterdir()):
+        if path.is_dir() and not path.is_symlink() and path.name in (COLOUR_FOLDER, "mask", LABELS):
+            foreign += [p for p in sorted(path.iterdir()) if p.suffix.lower() != ".png" or not p.is_file()]
+        elif not (path.is_file() and (path.suffix.lower() == ".png" or path.name in (INTRINSICS, GROUND_TRUTH))):
+            foreign.append(path)
+    return foreign
