@@ -13,7 +13,7 @@ from handik.tracker.monitor import inconsistent_keypoints
 
 # spread-fingers: the default hand's thumb tip ends beyond the measured thumb in most frames
 # (its proportions are not this user's; only a global scale is fitted, which grows the hand
-# here and makes it worse): 92 % of the keypoints consistent. Per-segment hand calibration is
+# here and makes it worse): 89 % of the keypoints consistent. Per-segment hand calibration is
 # issue 16.
 _PROPORTIONS = pytest.mark.xfail(strict=True, reason="the default hand's thumb is longer than the user's")
 

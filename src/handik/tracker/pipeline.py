@@ -427,7 +427,9 @@ class Tracker:
         if self.config.silhouette_weight <= 0 or seg is None or not seg.found or seg.depth_m is None:
             return None
         step = max(self.camera.width // 160, 1)
-        margin = 15 * step
+        # a hand's length around the mask: where the segmentation kept only part of the hand
+        # (the forearm), the model's fingers must still find the rest
+        margin = int(np.ceil(_HAND_LENGTH_M * self.camera.fx / max(float(seg.points[:, 2].min()), 0.1)))
         rows, cols = np.nonzero(seg.mask)
         H, W = seg.mask.shape
         window = np.s_[
@@ -520,6 +522,7 @@ class _Hypothesis:
 
 
 _SILHOUETTE_DEPTH_M = 0.03  # the silhouette term's mask: as far as the hand's farthest point and this
+_HAND_LENGTH_M = 0.2  # ... and this far around the segmented hand
 
 
 def _no_directions(synergy: SynergyModel) -> SynergyModel:
