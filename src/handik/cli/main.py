@@ -20,6 +20,7 @@ EXIT_BAD_INPUT = 2
 # name -> (module, attribute) of each subcommand
 COMMANDS = {
     "bench": ("handik.cli.bench", "bench"),
+    "calibrate": ("handik.cli.calibrate", "calibrate"),
     "demo": ("handik.cli.evaluate", "demo"),
     "evaluate": ("handik.cli.evaluate", "evaluate"),
     "fit-demo": ("handik.cli.demo", "demo"),

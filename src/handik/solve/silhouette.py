@@ -74,6 +74,31 @@ class SilhouetteMap:
         return cls(inside, (v0 + a * step).astype(np.float64), (u0 + b * step).astype(np.float64), int(v0), int(u0),
                    step, (fx, fy, cx, cy))  # fmt: skip
 
+    @classmethod
+    def around_hand(
+        cls, depth_m: np.ndarray, hand: np.ndarray, intrinsics, step: int = 1, reach_m: float = 0.2,
+        behind_m: float = 0.03,
+    ) -> SilhouetteMap | None:  # fmt: skip
+        """Where the camera saw something as near as the segmented ``hand`` (H, W) bool in
+        ``depth_m`` (H, W) m: every measured pixel within ``reach_m`` (at the hand's nearest
+        depth) of the hand and no farther than its farthest pixel and ``behind_m``, not only the
+        hand's own pixels. The segmentation leaves out fingertips it cut (with the forearm, or
+        across a depth gap) and whatever hides the hand; only where the camera saw through the
+        model is it surely wrong. Grown by one cell, on the grid of every ``step``-th pixel.
+        None for an empty ``hand``."""
+        hand = np.asarray(hand, dtype=bool)
+        if not hand.any():
+            return None
+        z = depth_m[hand]
+        margin = int(np.ceil(reach_m * float(intrinsics[0]) / max(float(z.min()), 0.1)))
+        rows, cols = np.nonzero(hand)
+        window = np.s_[max(rows.min() - margin, 0) : rows.max() + margin + 1,
+                       max(cols.min() - margin, 0) : cols.max() + margin + 1]  # fmt: skip
+        near = np.zeros(hand.shape, dtype=bool)
+        d = depth_m[window]
+        near[window] = (d > 0) & (d <= float(z.max()) + behind_m)
+        return cls.from_mask(near, intrinsics, step, margin_px=0, grow_px=step)
+
     def arrays(self) -> tuple:
         """``(inside, nearest_v, nearest_u, grid (v0, u0, step, fx, fy, cx, cy))`` as the loop takes them."""
         return self.inside, self.nearest_v, self.nearest_u, np.array([self.v0, self.u0, self.step, *self.intrinsics])

@@ -418,28 +418,13 @@ class Tracker:
         return min(hypotheses, key=lambda h: h.check.score)
 
     def _silhouette_of(self, seg: Segmentation | None) -> SilhouetteMap | None:
-        """Where the camera saw something as near as the hand in ``seg``, for the silhouette
-        term (None where it is off, or there is no image), on the fit monitor's grid of every
-        ``width / 160``-th pixel: every measured pixel around the hand no farther than its
-        farthest target point (and 3 cm), not only the segmented hand's. The mask leaves out
-        fingertips the segmentation cut (with the forearm, or across a depth gap) and whatever
-        hides the hand; only where the camera saw through the model is it surely wrong."""
+        """The silhouette term's map of ``seg`` (:meth:`SilhouetteMap.around_hand`, on the fit
+        monitor's grid of every ``width / 160``-th pixel); None where the term is off or there
+        is no image."""
         if self.config.silhouette_weight <= 0 or seg is None or not seg.found or seg.depth_m is None:
             return None
-        step = max(self.camera.width // 160, 1)
-        # a hand's length around the mask: where the segmentation kept only part of the hand
-        # (the forearm), the model's fingers must still find the rest
-        margin = int(np.ceil(_HAND_LENGTH_M * self.camera.fx / max(float(seg.points[:, 2].min()), 0.1)))
-        rows, cols = np.nonzero(seg.mask)
-        H, W = seg.mask.shape
-        window = np.s_[
-            max(rows.min() - margin, 0) : rows.max() + margin + 1, max(cols.min() - margin, 0) : cols.max() + margin + 1
-        ]
-        depth = seg.depth_m[window]
-        near = np.zeros((H, W), dtype=bool)
-        near[window] = (depth > 0) & (depth <= float(seg.points[:, 2].max()) + _SILHOUETTE_DEPTH_M)
         c = self.camera
-        return SilhouetteMap.from_mask(near, (c.fx, c.fy, c.cx, c.cy), step, margin_px=0, grow_px=step)
+        return SilhouetteMap.around_hand(seg.depth_m, seg.mask, (c.fx, c.fy, c.cx, c.cy), max(c.width // 160, 1))
 
     def _view(self, seg: Segmentation | None):
         """``(depth_m, hand mask)`` the monitor judges a fit by, or None (no monitor, no image)."""
@@ -519,10 +504,6 @@ class _Hypothesis:
         """This fit with its refinement reported (not yet judged: ``check`` None)."""
         return _Hypothesis(self.refined, self.refined, self.refined_error_m, self.refined_error_m, self.iterations,
                            None, 0.0)  # fmt: skip
-
-
-_SILHOUETTE_DEPTH_M = 0.03  # the silhouette term's mask: as far as the hand's farthest point and this
-_HAND_LENGTH_M = 0.2  # ... and this far around the segmented hand
 
 
 def _no_directions(synergy: SynergyModel) -> SynergyModel:

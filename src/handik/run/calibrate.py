@@ -1,0 +1,91 @@
+"""The user's own hand from a recording (``handik calibrate``).
+
+The recording is tracked with full DoF and the fit monitor, with the hand model given; of the
+frames the monitor trusted, ``n_frames`` spread over the recording are segmented again with
+``points`` target points each (many: a fingertip holds few of them). The hand's global scale is
+fitted to them first (:func:`handik.solve.calibrate.calibrate_scale`), then its proportions
+(:func:`handik.solve.proportions.calibrate_proportions`, each phalanx's length, the palm's
+length and width). The result is a :class:`~handik.hand.model.HandModel` to save as JSON and track with
+(``--hand-model``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from handik.hand.model import HandModel
+from handik.sensor.sources import FrameSource
+from handik.solve.calibrate import calibrate_scale
+from handik.solve.proportions import ProportionCalibration, calibrate_proportions
+from handik.tracker import Tracker, TrackerConfig
+
+
+@dataclass
+class HandCalibration:
+    """What :func:`calibrate_hand` found: the ``model``, its global ``scale`` and proportions
+    (``proportions.factors`` (17,)), the source frames used (``frames``, their indices), the
+    frames tracked and trusted, and the mean point distance (m) before and after."""
+
+    model: HandModel
+    scale: float
+    proportions: ProportionCalibration
+    frames: list[int]
+    tracked: int
+    trusted: int
+    distance_before_m: float
+    distance_m: float
+
+
+def calibrate_hand(
+    source: FrameSource,
+    model: HandModel | None = None,
+    n_frames: int = 10,
+    points: int = 1000,
+    progress: Callable[[], None] | None = None,
+) -> HandCalibration:
+    """Fit the hand's scale and proportions to ``n_frames`` trusted frames of ``source`` (see
+    the module docstring). ``ValueError`` where the recording has no trusted frame."""
+    if n_frames < 1:
+        raise ValueError(f"n_frames must be at least 1, got {n_frames}")
+    model = model or HandModel.default()
+    config = TrackerConfig(method="full")
+    tracker = Tracker(model, source.camera, config=config)
+    dense = Tracker(model, source.camera, config=replace(config, n_points=points))  # (its segmentation)
+    # the frames to keep: the first trusted one at or after each of n_frames places spread
+    # evenly over a recording of known length; of a live camera, the first n_frames trusted
+    known = source.length is not None
+    places = list(np.linspace(0, source.length - 1, n_frames).round().astype(int)) if known else [0] * n_frames
+    frames, clouds, thetas, tracked, trusted = [], [], [], 0, 0
+    for frame in source:
+        tracked += 1
+        if progress is not None:
+            progress()
+        if not frame.ok:
+            continue
+        result = tracker.track_segmentation(tracker.preprocess(frame.depth, frame.colour, frame.mask)[0])
+        if not result.status.trusted:
+            continue
+        trusted += 1
+        if places and frame.index >= places[0]:
+            segmentation, _ = dense.preprocess(frame.depth, frame.colour, frame.mask)
+            if segmentation.found:
+                frames.append(frame.index)
+                clouds.append(segmentation.points)
+                thetas.append(result.theta.copy())
+                places.pop(0)
+                while known and places and places[0] <= frame.index:
+                    places.pop(0)
+        if not places and not known:
+            break
+    if not frames:
+        raise ValueError(f"{source.name}: no frame of its {tracked} was tracked well enough to calibrate the hand")
+    scaled = calibrate_scale(model, clouds, np.array(thetas))
+    # (without the frames' silhouettes: with them, the fingertips came out 25 % short on
+    # synthetic hands, a sensor's lost edge pixels being taken for the end of the finger)
+    proportions = calibrate_proportions(model.with_scale(scaled.scale), clouds, scaled.thetas)
+    before = np.mean([np.mean(np.abs(tracker.solver.distances(t, c))) for c, t in zip(clouds, thetas, strict=True)])
+    return HandCalibration(proportions.model, scaled.scale, proportions, frames, tracked, trusted, float(before),
+                           proportions.distance_m)  # fmt: skip

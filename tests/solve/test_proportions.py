@@ -1,0 +1,76 @@
+"""The user's own hand: proportions of the model, and their calibration on synthetic hands."""
+
+import json
+
+import numpy as np
+import pytest
+
+from handik.cli.main import main
+from handik.hand.model import HandModel
+from handik.hand.proportions import N_PROPORTIONS, PROPORTION_NAMES, proportions_of, with_proportions
+from handik.preprocess.segment import SegmentConfig, segment_hand
+from handik.sensor.camera import CameraIntrinsics
+from handik.solve.proportions import calibrate_proportions
+from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
+from handik.synthetic.synth import synthesize
+
+
+def test_a_phalanx_factor_lengthens_its_capsule_and_moves_the_next_joint(model):
+    factors = np.ones(N_PROPORTIONS)
+    factors[PROPORTION_NAMES.index("index_pp")] = 2.0
+    factors[PROPORTION_NAMES.index("palm_width")] = 0.5
+    hand = with_proportions(model, factors)
+    s, pip = model.segment_names.index("index_pp"), model.joint_names.index("index_pip")
+    np.testing.assert_allclose(hand.segment_ends[s], 2.0 * model.segment_ends[s])  # (0.049 m -> 0.098 m)
+    np.testing.assert_allclose(hand.offsets[pip], 2.0 * model.offsets[pip])
+    mcp = model.joint_names.index("index_mcp")
+    np.testing.assert_allclose(hand.offsets[mcp], model.offsets[mcp] * [1.0, 0.5, 1.0])  # (the palm's width)
+    np.testing.assert_allclose(hand.segment_radii, model.segment_radii)
+    np.testing.assert_allclose(proportions_of(hand, model), factors)
+    with pytest.raises(ValueError, match="positive and finite"):
+        with_proportions(model, -factors)
+
+
+def _frames(user, camera, n_points, rng, n_frames=8):
+    seq = scenario("spread", user).theta
+    poses = seq[np.linspace(0, len(seq) - 1, n_frames).astype(int)]
+    clouds = []
+    for pose in poses:
+        depth = SensorNoise().apply(render_hand(user, pose, camera), camera, rng)
+        clouds.append(segment_hand(depth, camera, SegmentConfig(n_points=n_points)).points)
+    return poses, clouds
+
+
+def test_proportions_15_percent_off_are_recovered(model):
+    """A hand whose 17 lengths are each up to 15 % off the default's (seeded), 8 frames of the
+    open hand turning, 1000 points each, fitted from the true poses: the factors' mean error
+    goes from 6.8 % to about 1 % (2 % asserted)."""
+    rng = np.random.default_rng(1)
+    camera = CameraIntrinsics.default()
+    truth = rng.uniform(0.85, 1.15, N_PROPORTIONS)
+    user = with_proportions(model, truth)
+    poses, clouds = _frames(user, camera, 1000, rng)
+    found = calibrate_proportions(model, clouds, poses)
+    assert np.mean(np.abs(truth - 1)) > 0.06
+    assert np.mean(np.abs(found.factors - truth)) < 0.02
+    assert found.distance_m < found.distance_before_m
+
+
+def test_handik_calibrate_writes_a_hand_model_to_track_with(tmp_path, capsys):
+    """A recording of a hand 10 % larger with a short thumb: the model written is a hand model
+    JSON, larger than the default, with a shorter thumb than its other phalanges."""
+    model = HandModel.default()
+    factors = np.ones(N_PROPORTIONS)
+    factors[PROPORTION_NAMES.index("thumb_pp")] = 0.85
+    user = with_proportions(model.with_scale(1.1), factors)
+    seq = scenario("spread", user).theta
+    synthesize(seq[:: len(seq) // 12][:12], tmp_path / "rec", CameraIntrinsics.default(), user, SensorNoise(), seed=3)
+    out = tmp_path / "my-hand.json"
+    assert main(["calibrate", str(tmp_path / "rec"), "--out", str(out), "--frames", "6"]) == 0
+    fitted = HandModel.load_json(out)
+    assert json.loads(out.read_text())["format"] == "handik-hand-model"
+    assert 1.05 < fitted.scale < 1.15
+    f = proportions_of(fitted.with_scale(1.0), model)
+    assert f[PROPORTION_NAMES.index("thumb_pp")] < np.median(f[:15]) - 0.05
+    assert "saved to" in capsys.readouterr().out
