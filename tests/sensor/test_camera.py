@@ -72,6 +72,9 @@ def test_reads_the_shared_recording_format(tmp_path):
             "fx must be a finite number",
         ),
         ("[1, 2]", "must be a JSON object"),
+        ('{"width": 1' + "0" * 400 + "}", r"the number 100000000000\.\.\. is too large"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ('{"width": NaN}', "NaN is not a JSON number"),
     ],
 )
 def test_bad_intrinsics_name_the_file(tmp_path, text, message):

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 
 import click
+
+from handik.files import dumps_json
 
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -62,7 +63,7 @@ def pca(as_json: bool, repeats: int, sizes: str, blas_threads: int) -> None:
 
     results = bench_pca(sizes=sizes_n, repeats=repeats)
     if as_json:
-        click.echo(json.dumps([{"backend": r.backend, "n": r.n, "us_per_update": r.us_per_update} for r in results]))
+        click.echo(dumps_json([{"backend": r.backend, "n": r.n, "us_per_update": r.us_per_update} for r in results]))
         return
     backends = list(dict.fromkeys(r.backend for r in results))
     cell = {(r.backend, r.n): r for r in results}
@@ -134,7 +135,7 @@ def track(as_json, methods, ks, resolutions, backends, frames, reference_frames,
     results = bench_track(method_list, k_list, res_list, backend_list, frames, reference_frames, warmup, threads,
                           [m == "on" for m in monitor_list], None if as_json else progress, working_width)  # fmt: skip
     if as_json:
-        click.echo(json.dumps([r.to_dict() for r in results]))
+        click.echo(dumps_json([r.to_dict() for r in results]))
         return
     from handik.bench.track import TRACKER_STAGES
     from handik.solve.lm import STAGES
@@ -190,7 +191,7 @@ def kernels(as_json: bool, ks: str, repeats: int) -> None:
 
     results = bench_kernels(k_list, repeats)
     if as_json:
-        click.echo(json.dumps([{"kernel": r.kernel, "us": r.us, "calls": r.calls} for r in results]))
+        click.echo(dumps_json([{"kernel": r.kernel, "us": r.us, "calls": r.calls} for r in results]))
         return
     click.echo(f"Kernel timings on {_machine()}; median over {repeats} calls (the IK fit: over {results[-1].calls})")
     click.echo(f"{'kernel':<52} {'median':>14}")

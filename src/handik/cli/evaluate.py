@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import click
+
+from handik.files import dumps_json
 
 
 def run_evaluation(
@@ -99,7 +100,7 @@ def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json,
     results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, backend,
                              recording, ground_truth)  # fmt: skip
     if as_json:
-        click.echo(json.dumps(results, indent=2))
+        click.echo(dumps_json(results, indent=2))
 
 
 @click.command()

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import platform
 from pathlib import Path
 
 import numpy as np
 
 from handik.evaluate.experiments import MethodRun, PreparedFrames
+from handik.files import dumps_json
 from handik.hand.kinematics import capsules
 from handik.hand.model import HandModel
 
@@ -150,7 +150,7 @@ def write_report(
     plot_error_curves(runs, out / "error_curves.png")
     plot_bars(runs, out / "error_bars.png")
     frame = plot_hard_frame(runs, frames, model, out / "hard_frame.png")
-    (out / "results.json").write_text(json.dumps({"setup": setup, "methods": results_json(runs)}, indent=2) + "\n")
+    (out / "results.json").write_text(dumps_json({"setup": setup, "methods": results_json(runs)}, indent=2) + "\n")
     stage_rows = "\n".join(
         f"| {label} | " + " | ".join(f"{run.stage_ms().get(k, 0.0):.2f}" for k in ("track", "refine", "adapt")) + " |"
         for label, run in runs.items()

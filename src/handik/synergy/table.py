@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handik.files import read_text
 from handik.hand.layout import N_POSE, N_POSTURE
 from handik.hand.model import HandModel
 
@@ -116,9 +117,6 @@ def parse_numbers(rows: list[list[str]], line_numbers: list[int], source, column
 
 def read_lines(path: Path) -> list[tuple[int, str]]:
     """Non-empty, non-comment lines with their 1-based line numbers."""
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a text file ({exc})") from exc
+    text = read_text(path, "posture table")
     lines = [(i + 1, line) for i, line in enumerate(text.splitlines())]
     return [(i, line) for i, line in lines if line.strip() and not line.lstrip().startswith("#")]
