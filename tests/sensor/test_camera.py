@@ -61,11 +61,11 @@ def test_reads_the_shared_recording_format(tmp_path):
         ('{"width": 640}', "intrinsics lack height, fx, fy, cx, cy, depth_unit_m"),
         (
             '{"width": 640, "height": 480, "fx": -1, "fy": 1, "cx": 0, "cy": 0, "depth_unit_m": 0.001}',
-            "fx and fy must be positive",
+            r"fx = -1 px is implausible for an image of 640x480 px \(expected 64 to 6400 px",
         ),
         (
             '{"width": 64.5, "height": 480, "fx": 1, "fy": 1, "cx": 0, "cy": 0, "depth_unit_m": 0.001}',
-            "positive integers",
+            r"width must be a whole number of pixels in 1\.\.4096, got 64\.5",
         ),
         (
             '{"width": 640, "height": 480, "fx": "a", "fy": 1, "cx": 0, "cy": 0, "depth_unit_m": 0.001}',

@@ -8,6 +8,7 @@ length). Raw depth images hold integers in units of ``depth_unit_m``, 0 meaning 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -16,6 +17,9 @@ import numpy as np
 from handik.files import read_json, write_json
 
 _FIELDS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
+MAX_SIDE_PX = 4096  # no depth camera has more pixels per side (a larger image is a mistake or an attack)
+FOCAL_PER_SIDE = (0.1, 10.0)  # focal length / the longer image side: fields of view of 157 to 6 degrees
+DEPTH_UNIT_M = (1e-5, 1e-2)  # 10 um to 1 cm per count (RealSense 0.1-1 mm, Kinect 1 mm)
 
 
 @dataclass(frozen=True)
@@ -32,6 +36,11 @@ class CameraIntrinsics:
         Principal point (pixels; the centre of the top-left pixel is (0, 0)).
     depth_unit_m : float
         Metres per raw depth count (0.001 for most RealSense D400 modes, 0.000125 for SR305).
+
+    Every field is checked to be plausible, and a ``ValueError`` names the first that is not:
+    at most :data:`MAX_SIDE_PX` pixels per side, focal lengths within :data:`FOCAL_PER_SIDE`
+    times the longer side, the principal point within half an image of the image, the depth
+    unit within :data:`DEPTH_UNIT_M`.
     """
 
     width: int
@@ -43,16 +52,7 @@ class CameraIntrinsics:
     depth_unit_m: float = 0.000125
 
     def __post_init__(self) -> None:
-        for name in _FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"intrinsics: {name} must be a finite number, got {value!r}")
-        if int(self.width) != self.width or int(self.height) != self.height or self.width < 1 or self.height < 1:
-            raise ValueError(f"intrinsics: width and height must be positive integers, got {self.width}x{self.height}")
-        if self.fx <= 0 or self.fy <= 0:
-            raise ValueError(f"intrinsics: fx and fy must be positive, got {self.fx}, {self.fy}")
-        if self.depth_unit_m <= 0:
-            raise ValueError(f"intrinsics: depth_unit_m must be positive, got {self.depth_unit_m}")
+        _validate(self)
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
 
@@ -167,3 +167,50 @@ class CameraIntrinsics:
     def load_json(cls, path: str | Path) -> CameraIntrinsics:
         """Read ``intrinsics.json``; ``ValueError`` names the file and what is wrong."""
         return cls.from_dict(read_json(path, "intrinsics"), source=str(path))
+
+
+def _validate(camera: CameraIntrinsics) -> None:
+    """Every field of ``camera`` a finite number in its plausible range; ``ValueError``
+    ``"intrinsics: <field> ..."`` naming the first that is not, with its value."""
+    for name in _FIELDS:
+        value = getattr(camera, name)
+        if not isinstance(value, numbers.Real) or isinstance(value, bool | np.bool_) or not _finite(value):
+            raise ValueError(f"intrinsics: {name} must be a finite number, got {_short(value)}")
+    for name in ("width", "height"):
+        value = getattr(camera, name)
+        if int(value) != value or not 1 <= value <= MAX_SIDE_PX:
+            raise ValueError(f"intrinsics: {name} must be a whole number of pixels in 1..{MAX_SIDE_PX}, "
+                             f"got {_short(value)}")  # fmt: skip
+    side = max(camera.width, camera.height)
+    lo, hi = FOCAL_PER_SIDE[0] * side, FOCAL_PER_SIDE[1] * side
+    for name in ("fx", "fy"):
+        value = getattr(camera, name)
+        if not lo <= value <= hi:
+            raise ValueError(
+                f"intrinsics: {name} = {_short(value)} px is implausible for an image of {int(camera.width)}x"
+                f"{int(camera.height)} px (expected {lo:g} to {hi:g} px: a field of view between 6 and 157 degrees)"
+            )
+    for name, size in (("cx", camera.width), ("cy", camera.height)):
+        value = getattr(camera, name)
+        if not -0.5 * size <= value <= 1.5 * size:
+            raise ValueError(
+                f"intrinsics: {name} = {_short(value)} px lies far outside the image ({int(size)} px; expected "
+                f"{-0.5 * size:g} to {1.5 * size:g})"
+            )
+    lo, hi = DEPTH_UNIT_M
+    if not lo <= camera.depth_unit_m <= hi:
+        raise ValueError(f"intrinsics: depth_unit_m = {_short(camera.depth_unit_m)} is implausible "
+                         f"(expected {lo:g} to {hi:g} m per count)")  # fmt: skip
+
+
+def _finite(value) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
+def _short(value) -> str:
+    """``repr(value)``, cut short (a 400-digit integer is not a message)."""
+    text = repr(value)
+    return text if len(text) <= 24 else f"{text[:20]}..."

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handik.files import check_regular, parse_json
 from handik.io.pose_csv import read_theta_csv
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.frames import REALSENSE_SCHEME, Frame, FrameSource, check_depth
@@ -96,6 +97,8 @@ class NpzSource(FrameSource):
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.name = str(self.path)
+        if self.path.exists():
+            check_regular(self.path, ".npz depth stack")  # np.load would wait for ever on a FIFO
         try:
             with np.load(self.path, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}
@@ -140,10 +143,7 @@ class NpzSource(FrameSource):
     def _read_camera(self, arrays: dict, depth: np.ndarray) -> CameraIntrinsics:
         _, height, width = depth.shape
         if "intrinsics" in arrays:
-            try:
-                data = json.loads(str(arrays["intrinsics"]))
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{self.path}: 'intrinsics' is not JSON ({exc})") from exc
+            data = parse_json(str(arrays["intrinsics"]), str(self.path), "'intrinsics' as JSON")
             camera = CameraIntrinsics.from_dict(data, source=f"{self.path}: 'intrinsics'")
         else:
             missing = [k for k in ("fx", "fy", "cx", "cy") if k not in arrays]
@@ -155,8 +155,9 @@ class NpzSource(FrameSource):
             values["depth_unit_m"] = (
                 _scalar(arrays["depth_unit_m"], self.path, "depth_unit_m") if "depth_unit_m" in arrays else 0.001
             )
-            values["width"] = int(_scalar(arrays["width"], self.path, "width")) if "width" in arrays else width
-            values["height"] = int(_scalar(arrays["height"], self.path, "height")) if "height" in arrays else height
+            # not int() here: the intrinsics' own check names an infinite or fractional size
+            values["width"] = _scalar(arrays["width"], self.path, "width") if "width" in arrays else width
+            values["height"] = _scalar(arrays["height"], self.path, "height") if "height" in arrays else height
             camera = CameraIntrinsics.from_dict(values, source=str(self.path))
         if (camera.height, camera.width) != (height, width):
             raise ValueError(
