@@ -9,18 +9,21 @@ depth_unit_m``, optionally ``ground_truth.csv`` in the theta column layout, colo
 from __future__ import annotations
 
 import re
+import struct
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from handik.files import read_head
 from handik.io.pose_csv import read_theta_csv, write_pose_csv
 from handik.sensor.camera import CameraIntrinsics
 
 INTRINSICS = "intrinsics.json"
 GROUND_TRUTH = "ground_truth.csv"
 COLOUR_FOLDER = "color"  # the folder's name in the recording format (DESIGN.md)
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def natural_key(name: str) -> list:
@@ -28,18 +31,48 @@ def natural_key(name: str) -> list:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
 
 
+def png_header(path: str | Path) -> tuple[int, int, int, int]:
+    """``(width, height, bit depth, colour type)`` from a PNG's header, read without decoding
+    anything (a 100-byte file may declare 30000x30000 pixels); ``ValueError`` names the file:
+    no such file, not a regular file, not a PNG."""
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        raise ValueError(f"{path}: no such file")
+    head = read_head(path, "PNG image", 26)
+    if len(head) < 26 or not head.startswith(_PNG_SIGNATURE) or head[12:16] != b"IHDR":
+        raise ValueError(f"{path}: cannot read PNG (not a PNG file, or its header is cut short)")
+    width, height = struct.unpack(">II", head[16:24])
+    return width, height, head[24], head[25]
+
+
+def _open_png(path: Path, what: str, camera: CameraIntrinsics | None) -> Image.Image:
+    """The PNG at ``path``, opened (not decoded) once its header's size matches ``camera``."""
+    width, height, _, _ = png_header(path)
+    if camera is not None and (width, height) != (camera.width, camera.height):
+        raise ValueError(f"{path}: {what} is {width}x{height}, intrinsics say {camera.width}x{camera.height}")
+    try:
+        return Image.open(path, formats=["PNG"])
+    except Image.DecompressionBombError:
+        raise ValueError(f"{path}: cannot read PNG (it declares {width}x{height} pixels)") from None
+    except (OSError, SyntaxError) as exc:  # Pillow raises these for truncated or foreign files
+        raise ValueError(f"{path}: cannot read PNG ({exc})") from exc
+
+
 def read_depth_png(path: str | Path, camera: CameraIntrinsics | None = None) -> np.ndarray:
-    """Raw 16-bit depth counts (H, W) uint16 of a PNG; ``ValueError`` names the file and problem."""
+    """Raw 16-bit depth counts (H, W) uint16 of a PNG; ``ValueError`` names the file and problem.
+
+    With ``camera``, a PNG whose header declares another size is refused before it is decoded.
+    8-bit images are refused: their values are no depth counts (255 counts of 0.125 mm are 3 cm).
+    """
     path = Path(path)
     try:
-        with Image.open(path) as image:
+        with _open_png(path, "image", camera) as image:
+            if image.mode not in ("I;16", "I;16B", "I;16L", "I"):
+                raise ValueError(f"{path}: not a 16-bit greyscale image (mode {image.mode}); depth frames must be "
+                                 "16-bit counts")  # fmt: skip
             image.load()
-            if image.mode not in ("I;16", "I;16B", "I;16L", "I", "L"):
-                raise ValueError(f"{path}: not a 16-bit depth image (mode {image.mode})")
             raw = np.array(image)
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except (OSError, SyntaxError) as exc:  # Pillow raises these for truncated or foreign files
+    except (OSError, SyntaxError, Image.DecompressionBombError) as exc:  # damage found while decoding
         raise ValueError(f"{path}: cannot read PNG ({exc})") from exc
     if raw.ndim != 2:
         raise ValueError(f"{path}: depth image must have one channel, got shape {raw.shape}")
@@ -52,6 +85,18 @@ def read_depth_png(path: str | Path, camera: CameraIntrinsics | None = None) -> 
             raise ValueError(f"{path}: depth values outside the 16-bit range")
         raw = raw.astype(np.uint16)
     return raw
+
+
+def _read_side_image(path: Path, camera: CameraIntrinsics, what: str, mode: str) -> np.ndarray | None:
+    """A ``color/`` or ``mask/`` image converted to ``mode``, None where there is none; its
+    size is checked against ``camera`` before it is decoded."""
+    if not path.exists():
+        return None
+    try:
+        with _open_png(path, what, camera) as image:
+            return np.array(image.convert(mode))
+    except (OSError, SyntaxError, Image.DecompressionBombError) as exc:
+        raise ValueError(f"{path}: cannot read {what} ({exc})") from exc
 
 
 def write_depth_png(path: str | Path, raw: np.ndarray) -> None:
@@ -85,6 +130,7 @@ class Recording:
         )
         if not self.depth_files:
             raise ValueError(f"{self.path}: no depth PNGs")
+        _refuse_8_bit(self.depth_files[0])
         self.ground_truth = None
         gt = self.path / GROUND_TRUTH
         if gt.exists():
@@ -107,32 +153,24 @@ class Recording:
     def colour(self, index: int) -> np.ndarray | None:
         """The RGB image (H, W, 3) uint8 of frame ``index`` from ``color/``, if there is one."""
         path = self.path / COLOUR_FOLDER / self.depth_files[index].name
-        if not path.exists():
-            return None
-        try:
-            with Image.open(path) as image:
-                colour = np.array(image.convert("RGB"))
-        except (OSError, SyntaxError) as exc:
-            raise ValueError(f"{path}: cannot read colour image ({exc})") from exc
-        if colour.shape[:2] != (self.camera.height, self.camera.width):
-            raise ValueError(f"{path}: colour image size differs from the depth image")
-        return colour
+        return _read_side_image(path, self.camera, "colour image", "RGB")
 
     def mask(self, index: int) -> np.ndarray | None:
         """The hand mask (H, W) bool of frame ``index`` from ``mask/`` (any non-zero pixel is
         hand), if there is one. A mask restricts the segmentation to its pixels."""
-        path = self.path / "mask" / self.depth_files[index].name
-        if not path.exists():
-            return None
-        try:
-            with Image.open(path) as image:
-                mask = np.array(image.convert("L")) > 0
-        except (OSError, SyntaxError) as exc:
-            raise ValueError(f"{path}: cannot read mask image ({exc})") from exc
-        if mask.shape != (self.camera.height, self.camera.width):
-            raise ValueError(f"{path}: mask is {mask.shape[1]}x{mask.shape[0]}, the depth image "
-                             f"{self.camera.width}x{self.camera.height}")  # fmt: skip
-        return mask
+        mask = _read_side_image(self.path / "mask" / self.depth_files[index].name, self.camera, "mask", "L")
+        return None if mask is None else mask > 0
+
+
+def _refuse_8_bit(path: Path) -> None:
+    """A recording whose first depth PNG is not 16-bit (an 8-bit one) is refused as a whole,
+    naming that file (rather than every frame skipped for it); later such frames are skipped."""
+    try:
+        bit_depth = png_header(path)[2]
+    except ValueError:  # an unreadable first frame is skipped like any other
+        return
+    if bit_depth != 16:
+        raise ValueError(f"{path}: {bit_depth} bits per sample; depth frames must be 16-bit counts")
 
 
 def write_recording(
