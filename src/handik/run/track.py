@@ -93,8 +93,9 @@ class TrackingRun:
             theta = np.array([self.results[i].theta for i in ok])
             rows = [self.results[i].frame for i in ok]
             constraint = np.array([self.results[i].constraint_error_mm for i in ok])
-            errors = summarise(self.model, theta, truth[rows], constraint)
-            info.update(errors.to_dict())
+            errors = summarise(self.model, theta, truth[rows], constraint).to_dict()
+            info["frames_evaluated"] = errors.pop("frames")  # (not to replace the count of every frame)
+            info.update(errors)
         return info
 
 
