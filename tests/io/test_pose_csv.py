@@ -14,7 +14,7 @@ def test_round_trip_is_exact(tmp_path):
 
 
 def test_extra_columns_and_order_are_accepted(tmp_path):
-    theta = np.arange(26.0)
+    theta = np.arange(26.0) / 10  # plausible: metres, radians within pi
     names = list(HEADER[1:])[::-1]
     (tmp_path / "t.csv").write_text(
         "status," + ",".join(names) + ",frame\nok," + ",".join(str(theta[HEADER.index(n) - 1]) for n in names) + ",3\n"

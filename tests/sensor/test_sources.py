@@ -115,7 +115,7 @@ def stack(**changes):
         (stack(intrinsics=json.dumps({"fx": 1})), "intrinsics lack width"),
         (stack(ground_truth=np.zeros((3, 26))), "3 ground-truth rows for 2 frames"),
         (stack(ground_truth=np.zeros((2, 20))), "shape (n, 26)"),
-        (stack(ground_truth=np.full((2, 26), np.nan)), "'ground_truth' contains NaN"),
+        (stack(ground_truth=np.full((2, 26), np.nan)), "ground truth row 0, tx: nan is not a finite number"),
         (stack(color=np.zeros((2, 6, 8), np.uint8)), "'color' must be uint8 of shape"),
         (stack(timestamps_s=np.zeros(3)), "'timestamps_s' must have shape (2,)"),
     ],

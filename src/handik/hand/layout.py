@@ -51,6 +51,34 @@ N_KEYPOINTS = 21
 assert len(PARAM_NAMES) == N_PARAMS and len(JOINT_NAMES) == N_JOINTS and len(KEYPOINT_NAMES) == N_KEYPOINTS
 
 
+# Plausible ranges of theta's parts (every pose reader checks them, see :func:`implausible`)
+MAX_POSITION_M = 100.0  # no depth camera sees a hand farther away
+MAX_ROTATION_RAD = 2 * np.pi  # per rotation-vector component: more than a turn is no rotation vector
+MAX_ANGLE_RAD = np.pi  # no joint turns half a revolution; larger values are degrees
+
+
+def implausible(theta) -> tuple[int, int, str] | None:
+    """The first value of ``theta`` (n, 26) that is no plausible pose: ``(row, column, why)``
+    (``why`` begins with the value), or None where every value is finite and in range: the
+    position within :data:`MAX_POSITION_M` metres, each rotation-vector component within
+    :data:`MAX_ROTATION_RAD`, each posture angle within :data:`MAX_ANGLE_RAD`."""
+    theta = np.asarray(theta, dtype=np.float64)
+    limits = np.array([MAX_POSITION_M] * 3 + [MAX_ROTATION_RAD] * 3 + [MAX_ANGLE_RAD] * N_POSTURE)
+    bad = np.argwhere(~(np.abs(theta) <= limits))  # NaN fails too
+    if not len(bad):
+        return None
+    row, column = (int(i) for i in bad[0])
+    value = theta[row, column]
+    if not np.isfinite(value):
+        return row, column, f"{value} is not a finite number"
+    why = {
+        0: f"is more than {MAX_POSITION_M:g} m from the camera (positions are metres)",
+        3: "is more than 2 pi (rotation vectors are radians)",
+        N_POSE: "is more than pi; the angles look like degrees (they are radians)",
+    }[0 if column < 3 else 3 if column < N_POSE else N_POSE]
+    return row, column, f"{value:g} {why}"
+
+
 def param_index(name: str) -> int:
     """Index of parameter ``name`` in ``theta``; raises ``KeyError`` naming the known names."""
     try:

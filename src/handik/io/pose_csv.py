@@ -17,9 +17,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from handik.hand.layout import N_PARAMS, N_POSE, PARAM_NAMES, POSE_NAMES, POSTURE_NAMES
+from handik.files import read_text
+from handik.hand.layout import N_PARAMS, N_POSE, PARAM_NAMES, POSE_NAMES, POSTURE_NAMES, implausible
 
 HEADER = ("frame", *PARAM_NAMES)
+MAX_FRAME = 2**53  # frame numbers beyond this are no longer whole numbers as floats
 
 
 class PoseTable(NamedTuple):
@@ -61,13 +63,17 @@ def read_pose_csv(path: str | Path, require: tuple[str, ...] = ("frame", "pose")
     rows. (A row longer than the header, a trailing comma, is read.)
     """
     path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        raise ValueError(f"{path}: no such file")
+    reader = csv.reader(io.StringIO(read_text(path, "pose CSV")))
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read ({exc})") from exc
-    reader = csv.reader(io.StringIO(text))
+        return _read(path, reader, require)
+    except csv.Error as exc:  # a field over the csv module's limit (128 KiB), a stray NUL
+        raise ValueError(f"{path}: line {reader.line_num}: {exc}") from None
+
+
+def _read(path: Path, reader, require: tuple[str, ...]) -> PoseTable:
+    """The table of :func:`read_pose_csv` from its ``csv.reader``."""
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
@@ -102,15 +108,28 @@ def read_pose_csv(path: str | Path, require: tuple[str, ...] = ("frame", "pose")
     if not rows:
         raise ValueError(f"{path}: no data rows")
     table = np.asarray(rows, dtype=np.float64)
-    frames = table[:, 0].astype(np.int64) if needed[0] == "frame" else None
+    frames = None
+    if needed[0] == "frame":
+        wrong = np.flatnonzero((table[:, 0] != np.round(table[:, 0])) | (np.abs(table[:, 0]) > MAX_FRAME))
+        if len(wrong):
+            raise ValueError(f"{path}: line {lines[wrong[0]]}, column frame: {table[wrong[0], 0]:g} is not a frame "
+                             f"number (a whole number up to 2^53)")  # fmt: skip
+        frames = table[:, 0].astype(np.int64)
     pose = table[:, -len(POSTURE_NAMES) - N_POSE : -len(POSTURE_NAMES)] if POSE_NAMES[0] in needed else None
     return PoseTable(frames, pose, table[:, -len(POSTURE_NAMES) :], tuple(lines))
 
 
 def read_theta_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """``(frames (n,) int64, theta (n, 26))`` of a pose CSV that has every column of :data:`HEADER`."""
+    """``(frames (n,) int64, theta (n, 26))`` of a pose CSV that has every column of :data:`HEADER`;
+    every value must be a plausible pose (:func:`handik.hand.layout.implausible`: metres and
+    radians within their ranges), else ``ValueError`` names the line and column."""
     table = read_pose_csv(path)
-    return table.frames, table.theta
+    theta = table.theta
+    bad = implausible(theta)
+    if bad is not None:
+        row, column, why = bad
+        raise ValueError(f"{path}: line {table.lines[row]}, column {PARAM_NAMES[column]}: {why}")
+    return table.frames, theta
 
 
 def write_pose_csv(path: str | Path, theta: np.ndarray, frames: np.ndarray | None = None) -> None:

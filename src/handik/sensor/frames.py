@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from handik.hand.layout import N_PARAMS
+from handik.hand.layout import N_PARAMS, PARAM_NAMES, implausible
 from handik.sensor.camera import CameraIntrinsics
 
 REALSENSE_SCHEME = "realsense://"
@@ -84,12 +84,17 @@ class FrameSource:
         """Release files and devices (idempotent)."""
 
     def attach_ground_truth(self, theta: np.ndarray, source: str = "ground truth") -> None:
-        """Use ``theta`` (n, 26) as the ground truth; ``n`` must match a known length."""
+        """Use ``theta`` (n, 26) as the ground truth; ``n`` must match a known length, and every
+        value be a plausible pose (:func:`handik.hand.layout.implausible`)."""
         theta = np.asarray(theta, dtype=np.float64)
         if theta.ndim != 2 or theta.shape[1] != N_PARAMS:
             raise ValueError(f"{source}: ground truth must have shape (n, {N_PARAMS}), got {theta.shape}")
         if self.length is not None and len(theta) != self.length:
             raise ValueError(f"{source}: {len(theta)} ground-truth rows for {self.length} frames of {self.name}")
+        bad = implausible(theta)
+        if bad is not None:
+            row, column, why = bad
+            raise ValueError(f"{source}: ground truth row {row}, {PARAM_NAMES[column]}: {why}")
         self.ground_truth = theta
 
     def __enter__(self):

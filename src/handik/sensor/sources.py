@@ -122,8 +122,6 @@ class NpzSource(FrameSource):
         self.length = len(depth)
         if "ground_truth" in arrays:
             self.attach_ground_truth(_float_array(arrays["ground_truth"], self.path, "ground_truth"), f"{self.path}")
-            if not np.all(np.isfinite(self.ground_truth)):
-                raise ValueError(f"{self.path}: 'ground_truth' contains NaN or infinite values")
         colour = self._colour = arrays.get("color")
         if colour is not None and (colour.dtype != np.uint8 or colour.shape != (*depth.shape, 3)):
             raise ValueError(
