@@ -94,7 +94,7 @@ def test_json_errors_name_the_file_and_problem(model, tmp_path):
     data = model.to_dict()
     data["segments"][0]["radius"] = -1.0
     bad.write_text(json.dumps(data))
-    with pytest.raises(ValueError, match="capsule radii must be positive"):
+    with pytest.raises(ValueError, match="palm_index has radius -1 m; radii must be positive"):
         HandModel.load_json(bad)
     data = model.to_dict()
     data["limits_rad"]["index_pip"] = [0, 1]
@@ -132,7 +132,7 @@ def test_scale_multiplies_every_length(model, rng):
     np.testing.assert_allclose(s1, 1.15 * s0, atol=1e-15)
     np.testing.assert_allclose(e1, 1.15 * e0, atol=1e-15)
     np.testing.assert_allclose(r1, 1.15 * r0, atol=1e-15)
-    with pytest.raises(ValueError, match="scale must be a positive number"):
+    with pytest.raises(ValueError, match=r"scale must be a number from 0\.5 to 2"):
         model.with_scale(0.0)
     with pytest.raises(ValueError, match="handedness must be"):
         HandModel.default("both")

@@ -20,6 +20,7 @@ Rot(axis_1, theta_1) @ Rot(axis_2, theta_2)`` for its (up to two) degrees of fre
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -29,8 +30,8 @@ import numpy as np
 
 from handik.files import read_json, write_json
 from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
-from handik.hand.anthropometry import default_right_hand
-from handik.hand.layout import JOINT_NAMES, N_JOINTS, N_PARAMS, N_POSE, PARAM_NAMES, POSTURE_NAMES
+from handik.hand.anthropometry import HAND_LENGTH_M, default_right_hand
+from handik.hand.layout import FINGERS, JOINT_NAMES, N_JOINTS, N_PARAMS, N_POSE, PARAM_NAMES, POSTURE_NAMES
 
 FORMAT_NAME = "handik-hand-model"
 FORMAT_VERSION = 1
@@ -93,6 +94,12 @@ class HandModel:
         Global size factor applied to every length and radius.
     handedness : str
         ``"right"`` or ``"left"``.
+
+    Every field is checked on construction (and so on loading), a ``ValueError`` naming the
+    first that is wrong: shapes, finite offsets and capsule ends within :data:`MAX_LENGTH_M`,
+    capsules of positive length and radius (at most :data:`MAX_RADIUS_M`), the fingertip
+    capsules :data:`REQUIRED_SEGMENTS` on their joints, limits within [-pi, pi] with lower <=
+    upper, ``scale`` within :data:`HAND_SCALE_RANGE`.
     """
 
     joint_names: tuple[str, ...]
@@ -121,6 +128,7 @@ class HandModel:
             array = np.array(value, dtype=dtype)
             array.setflags(write=False)  # the model is constant; kernels read it only
             object.__setattr__(self, name, array)
+        object.__setattr__(self, "scale", check_scale(self.scale))
         _validate(self)
 
     # -- construction -------------------------------------------------------------------------
@@ -129,7 +137,7 @@ class HandModel:
     def default(cls, handedness: str = "right", scale: float = 1.0) -> HandModel:
         """The default adult hand, its length :data:`handik.hand.anthropometry.HAND_LENGTH_M` times
         ``scale`` (the sizes and their sources: :mod:`handik.hand.anthropometry`)."""
-        model = cls(**default_right_hand(), scale=float(scale), handedness="right")
+        model = cls(**default_right_hand(), scale=check_scale(scale, "the hand's scale"), handedness="right")
         if handedness == "left":
             return model.mirrored()
         if handedness != "right":
@@ -290,21 +298,25 @@ class HandModel:
                 lower[PARAM_NAMES.index(name)] = lo
                 upper[PARAM_NAMES.index(name)] = hi
             segments = data["segments"]
+            if not isinstance(segments, list):
+                raise ValueError("segments must be a list of capsules")
             return cls(
                 joint_names=names,
                 parents=np.array(parents),
-                offsets=np.array([j["offset"] for j in joints], dtype=float),
-                rest_rotations=rotvec_to_matrix(np.array([j["rest_rotvec"] for j in joints], dtype=float)),
+                offsets=_numbers([j["offset"] for j in joints], "offset", (N_JOINTS, 3)),
+                rest_rotations=rotvec_to_matrix(
+                    _numbers([j["rest_rotvec"] for j in joints], "rest_rotvec", (N_JOINTS, 3))
+                ),
                 joint_dofs=joint_dofs,
                 dof_axes=dof_axes,
                 segment_names=tuple(s["name"] for s in segments),
-                segment_joints=np.array([names.index(s["joint"]) for s in segments]),
-                segment_starts=np.array([s["start"] for s in segments], dtype=float).reshape(-1, 3),
-                segment_ends=np.array([s["end"] for s in segments], dtype=float).reshape(-1, 3),
-                segment_radii=np.array([s["radius"] for s in segments], dtype=float),
+                segment_joints=np.array([names.index(s["joint"]) for s in segments], dtype=np.int64),
+                segment_starts=_numbers([s["start"] for s in segments], "start", (len(segments), 3)),
+                segment_ends=_numbers([s["end"] for s in segments], "end", (len(segments), 3)),
+                segment_radii=_numbers([s["radius"] for s in segments], "radius", (len(segments),)),
                 lower=lower,
                 upper=upper,
-                scale=float(data.get("scale", 1.0)),
+                scale=data.get("scale", 1.0),
                 handedness=data.get("handedness", "right"),
             )
         except (KeyError, TypeError, IndexError) as exc:
@@ -329,7 +341,30 @@ class HandModel:
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
+HAND_SCALE_RANGE = (0.5, 2.0)  # global size factors of a hand (the default one: 9-37 cm long)
+MAX_LENGTH_M = 0.3  # no offset, capsule end or capsule of a hand (unscaled) is longer
+MAX_RADIUS_M = 0.05  # nor a capsule thicker (the forearm stub's radius is 2.1 cm)
+# the capsules every model needs: each digit's distal one ends at its fingertip keypoint
+REQUIRED_SEGMENTS = {f"{finger}_dp": f"{finger}_{'ip' if finger == 'thumb' else 'dip'}" for finger in FINGERS}
+
+
+def check_scale(scale, name: str = "scale") -> float:
+    """``scale`` as a float if it is a plausible hand size factor (:data:`HAND_SCALE_RANGE`),
+    else ``ValueError`` ``"<name> must be a number from 0.5 to 2 ..."``."""
+    lo, hi = HAND_SCALE_RANGE
+    try:
+        value = float(scale)
+    except (TypeError, ValueError, OverflowError):
+        value = math.nan
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must be a number from {lo:g} to {hi:g} (a size factor; 1 is the model as given, "
+                         f"{HAND_LENGTH_M * 100:g} cm long for the default hand), got {scale!r}")  # fmt: skip
+    return value
+
+
 def _validate(model: HandModel) -> None:
+    """Every field of ``model`` of the right shape and in its plausible range; ``ValueError``
+    naming the first field that is not (and the joint, capsule or parameter in it)."""
     if len(model.joint_names) != N_JOINTS:
         raise ValueError(f"a hand model has {N_JOINTS} joints, got {len(model.joint_names)}")
     if model.parents[0] != -1 or any(not (0 <= model.parents[j] < j) for j in range(1, N_JOINTS)):
@@ -352,16 +387,63 @@ def _validate(model: HandModel) -> None:
     norms = np.linalg.norm(model.dof_axes[N_POSE:], axis=1)
     if not np.allclose(norms, 1.0, atol=1e-9):
         raise ValueError("every degree-of-freedom axis must be a unit vector")
-    if not np.all(model.segment_radii > 0):
-        raise ValueError("capsule radii must be positive")
-    if np.any(model.segment_joints < 0) or np.any(model.segment_joints >= N_JOINTS):
-        raise ValueError("a capsule is attached to a joint that does not exist")
-    if not (np.all(model.lower[N_POSE:] <= model.upper[N_POSE:]) and np.all(np.isfinite(model.lower[N_POSE:]))):
-        raise ValueError("joint limits must be finite with lower <= upper")
-    if not (np.isfinite(model.scale) and model.scale > 0):
-        raise ValueError(f"scale must be a positive number, got {model.scale}")
+    R = model.rest_rotations
+    if not np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-9) or not np.allclose(np.linalg.det(R), 1.0):
+        raise ValueError("rest rotations must be rotation matrices")
+    _check_lengths("offsets", model.offsets, model.joint_names)
+    _check_segments(model)
+    for d in range(N_POSE, N_PARAMS):
+        lo, hi = model.lower[d], model.upper[d]
+        if not (-np.pi <= lo <= hi <= np.pi):
+            raise ValueError(f"limits_rad: {PARAM_NAMES[d]} is [{lo:g}, {hi:g}]; limits must be finite, within "
+                             f"[-pi, pi] and lower <= upper")  # fmt: skip
     if model.handedness not in ("right", "left"):
         raise ValueError(f"handedness must be 'right' or 'left', got {model.handedness!r}")
-    R = model.rest_rotations
-    if not np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-9):
-        raise ValueError("rest rotations must be rotation matrices")
+
+
+def _numbers(values, key: str, shape: tuple) -> np.ndarray:
+    """``values`` as a float array of ``shape``; ``ValueError`` naming the JSON ``key`` otherwise."""
+    if len(values) == 0:
+        return np.zeros(shape)
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        array = None
+    if array is None or array.shape != shape:
+        raise ValueError(f"every {key!r} must be {'a number' if len(shape) == 1 else 'three numbers'}")
+    return array
+
+
+def _check_lengths(field: str, values: np.ndarray, names, part: str = "") -> None:
+    """Every coordinate of ``values`` (k, 3) finite and within :data:`MAX_LENGTH_M`."""
+    bad = np.argwhere(~(np.abs(values) <= MAX_LENGTH_M))
+    if len(bad):
+        i = int(bad[0][0])
+        raise ValueError(f"{field}: {names[i]}{part} is {values[i].tolist()} m; coordinates must be finite and "
+                         f"within {MAX_LENGTH_M:g} m (unscaled metres)")  # fmt: skip
+
+
+def _check_segments(model: HandModel) -> None:
+    """The capsules: the required ones present on their joints, each a finite, positive length
+    and radius within their plausible ranges, attached to a joint that exists."""
+    names = model.segment_names
+    missing = [name for name in REQUIRED_SEGMENTS if name not in names]
+    if missing:
+        raise ValueError(f"segments: the fingertip capsules {', '.join(REQUIRED_SEGMENTS)} are needed, "
+                         f"missing {', '.join(missing)}")  # fmt: skip
+    if np.any(model.segment_joints < 0) or np.any(model.segment_joints >= N_JOINTS):
+        raise ValueError("segments: a capsule is attached to a joint that does not exist")
+    for name, joint in REQUIRED_SEGMENTS.items():
+        attached = model.joint_names[model.segment_joints[names.index(name)]]
+        if attached != joint:
+            raise ValueError(f"segments: {name} must be attached to {joint}, not {attached}")
+    _check_lengths("segments", model.segment_starts, names, "'s start")
+    _check_lengths("segments", model.segment_ends, names, "'s end")
+    lengths = np.linalg.norm(model.segment_ends - model.segment_starts, axis=1)
+    for i, name in enumerate(names):
+        if not 0 < lengths[i] <= MAX_LENGTH_M:
+            raise ValueError(f"segments: {name} is {lengths[i]:g} m long; a capsule's length must be positive and "
+                             f"at most {MAX_LENGTH_M:g} m")  # fmt: skip
+        if not 0 < model.segment_radii[i] <= MAX_RADIUS_M:
+            raise ValueError(f"segments: {name} has radius {model.segment_radii[i]:g} m; radii must be positive and "
+                             f"at most {MAX_RADIUS_M:g} m (unscaled metres)")  # fmt: skip
