@@ -73,7 +73,10 @@ def _load(file, format_, clip, units, flexion_sign, abduction_sign, column_map, 
         if column_map is None:
             raise click.UsageError("glove files need --column-map")
         options["column_map"] = parse_column_map(column_map)
-    return load_postures(file, format_, clip=clip, **options)
+    postures = load_postures(file, format_, clip=clip, **options)
+    if len(postures) < 2:
+        raise ValueError(f"{file}: {len(postures)} posture; PCA needs at least 2")
+    return postures
 
 
 def _describe(postures) -> None:

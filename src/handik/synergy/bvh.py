@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handik.files import read_text
 from handik.geometry.rotations import rotation_angle
 from handik.hand.layout import FINGERS, JOINT_NAMES, N_POSTURE, POSTURE_NAMES
 from handik.hand.model import HandModel
@@ -24,6 +25,7 @@ from handik.synergy.table import PostureSet, check_finite, finish, parse_numbers
 _BVH_NAME = re.compile(r"(?:^|[^a-z])(thumb|index|middle|ring|pinky|little)[^a-z]*(cmc|tm|mcp|pip|dip|ip)(?:[^a-z]|$)")
 _DIGIT_JOINTS = {f: ("cmc", "mcp", "ip") if f == "thumb" else ("mcp", "pip", "dip") for f in FINGERS}
 _AXIS = {"x": 0, "y": 1, "z": 2}
+_CHANNELS = tuple(f"{axis}{kind}" for kind in ("position", "rotation") for axis in _AXIS)
 
 
 @dataclass
@@ -113,10 +115,7 @@ def read_bvh(
 
 
 def _parse_bvh(path: Path):
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a text file ({exc})") from exc
+    text = read_text(path, "BVH file")
     head, sep, tail = text.partition("MOTION")
     tokens = head.split()
     if not sep or not tokens or tokens[0] != "HIERARCHY":
@@ -142,7 +141,14 @@ def _parse_bvh(path: Path):
                 i += 4
             elif t == "CHANNELS":
                 k = int(tokens[i + 1])
-                joints[stack[-1]].channels = tuple(c.lower() for c in tokens[i + 2 : i + 2 + k])
+                listed = tokens[i + 2 : i + 2 + k]
+                unknown = [c for c in listed if c.lower() not in _CHANNELS]
+                if unknown:
+                    raise ValueError(f"joint {joints[stack[-1]].name}: unknown channel {unknown[0]!r} "
+                                     "(expected Xposition .. Zrotation)")  # fmt: skip
+                if k < 0 or len(listed) != k:
+                    raise ValueError(f"joint {joints[stack[-1]].name}: CHANNELS {k} but {len(listed)} listed")
+                joints[stack[-1]].channels = tuple(c.lower() for c in listed)
                 joints[stack[-1]].first = n_channels
                 n_channels += k
                 i += 2 + k
@@ -157,6 +163,10 @@ def _parse_bvh(path: Path):
         n_frames = int(lines[0][1][1])
     except (IndexError, ValueError):
         raise ValueError(f"{path}: expected 'Frames: N' after MOTION") from None
+    if n_frames < 1:
+        raise ValueError(f"{path}: 'Frames: {n_frames}': the file holds no motion")
+    if not joints:
+        raise ValueError(f"{path}: the HIERARCHY has no joints")
     rows = lines[2:]
     if len(rows) != n_frames:
         raise ValueError(f"{path}: 'Frames: {n_frames}' but {len(rows)} frames follow")

@@ -15,12 +15,14 @@ arrays and anything that does not fit.
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from handik.files import read_head
 from handik.hand.layout import N_POSE, N_POSTURE, POSTURE_NAMES, subspace_basis
 from handik.synergy.corpus import default_postures
 
@@ -193,13 +195,16 @@ class SynergyModel:
         """Read a model written by :meth:`save` (this version or the first); ``ValueError``
         names the file and the problem."""
         path = Path(path)
+        if not path.exists() and not path.is_symlink():
+            raise FileNotFoundError(f"{path}: no such synergy model file")
+        head = read_head(path, "synergy model", 8)
+        if head.startswith(b"\x80"):  # pickle's protocol opcode
+            raise ValueError(f"{path}: refusing pickled data (a synergy model is a plain .npz)")
+        if not head.startswith(b"PK\x03\x04"):
+            raise ValueError(f"{path}: not a synergy model (an .npz archive is expected)")
         try:
             data = np.load(path, allow_pickle=False)
-        except FileNotFoundError:
-            raise
-        except (ValueError, OSError, EOFError) as exc:  # pickled data, not a NumPy file, truncated
-            if "pickle" in str(exc):
-                raise ValueError(f"{path}: refusing pickled data (a synergy model is a plain .npz)") from exc
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:  # truncated, damaged inside
             raise ValueError(f"{path}: cannot load synergy model ({exc})") from exc
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError(f"{path}: not a synergy model (an .npz archive is expected)")
@@ -220,7 +225,14 @@ class SynergyModel:
                     components, explained = data["components"], data["explained_variance"]
                     total = float(data["total_variance"])
                 return cls(data["mean"], components, explained, total, int(data["n_samples"]), str(data["source"]))
-        except (ValueError, KeyError, TypeError, OSError, EOFError) as exc:  # object arrays raise ValueError
+        except (
+            ValueError,
+            KeyError,
+            TypeError,
+            OSError,
+            EOFError,
+            zipfile.BadZipFile,
+        ) as exc:  # object arrays: ValueError
             raise ValueError(f"{path}: cannot load synergy model ({exc})") from exc
 
 

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handik.files import check_regular
 from handik.hand.layout import N_POSE, N_POSTURE, POSE_NAMES, POSTURE_NAMES
 from handik.io.pose_csv import read_pose_csv
 from handik.synergy.bvh import read_bvh
@@ -186,10 +187,13 @@ def read_glove(
 def _mat_matrix(path: Path, variable: str | None) -> np.ndarray:
     from scipy.io import loadmat
 
+    check_regular(path, ".mat")
     try:
         data = loadmat(str(path))
-    except (ValueError, TypeError, NotImplementedError) as exc:
-        raise ValueError(f"{path}: cannot read the .mat file ({exc})") from exc
+    except MemoryError:
+        raise ValueError(f"{path}: cannot read the .mat file (it declares more data than fits in memory)") from None
+    except Exception as exc:  # SciPy's MatReadError, ValueError, OSError, zlib errors: all damage in the file
+        raise ValueError(f"{path}: cannot read the .mat file ({exc or type(exc).__name__})") from exc
     candidates = {
         k: v for k, v in data.items() if not k.startswith("__") and isinstance(v, np.ndarray) and v.ndim == 2
         and np.issubdtype(v.dtype, np.number)
@@ -214,6 +218,8 @@ def _text_matrix(path: Path):
         [float(t) for t in rows[0]]
     except ValueError:
         header, rows, lines = rows[0], rows[1:], lines[1:]
+    if not rows:
+        raise ValueError(f"{path}: a header and no data rows")
     width = len(header) if header else len(rows[0])
     for (i, _), row in zip(lines, rows, strict=True):
         if len(row) != width:
