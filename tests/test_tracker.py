@@ -286,7 +286,7 @@ def test_hand_scale_option(model):
     tracker = Tracker(model, camera, config=TrackerConfig(method="full", hand_scale=1.2))
     assert tracker.model.scale == tracker.solver.model.scale == tracker.initialiser.model.scale == 1.2
     assert model.scale == 1.0
-    with pytest.raises(ValueError, match="hand_scale must be a positive number"):
+    with pytest.raises(ValueError, match=r"hand_scale must be a number from 0\.5 to 2"):
         TrackerConfig(hand_scale=0.0)
     with pytest.raises(ValueError, match="calibrate_frames must be 0"):
         TrackerConfig(calibrate_frames=-1)

@@ -113,6 +113,9 @@ def bench_track(
     segmentation's (:class:`handik.preprocess.segment.SegmentConfig`). ``progress(label)`` is
     called before each configuration.
     """
+    for method, k in itertools.product(methods, ks):  # every configuration checked before any is rendered or run
+        replace(METHOD_CONFIGS[method], n_points=k, segment=replace(METHOD_CONFIGS[method].segment,
+                                                                    working_width=working_width))  # fmt: skip
     model = HandModel.default()
     out = []
     previous = numba.get_num_threads()

@@ -18,8 +18,6 @@ import click
               "to the fitted surface and draw the fitted hand's outline (green) in the overlays.")  # fmt: skip
 def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, hand_depth_m: float, fit: bool) -> None:
     """Segment the hand in each frame of RECORDING; print what was kept, write overlays to --out."""
-    import numpy as np
-
     from handik.preprocess.overlay import write_overlay
     from handik.preprocess.segment import SegmentConfig, segment_hand
     from handik.sensor.recording import Recording
@@ -39,8 +37,7 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
     for i, path in enumerate(rec.depth_files):
         depth = rec.depth(i)
         result = segment_hand(depth, rec.camera, config, rec.colour(i))
-        P = result.points
-        span = float(np.max(np.linalg.norm(P[:, None] - P[None], axis=-1))) if len(P) > 1 else 0.0
+        P, span = result.points, result.span_m
         status = "ok" if result.found else f"no-hand ({result.reason})"
         line = (
             f"{path.name:<16} {status:<8} {int(result.mask.sum()):8d} {result.forearm_pixels:10d} "

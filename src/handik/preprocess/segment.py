@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from handik.preprocess.candidates import choose_hand, nearby_pieces
+from handik.preprocess.inputs import check_colour, check_depth_image, check_instance, check_mask
 from handik.preprocess.morphology import NUMBA, Morphology
 from handik.preprocess.regions import distance_beyond
 from handik.sensor.camera import CameraIntrinsics
@@ -86,6 +87,17 @@ class SegmentConfig:
     normals: bool = True
     working_width: int = 0
 
+    def __post_init__(self) -> None:
+        if self.min_points < 1:
+            raise ValueError(f"min_points must be at least 1, got {self.min_points}")
+        if self.n_points < self.min_points:
+            raise ValueError(
+                f"n_points (target points per frame) must be at least {self.min_points}, the segmentation's "
+                f"min_points (a fit to fewer is no estimate), got {self.n_points}"
+            )
+        if self.working_width < 0:
+            raise ValueError(f"working_width must be 0 (off) or more, got {self.working_width}")
+
 
 @dataclass
 class Segmentation:
@@ -128,6 +140,30 @@ class Segmentation:
         """Whether a hand was found (then ``points`` holds its target points)."""
         return not self.reason
 
+    @property
+    def span_m(self) -> float:
+        """The largest distance between two target points (m; 0 for fewer than two)."""
+        return span_m(self.points)
+
+
+def span_m(points: np.ndarray) -> float:
+    """The largest distance between two of ``points`` (k, 3), in their units; 0 for k < 2.
+
+    Only points on the convex hull can be farthest apart, so beyond a few hundred points the
+    pairs are those of the hull's vertices, compared in blocks: memory stays O(k), not the
+    O(k^2) of all pairs at once (5000 points would take 1.8 GB)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) > 256:
+        from scipy.spatial import ConvexHull
+
+        # QJ: joggle flat or collinear input by ~1e-11 so the hull exists; the vertices stay input points
+        points = points[ConvexHull(points, qhull_options="QJ").vertices]
+    best = 0.0
+    for i in range(0, len(points), 256):
+        block = points[i : i + 256]
+        best = max(best, float(np.max(np.sum((block[:, None] - points[None]) ** 2, axis=-1), initial=0.0)))
+    return best**0.5
+
 
 def skin_mask(colour: np.ndarray) -> np.ndarray:
     """Skin-coloured pixels of an RGB uint8 image (H, W, 3) by the YCrCb box of Chai & Ngan."""
@@ -168,20 +204,17 @@ def segment_hand(
         The binary-image operations (:data:`~handik.preprocess.morphology.NUMBA`, or ``SCIPY``:
         the specification; the same result).
     """
-    cfg = config or SegmentConfig()
-    depth = np.asarray(depth_m, dtype=np.float64)
+    cfg = check_instance(config, SegmentConfig, "config", optional=True) or SegmentConfig()
+    check_instance(camera, CameraIntrinsics, "camera")
+    shape = (camera.height, camera.width)
+    depth, colour, mask = check_depth_image(depth_m, shape), check_colour(colour, shape), check_mask(mask, shape)
     if not np.isfinite(depth).all():  # (checking first spares a copy of every clean frame)
         depth = np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0)
-    if depth.shape != (camera.height, camera.width):
-        raise ValueError(f"depth image has shape {depth.shape}, the intrinsics say ({camera.height}, {camera.width})")
     factor = camera.width // cfg.working_width if cfg.working_width > 0 else 1
     if factor >= 2:
         return _decimated(depth, camera, cfg, colour, mask, morphology, factor)
     valid = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
     if mask is not None:
-        mask = np.asarray(mask, dtype=bool)
-        if mask.shape != depth.shape:
-            raise ValueError(f"mask has shape {mask.shape}, the depth image {depth.shape}")
         valid &= mask
     if cfg.box_min_m is not None or cfg.box_max_m is not None:
         points = camera.backproject(np.where(valid, depth, 0.0))
@@ -191,8 +224,6 @@ def segment_hand(
             valid &= np.all((points >= lo) & (points <= hi), axis=-1)
     if not valid.any():
         return Segmentation("empty", valid)
-    if colour is not None and cfg.use_skin and colour.shape[:2] != depth.shape:
-        raise ValueError(f"colour image has shape {colour.shape[:2]}, the depth image {depth.shape}")
     region = choose_hand(depth, valid, camera, cfg, morphology)
     if isinstance(region, str):
         return Segmentation(region, np.zeros_like(valid))

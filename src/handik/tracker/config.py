@@ -3,11 +3,12 @@ recovery and hand-size calibration (defaults are the paper's where it gives them
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from handik.hand.layout import N_POSTURE
+from handik.hand.model import check_scale
 from handik.preprocess.segment import SegmentConfig
 from handik.solve.calibrate import ScaleConfig
 from handik.solve.ik import IKConfig
@@ -135,8 +136,9 @@ class TrackerConfig:
             raise ValueError(f"n_components must be in {lowest}..{N_POSTURE}, got {self.n_components}")
         if self.method == "adaptive" and not 1 <= self.n_correctives <= N_POSTURE - self.n_components:
             raise ValueError(f"n_correctives must be in 1..{N_POSTURE - self.n_components}, got {self.n_correctives}")
-        if self.hand_scale is not None and not (np.isfinite(self.hand_scale) and self.hand_scale > 0):
-            raise ValueError(f"hand_scale must be a positive number, got {self.hand_scale}")
+        if self.hand_scale is not None:
+            check_scale(self.hand_scale, "hand_scale")
+        replace(self.segment, n_points=self.n_points)  # the segmentation's own check of n_points
         for name in ("damping", "subspace_damping"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")

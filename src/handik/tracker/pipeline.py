@@ -39,6 +39,7 @@ import numpy as np
 from handik.geometry.rotations import angle_between
 from handik.hand.layout import N_PARAMS, N_POSE, N_POSTURE
 from handik.hand.model import HandModel
+from handik.preprocess.inputs import check_instance, check_normals, check_points, check_theta
 from handik.preprocess.segment import Segmentation, segment_hand
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.frames import Frame
@@ -81,10 +82,12 @@ class Tracker:
         initial_theta: np.ndarray | None = None,
         backend: Backend = FAST,
     ) -> None:
-        self.config = cfg = config or TrackerConfig()
+        self.config = cfg = check_instance(config, TrackerConfig, "config", optional=True) or TrackerConfig()
         if not isinstance(backend, Backend):
             raise ValueError(f"backend must be handik.tracker.FAST or REFERENCE, got {backend!r}")
-        self.camera = camera
+        check_instance(model, HandModel, "model")
+        self.camera = check_instance(camera, CameraIntrinsics, "camera")
+        check_instance(synergy, SynergyModel, "synergy", optional=True)
         self.backend = backend
         self.set_model(model if cfg.hand_scale is None else model.with_scale(cfg.hand_scale))
         self._segment_config = replace(cfg.segment, n_points=cfg.n_points, normals=cfg.use_normals)
@@ -104,7 +107,7 @@ class Tracker:
                     anchor, cfg.n_correctives, cfg.buffer_size, cfg.s_min_rad, cfg.s_max_rad, cfg.pca_backend,
                     cfg.centered, cfg.adapt_before_full,
                 ).reset()  # fmt: skip
-        self.theta = None if initial_theta is None else np.asarray(initial_theta, dtype=np.float64).copy()
+        self.theta = None if initial_theta is None else check_theta(initial_theta, "initial_theta").copy()
         self.last_good_theta = None if self.theta is None else self.theta.copy()  # of the last frame not lost
         self.frames_without_hand = 0  # consecutive, up to now
         self.frames_since_search = 0  # frames tracked since the search last ran
@@ -240,6 +243,8 @@ class Tracker:
         if calibrating and not self._calibration_frames:
             self._calibration_start = None if self.theta is None else self.theta.copy()
         # frames tracked before the hand size is known must not teach the adaptive model
+        points = check_points(points)
+        normals = check_normals(normals, len(points))
         result = self._track(points, normals, segmentation, learn=not calibrating)
         if calibrating and result.status.trusted:
             start = result.refined_theta if result.refined_theta is not None else result.theta
