@@ -108,10 +108,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     frames = open_source(source, ground_truth)
     sinks = []
     try:
+        if view or save_rrd is not None:  # first: a viewer that cannot start leaves no BVH behind
+            sinks.append(ViewerSink(model, frames.camera, spawn=view, save_path=save_rrd))
         if bvh_path is not None:
             sinks.append(BVHSink(bvh_path, model, 1.0 / (fps or frames.fps or 30.0)))
-        if view or save_rrd is not None:
-            sinks.append(ViewerSink(model, frames.camera, spawn=view, save_path=save_rrd))
     except BaseException:
         for sink in sinks:
             sink.close()
@@ -159,6 +159,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
     click.echo(line)
     for frame, why in result.skipped:
         click.echo(f"skipped frame {frame}: {why}", err=True)
+    if result.not_calibrated:
+        click.echo(f"note: {result.not_calibrated}; tracked at scale {info['hand_scale']:g}", err=True)
     click.echo(f"per-frame results in {out}" + (f", summary in {summary}" if summary else ""))
     if result.source_error is not None:  # after the summary: the finished frames are all kept
         raise OSError(result.source_error)

@@ -119,6 +119,8 @@ class RerunViewer:
         self.save_path = None if save_path is None else Path(save_path)
         if self.save_path is not None and not self.save_path.parent.is_dir():
             raise ValueError(f"{self.save_path}: no such folder to save the rerun recording in")
+        if self.save_path is not None and not os.access(self.save_path.parent, os.W_OK):
+            raise ValueError(f"{self.save_path}: cannot write the rerun recording (the folder is read-only)")
         self._stream = rr.RecordingStream(application_id)
         if spawn and self.save_path is not None:
             self._stream.spawn(port=port, connect=False)
@@ -126,7 +128,10 @@ class RerunViewer:
         elif spawn:
             self._stream.spawn(port=port, connect=True)
         else:
-            self._stream.save(self.save_path)
+            try:
+                self._stream.save(self.save_path)
+            except RuntimeError as exc:  # rerun's own error (a read-only folder or file system)
+                raise ValueError(f"{self.save_path}: cannot write the rerun recording ({exc})") from None
         self._camera = None
         self._closed = False
         self._log_static()

@@ -60,6 +60,15 @@ class TrackingRun:
     tracker: Tracker | None = field(default=None, repr=False)
 
     @property
+    def not_calibrated(self) -> str:
+        """Why the hand's size was asked to be calibrated and was not ("" where it was, or was not asked)."""
+        tracker = self.tracker
+        if tracker is None or not tracker.calibrating:
+            return ""
+        return (f"the hand's size was not calibrated: {tracker.calibration_progress} of the "
+                f"{self.config.calibrate_frames} frames with a hand it needs were tracked")  # fmt: skip
+
+    @property
     def skipped(self) -> list[tuple[int, str]]:
         """``(frame, why)`` of the frames that could not be read."""
         return [(r.frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
@@ -82,6 +91,8 @@ class TrackingRun:
             info["hand_scale"] = self.tracker.model.scale  # after calibration, the calibrated one
             if self.tracker.calibration is not None:
                 info["calibrated_scale"] = self.tracker.calibration.scale
+            elif self.not_calibrated:
+                info["not_calibrated"] = self.not_calibrated
         if self.interrupted:
             info["interrupted"] = True
         if self.source_error is not None:
@@ -152,6 +163,10 @@ def track_source(
         config = config or TrackerConfig(reinitialise=True)
         if max_frames is not None and max_frames < 0:
             raise ValueError(f"max_frames must be 0 or more, got {max_frames}")
+        total = source.length if max_frames is None or source.length is None else min(source.length, max_frames)
+        if total is not None and config.calibrate_frames > total:
+            raise ValueError(f"{source.name}: the hand's size is to be calibrated on {config.calibrate_frames} "
+                             f"frames with a hand, but only {total} frames are to be tracked")  # fmt: skip
         initial = None
         if init == "ground-truth" or (init == "auto" and source.ground_truth is not None):
             if source.ground_truth is None:
@@ -167,7 +182,6 @@ def track_source(
             sinks.append(KeypointCSVSink(keypoints_csv))
         if stream is not None:
             sinks.append(UDPSink(stream))
-        total = source.length if max_frames is None or source.length is None else min(source.length, max_frames)
         taken: deque[Frame] = deque()
         delivered = iter(source)
         frames = _until_source_error(itertools.islice(delivered, max_frames), run, taken)

@@ -146,6 +146,11 @@ class Tracker:
         return self.config.calibrate_frames > 0 and self.calibration is None
 
     @property
+    def calibration_progress(self) -> int:
+        """Frames with a hand gathered so far for the calibration (``TrackerConfig.calibrate_frames``)."""
+        return len(self._calibration_frames)
+
+    @property
     def synergy(self) -> SynergyModel:
         """The posture database's PCA the subspaces come from (the default one unless given)."""
         if self._synergy is None:
@@ -238,13 +243,13 @@ class Tracker:
         """Track from already segmented target points (k, 3) with optional normals (k, 3); the
         fit monitor judges the fit where the ``segmentation`` they came from (its depth image
         and hand mask) is given."""
+        points = check_points(points)
+        normals = check_normals(normals, len(points))
         cfg = self.config
         calibrating = self.calibrating
         if calibrating and not self._calibration_frames:
             self._calibration_start = None if self.theta is None else self.theta.copy()
         # frames tracked before the hand size is known must not teach the adaptive model
-        points = check_points(points)
-        normals = check_normals(normals, len(points))
         result = self._track(points, normals, segmentation, learn=not calibrating)
         if calibrating and result.status.trusted:
             start = result.refined_theta if result.refined_theta is not None else result.theta
