@@ -95,3 +95,14 @@ def test_default_and_scaled():
     assert (camera.width, camera.height, camera.fx) == (320, 240, 238.0)
     big = camera.scaled(640, 480)
     assert big.fx == 476.0 and big.cx == pytest.approx(319.5)
+
+
+def test_grid_is_the_camera_of_every_step_th_pixel(camera):
+    grid = camera.grid(4, 2)
+    assert (grid.width, grid.height) == (160, 120)
+    np.testing.assert_allclose(grid.project([[0.1, -0.05, 0.6]]) * 4 + 2, camera.project([[0.1, -0.05, 0.6]]))
+    # a camera at the edge of a plausible range stays usable on a grid (its rounded size is not checked again)
+    edge = CameraIntrinsics(641, 480, 64.2, 64.2, -320.5, 240.0, 0.001)
+    assert edge.grid(4, 2).cx == (-320.5 - 2) / 4
+    with pytest.raises(ValueError, match="a grid needs step >= 1"):
+        camera.grid(0)

@@ -289,8 +289,7 @@ def _decimated(depth, camera: CameraIntrinsics, cfg: SegmentConfig, colour, mask
     full one's with ``fx, fy, cx, cy`` divided by ``f``), its result in full-image pixels: the
     mask scaled up by ``f`` (within the measured pixels), the target points as found."""
     H, W = depth.shape
-    small = CameraIntrinsics(len(range(0, W, f)), len(range(0, H, f)), camera.fx / f, camera.fy / f, camera.cx / f,
-                             camera.cy / f, camera.depth_unit_m)  # fmt: skip
+    small = camera.grid(f)
     if colour is not None and colour.shape[:2] != depth.shape:
         raise ValueError(f"colour image has shape {colour.shape[:2]}, the depth image {depth.shape}")
     if mask is not None and np.shape(mask) != depth.shape:

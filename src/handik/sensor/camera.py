@@ -76,6 +76,23 @@ class CameraIntrinsics:
             self.depth_unit_m,
         )  # fmt: skip
 
+    def grid(self, step: int, offset: int = 0) -> CameraIntrinsics:
+        """The camera of every ``step``-th pixel of every ``step``-th row from pixel ``(offset,
+        offset)``: its pixel ``(v, u)`` is this camera's ``(offset + step v, offset + step u)``.
+
+        Not checked for plausibility again (this camera was): its rounded size may put a
+        camera at the edge of a range a fraction of a pixel past it."""
+        if step < 1 or not 0 <= offset < step:
+            raise ValueError(f"a grid needs step >= 1 and 0 <= offset < step, got {step}, {offset}")
+        grid = object.__new__(CameraIntrinsics)
+        values = (
+            len(range(offset, self.width, step)), len(range(offset, self.height, step)), self.fx / step,
+            self.fy / step, (self.cx - offset) / step, (self.cy - offset) / step, self.depth_unit_m,
+        )  # fmt: skip
+        for name, value in zip(_FIELDS, values, strict=True):
+            object.__setattr__(grid, name, value)
+        return grid
+
     # -- geometry -----------------------------------------------------------------------------
 
     def project(self, points: np.ndarray) -> np.ndarray:

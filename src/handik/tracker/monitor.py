@@ -93,14 +93,10 @@ class FitMonitor:
         step = cfg.grid_px or max(1, round(camera.width / 160))
         self.step, self.offset = step, step // 2
         # the grid's camera: cell (i, j) is pixel (i * step + offset, j * step + offset) exactly
-        rows = len(range(self.offset, camera.height, step))
-        cols = len(range(self.offset, camera.width, step))
-        self.grid = CameraIntrinsics(
-            cols, rows, camera.fx / step, camera.fy / step, (camera.cx - self.offset) / step,
-            (camera.cy - self.offset) / step, camera.depth_unit_m,
-        )  # fmt: skip
-        self._depth = np.zeros((rows, cols))
-        self._segment = np.full((rows, cols), -1, dtype=np.int64)
+        self.grid = camera.grid(step, self.offset)
+        shape = (self.grid.height, self.grid.width)
+        self._depth = np.zeros(shape)
+        self._segment = np.full(shape, -1, dtype=np.int64)
 
     def on_grid(self, image: np.ndarray) -> np.ndarray:
         """An image (H, W) of the camera sampled at the grid's cells (h, w)."""
