@@ -4,8 +4,8 @@ refusal must be one line on stderr with exit status 2, the inputs untouched.
 Fixtures:
 
 - ``handik_cli(*args)`` runs the command line in this process (fast) and returns ``(status,
-  out, err)``; a traceback fails the test as an uncaught exception, a warning (NumPy's overflow
-  or invalid-value warnings: a silently wrong number) as an error.
+  out, err)``; a traceback fails the test as an uncaught exception, a RuntimeWarning (NumPy's
+  overflow or invalid-value warnings: a silently wrong number) as an error.
 - ``check``: ``check.process(*args)`` runs the command line in a fresh interpreter, for what
   could crash the process (a segfault); ``check.refused(result, *words)`` asserts the one-line
   refusal; ``check.skipped(result)`` the skipped-frame lines of a run that went on;
@@ -72,8 +72,9 @@ def handik_cli(capsys):
     def run(*args) -> Result:
         capsys.readouterr()
         with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            warnings.filterwarnings("ignore", category=DeprecationWarning)  # third parties' own
+            # NumPy's overflow and invalid-value warnings, Pillow's decompression-bomb warning (not
+            # numba's own warnings while it compiles, nor third parties' deprecations)
+            warnings.simplefilter("error", RuntimeWarning)
             status = main([str(a) for a in args])
         out, err = capsys.readouterr()
         return Result(status, out, err)

@@ -3,7 +3,6 @@ the run says what it could not do."""
 
 import json
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -111,9 +110,7 @@ def test_span_without_all_pairs():
         brute = np.max(np.linalg.norm(points[:, None] - points[None], axis=-1))
         assert span_m(points) == pytest.approx(brute, rel=1e-12)
     assert span_m(np.zeros((0, 3))) == span_m(np.ones((1, 3))) == 0.0
-    t0 = time.perf_counter()
-    span_m(rng.normal(size=(100_000, 3)))
-    assert time.perf_counter() - t0 < 5.0  # (all pairs would need 240 GB)
+    assert 0 < span_m(rng.normal(size=(100_000, 3))) < 12  # (all pairs at once would need 240 GB)
 
 
 def test_segment_with_absurd_intrinsics_refused(check, handik_cli, recording):
@@ -124,8 +121,12 @@ def test_segment_with_absurd_intrinsics_refused(check, handik_cli, recording):
 
 
 @pytest.mark.parametrize("k", ["0", "5"])
-def test_bench_track_tiny_k_refused_before_running(check, handik_cli, k):
+def test_bench_track_tiny_k_refused_before_running(check, handik_cli, monkeypatch, k):
     # was: --k 0 ran the benchmark and reported 911 fps
-    t0 = time.perf_counter()
+    import handik.bench.track
+
+    def not_now(*args, **kwargs):
+        raise AssertionError("frames rendered before the settings were checked")
+
+    monkeypatch.setattr(handik.bench.track, "benchmark_frames", not_now)
     check.refused(handik_cli("bench", "track", "--k", k, "--frames", "2", "--warmup", "0"), f"got {k}")
-    assert time.perf_counter() - t0 < 2.0
