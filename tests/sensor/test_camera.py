@@ -61,17 +61,20 @@ def test_reads_the_shared_recording_format(tmp_path):
         ('{"width": 640}', "intrinsics lack height, fx, fy, cx, cy, depth_unit_m"),
         (
             '{"width": 640, "height": 480, "fx": -1, "fy": 1, "cx": 0, "cy": 0, "depth_unit_m": 0.001}',
-            "fx and fy must be positive",
+            r"fx = -1 px is implausible for an image of 640x480 px \(expected 64 to 6400 px",
         ),
         (
             '{"width": 64.5, "height": 480, "fx": 1, "fy": 1, "cx": 0, "cy": 0, "depth_unit_m": 0.001}',
-            "positive integers",
+            r"width must be a whole number of pixels in 1\.\.4096, got 64\.5",
         ),
         (
             '{"width": 640, "height": 480, "fx": "a", "fy": 1, "cx": 0, "cy": 0, "depth_unit_m": 0.001}',
             "fx must be a finite number",
         ),
         ("[1, 2]", "must be a JSON object"),
+        ('{"width": 1' + "0" * 400 + "}", r"the number 100000000000\.\.\. is too large"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ('{"width": NaN}', "NaN is not a JSON number"),
     ],
 )
 def test_bad_intrinsics_name_the_file(tmp_path, text, message):
@@ -92,3 +95,14 @@ def test_default_and_scaled():
     assert (camera.width, camera.height, camera.fx) == (320, 240, 238.0)
     big = camera.scaled(640, 480)
     assert big.fx == 476.0 and big.cx == pytest.approx(319.5)
+
+
+def test_grid_is_the_camera_of_every_step_th_pixel(camera):
+    grid = camera.grid(4, 2)
+    assert (grid.width, grid.height) == (160, 120)
+    np.testing.assert_allclose(grid.project([[0.1, -0.05, 0.6]]) * 4 + 2, camera.project([[0.1, -0.05, 0.6]]))
+    # a camera at the edge of a plausible range stays usable on a grid (its rounded size is not checked again)
+    edge = CameraIntrinsics(641, 480, 64.2, 64.2, -320.5, 240.0, 0.001)
+    assert edge.grid(4, 2).cx == (-320.5 - 2) / 4
+    with pytest.raises(ValueError, match="a grid needs step >= 1"):
+        camera.grid(0)
