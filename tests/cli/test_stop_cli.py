@@ -28,7 +28,7 @@ def rec(tmp_path_factory, model):
     synthesize(scenario("fast", model).theta[:FRAMES], folder, CameraIntrinsics.default(160, 120), model,
                SensorNoise(), seed=3)  # fmt: skip
     out = folder.parent / "warm.csv"  # compile (or load) the kernels once, here, not in the signalled run
-    assert main(["track", str(folder), "--out", str(out), *TRACK, "--max-frames", "1", "--calibrate", "30"]) == 0
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--max-frames", "1"]) == 0
     return folder
 
 
@@ -78,11 +78,13 @@ def test_a_stop_signal_keeps_every_output_consistent(rec, tmp_path, signum, cali
     summary = json.loads(paths["--summary"].read_text())
     assert summary["frames"] == n and summary["interrupted"] is True and summary["stop_signal"] == name
     # the same outputs as a run of those n frames alone, byte for byte (the BVH, with --calibrate,
-    # of the hand as it was: the run ended before its size was calibrated)
+    # of the hand as it was: the run ended before its size was calibrated; full DoF reports the
+    # frames before the calibration as a run without it does, and --calibrate 30 with
+    # --max-frames n < 30 is refused, since it could never calibrate)
     (tmp_path / "alone").mkdir()
     alone = outputs(tmp_path / "alone")
     args = [x for option, path in alone.items() for x in (option, str(path))]
-    assert main(["track", str(rec), *TRACK, *calibrate, "--max-frames", str(n), *args]) == 0
+    assert main(["track", str(rec), *TRACK, "--max-frames", str(n), *args]) == 0
     for option in ("--out", "--keypoints", "--bvh"):
         assert paths[option].read_text() == alone[option].read_text(), option
     assert f"Frames: {n}" in paths["--bvh"].read_text()
