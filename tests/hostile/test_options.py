@@ -57,7 +57,8 @@ def test_save_rrd_where_it_cannot_be_written_leaves_no_bvh(check, handik_cli, re
         folder.chmod(0o555)
     result = handik_cli("track", recording, "--out", tmp_path / "o.csv", *TRACK, "--save-rrd", folder / "x.rrd",
                         "--bvh", tmp_path / "o.bvh")  # fmt: skip
-    check.refused(result, f"{folder / 'x.rrd'}: cannot write the rerun recording")
+    # (refused by the output policy, before anything is written)
+    check.refused(result, f"{folder / 'x.rrd'} (--save-rrd): cannot write it")
     assert not (tmp_path / "o.bvh").exists()
 
 
