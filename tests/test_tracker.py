@@ -80,9 +80,13 @@ def test_default_synergy_and_config_checks(model):
         TrackerConfig(damping=float("nan"))
     # the damping reaches the solvers: the subspace's in a subspace fit, the full space's in
     # the refinement and in a full-DoF fit; the search keeps the solver's own
-    config = TrackerConfig(damping=2e-5, subspace_damping=4e-4)
+    config = TrackerConfig(method="adaptive", damping=2e-5, subspace_damping=4e-4)
     assert (config.ik_config().damping, config.refine_config().damping) == (4e-4, 2e-5)
     assert replace(config, method="full").ik_config().damping == 2e-5
+    # adaptive-soft (the default) fits in the full space, with its prior's weight
+    soft = replace(config, method="adaptive-soft", soft_prior_weight=5e-5)
+    assert (soft.ik_config().damping, soft.ik_config().prior_weight) == (2e-5, 5e-5)
+    assert TrackerConfig().method == "adaptive-soft" and config.ik_config().prior_weight == 0.0
     assert config.initialise_config().damping == IKConfig.damping == 1e-9
     for method, tracking in (("adaptive", 4e-4), ("full", 2e-5)):
         tracker = Tracker(model, CameraIntrinsics.default(), config=replace(config, method=method))

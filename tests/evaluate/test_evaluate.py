@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from handik.cli.main import main
-from handik.evaluate.experiments import PAPER_METHODS, prepare_synthetic, run_experiment
+from handik.evaluate.experiments import COMPARED_METHODS, prepare_synthetic, run_experiment
 from handik.evaluate.metrics import joint_angle_error_deg, keypoint_errors_mm, summarise
 from handik.evaluate.report import write_report
 from handik.hand.keypoints import keypoints
@@ -48,9 +48,9 @@ def small_runs(model):
     return frames, run_experiment(frames, model)
 
 
-def test_every_paper_method_runs_and_reports(model, small_runs, tmp_path):
+def test_every_compared_method_runs_and_reports(model, small_runs, tmp_path):
     frames, runs = small_runs
-    assert list(runs) == list(PAPER_METHODS)
+    assert list(runs) == list(COMPARED_METHODS)  # (the paper's, and adaptive-soft)
     for run in runs.values():
         assert run.summary.frames == len(frames.truth)
         assert np.isfinite(run.summary.joint_error_deg) and run.fps > 0
@@ -60,7 +60,7 @@ def test_every_paper_method_runs_and_reports(model, small_runs, tmp_path):
     for figure in ("error_curves.png", "error_bars.png", "hard_frame.png"):
         assert (tmp_path / "report" / figure).stat().st_size > 10_000
     data = json.loads((tmp_path / "report" / "results.json").read_text())
-    assert set(data["methods"]) == set(PAPER_METHODS)
+    assert set(data["methods"]) == set(COMPARED_METHODS)
 
 
 def test_track_cli_matches_the_in_memory_evaluation(model, small_runs, tmp_path, capsys):
@@ -85,7 +85,7 @@ def test_track_cli_matches_the_in_memory_evaluation(model, small_runs, tmp_path,
 def test_evaluate_json(capsys):
     assert main(["evaluate", "--scenario", "fast", "--step", "6", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert set(data) == {"full", "pca-6", "pca-refine", "adaptive-3+3", "adaptive-3+6"}
+    assert set(data) == {"full", "pca-6", "pca-refine", "adaptive-3+3", "adaptive-3+6", "adaptive-soft-3+3"}
     for value in data.values():
         assert {"joint_error_deg", "constraint_error_mm", "joint_position_error_mm", "fps"} <= set(value)
 

@@ -98,7 +98,7 @@ def run_evaluation(
 def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json, seed, axial_sigma_m_at_1m, dropout,
              backend) -> None:  # fmt: skip
     """Track a synthetic scenario (or RECORDING with its ground truth) with every method of the
-    paper and compare the errors."""
+    paper, and adaptive-soft beyond it, and compare the errors."""
     if ground_truth is not None and recording is None:
         raise click.UsageError("--ground-truth needs a RECORDING")
     results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, backend,
@@ -111,5 +111,6 @@ def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json,
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("handik-demo"), show_default=True)
 @click.option("--step", default=2, show_default=True, help="Use every n-th frame of the benchmark.")
 def demo(out: Path, step: int) -> None:
-    """The main job: the paper's comparison on the built-in benchmark, with a report."""
+    """The main job: the paper's comparison on the built-in benchmark (and adaptive-soft beyond
+    it), with a report."""
     run_evaluation("benchmark", step, 256, out, 0, quiet=False)

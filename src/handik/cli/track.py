@@ -34,7 +34,7 @@ class FpsLine:
 
 @click.command()
 @click.argument("source")
-@click.option("--method", type=click.Choice(METHODS), default="adaptive", show_default=True)
+@click.option("--method", type=click.Choice(METHODS), default="adaptive-soft", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="Per-frame CSV.")
 @click.option("--summary", type=click.Path(dir_okay=False, path_type=Path), help="JSON summary.")
 @click.option("--components", default=None, type=int, help="Anchor components l [3 adaptive, 6 pca].")

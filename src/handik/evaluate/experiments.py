@@ -31,6 +31,11 @@ PAPER_METHODS: dict[str, TrackerConfig] = {
     "adaptive-3+3": TrackerConfig(method="adaptive", n_components=3, n_correctives=3, monitor=None),
     "adaptive-3+6": TrackerConfig(method="adaptive", n_components=3, n_correctives=6, monitor=None),
 }
+# ... and beyond it: full-DoF IK with a soft prior on the adaptive subspace (issue 16)
+COMPARED_METHODS: dict[str, TrackerConfig] = {
+    **PAPER_METHODS,
+    "adaptive-soft-3+3": TrackerConfig(method="adaptive-soft", n_components=3, n_correctives=3, monitor=None),
+}
 
 
 @dataclass
@@ -160,9 +165,9 @@ def run_experiment(
     n_points: int | None = None,
     backend: Backend = FAST,
 ) -> dict[str, MethodRun]:
-    """Every method of ``methods`` (default :data:`PAPER_METHODS`) on the same frames, on the
+    """Every method of ``methods`` (default :data:`COMPARED_METHODS`) on the same frames, on the
     trackers' ``backend``."""
-    methods = PAPER_METHODS if methods is None else methods
+    methods = COMPARED_METHODS if methods is None else methods
     runs = {}
     for label, config in methods.items():
         if n_points is not None:

@@ -13,7 +13,7 @@ from handik.hand.kinematics import capsules
 from handik.hand.model import HandModel
 
 COLOURS = {"full": "#d62728", "pca-6": "#1f77b4", "pca-refine": "#9467bd", "adaptive-3+3": "#2ca02c",
-           "adaptive-3+6": "#ff7f0e"}  # fmt: skip
+           "adaptive-3+6": "#ff7f0e", "adaptive-soft-3+3": "#17becf"}  # fmt: skip
 
 
 def summary_table(runs: dict[str, MethodRun]) -> str:

@@ -68,6 +68,9 @@ class IKConfig:
         the hand mask: the model's samples outside it, each pulled to the nearest mask pixel,
         weigh ``silhouette_weight / n`` each against the data term's total of one (0: the
         paper's energy, data to model only).
+    prior_weight : float
+        Weight of the soft prior where a full-space solve is given one (``prior``): ``0.5 w d^2``
+        for the posture's distance ``d`` (rad) from a subspace (m^2 per rad^2, as ``damping``).
     """
 
     max_rounds: int = 100
@@ -87,6 +90,7 @@ class IKConfig:
     max_step_rad: float = 0.05
     limit_weight: float = 0.1
     silhouette_weight: float = 0.0
+    prior_weight: float = 0.0
 
     def settings(self, with_normals: bool) -> lm.Settings:
         """The loop's settings (a fit without target normals has no normal test)."""
@@ -96,7 +100,7 @@ class IKConfig:
             float(self.step_tolerance), float(self.energy_tolerance), float(self.min_energy),
             np.inf if self.max_distance_m is None else float(self.max_distance_m), float(self.plane_weight),
             float(self.max_step_rad), float(self.limit_weight), float(self.min_normal_cos) if with_normals else -2.0,
-            float(self.silhouette_weight),
+            float(self.silhouette_weight), float(self.prior_weight),
         )  # fmt: skip
 
 
@@ -179,6 +183,7 @@ class IKSolver:
         target_normals: np.ndarray | None = None,
         subspace: Subspace | None = None,
         silhouette: SilhouetteMap | None = None,
+        prior: Subspace | None = None,
     ) -> IKResult:
         """Fit the hand to ``targets``.
 
@@ -199,6 +204,10 @@ class IKSolver:
         silhouette : SilhouetteMap, optional
             The sensor's hand mask: with ``config.silhouette_weight > 0`` the model is also
             pulled inside it (:mod:`handik.solve.silhouette`).
+        prior : Subspace, optional
+            A soft prior for a full-space solve (with ``config.prior_weight > 0``): the
+            posture's squared distance from this subspace is penalised (see
+            :func:`handik.solve.lm.prior_energy`); a subspace solve ignores it.
         """
         targets = np.ascontiguousarray(targets, dtype=np.float64)
         if targets.ndim != 2 or targets.shape[1] != 3:
@@ -226,6 +235,7 @@ class IKSolver:
             _IDENTITY if subspace is None else subspace.basis, subspace is not None, self._distal_mask,
             self._threads(), out, _NO_TIMINGS if self.profile is None else self.profile, sample_joints, sample_local,
             silhouette.arrays() if pulled else NO_MAP,
+            *(_prior_arrays(prior) if prior is not None and self.config.prior_weight > 0 else _NO_PRIOR),
         )  # fmt: skip
         return IKResult(
             theta=out,
@@ -256,6 +266,16 @@ _IDENTITY = np.eye(N_PARAMS)
 _IDENTITY.setflags(write=False)  # read-only like every Subspace basis: one compiled signature
 _NO_TIMINGS = np.zeros(0)
 _NO_SAMPLES = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
+_NO_PRIOR = (np.zeros((N_PARAMS, N_PARAMS)), np.zeros(N_PARAMS))
+
+
+def _prior_arrays(prior: Subspace) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, mean)`` of a soft prior: ``Q = I - B B^T`` on the posture block (B the subspace's
+    orthonormal posture directions), zero on the pose."""
+    B = prior.basis[N_POSE:, N_POSE:]
+    Q = np.zeros((N_PARAMS, N_PARAMS))
+    Q[N_POSE:, N_POSE:] = np.eye(N_PARAMS - N_POSE) - B @ B.T
+    return Q, np.ascontiguousarray(prior.mean)
 
 
 def solve_ik(model: HandModel, targets: np.ndarray, theta0: np.ndarray, config: IKConfig | None = None) -> IKResult:

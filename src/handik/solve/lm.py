@@ -73,6 +73,7 @@ class Settings(NamedTuple):
     limit_weight: float
     min_normal_cos: float  # -2: no normal test
     silhouette_weight: float  # 0: no silhouette term
+    prior_weight: float  # 0: no soft prior (full space only)
 
 
 @numba.njit(cache=True)
@@ -119,6 +120,38 @@ def limit_energy(theta, lower, upper, limit_weight):
         v = theta[d] - min(max(theta[d], lower[d]), upper[d])
         e += v * v
     return 0.5 * limit_weight * e
+
+
+@numba.njit(cache=True)
+def prior_energy(theta, prior_Q, prior_mean, weight):
+    """The soft prior ``0.5 w (theta - mu)^T Q (theta - mu)`` (m^2): ``Q`` (26, 26) projects
+    onto what a subspace cannot express (``I - B B^T`` on the posture, zero on the pose), so the
+    energy is the squared distance of the posture from the subspace through ``mu`` (26,)."""
+    n = theta.shape[0]
+    e = 0.0
+    for a in range(n):
+        da = theta[a] - prior_mean[a]
+        if da == 0.0:
+            continue
+        row = 0.0
+        for b in range(n):
+            row += prior_Q[a, b] * (theta[b] - prior_mean[b])
+        e += da * row
+    return 0.5 * weight * e
+
+
+@numba.njit(cache=True)
+def add_prior(theta, prior_Q, prior_mean, weight, H, g):
+    """Add the soft prior's Gauss-Newton terms to ``H`` (26, 26) and ``g`` (26,) (``g`` is
+    the descent direction, minus the gradient); returns its energy."""
+    n = theta.shape[0]
+    for a in range(n):
+        row = 0.0
+        for b in range(n):
+            H[a, b] += weight * prior_Q[a, b]
+            row += prior_Q[a, b] * (theta[b] - prior_mean[b])
+        g[a] -= weight * row
+    return prior_energy(theta, prior_Q, prior_mean, weight)
 
 
 @numba.njit(cache=True)
@@ -217,14 +250,16 @@ def subspace_step(theta, H, g, energy, lam, damping, mode, M, lower, upper, limi
 
 
 def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subspace, distal_mask, n_threads,
-               theta_out, timings, sample_joints, sample_local, silhouette):  # fmt: skip
+               theta_out, timings, sample_joints, sample_local, silhouette, prior_Q, prior_mean):  # fmt: skip
     """Fit the hand to ``targets`` (k, 3) from ``theta0`` (26,), already clipped (full space) or
     projected onto the subspace of ``basis`` (26, m) (``use_subspace``).
 
     With ``settings.silhouette_weight > 0``, the model points ``sample_joints`` (n,),
     ``sample_local`` (n, 3) that project outside the hand mask ``silhouette`` (the arrays of
     :meth:`handik.solve.silhouette.SilhouetteMap.arrays`) are pulled towards it in each round
-    (:func:`handik.solve.silhouette.silhouette_targets`); n = 0: no silhouette term.
+    (:func:`handik.solve.silhouette.silhouette_targets`); n = 0: no silhouette term. With
+    ``settings.prior_weight > 0`` in the full space, the soft prior :func:`prior_energy` of
+    ``prior_Q`` (26, 26) and ``prior_mean`` (26,) is added to the energy.
 
     ``model`` is the :class:`handik.hand.model.KinematicArrays` of the hand; ``target_normals``
     (k, 3) is read only when ``settings.min_normal_cos > -1``; ``distal_mask`` (26,) marks the
@@ -260,6 +295,7 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
         joints[k + i] = sample_joints[i]
         local[k + i] = sample_local[i]
     sil_inside, sil_v, sil_u, sil_grid = silhouette
+    prior = s.prior_weight if not use_subspace else 0.0
     H = np.empty((n_params, n_params))
     g = np.empty(n_params)
     moments = np.empty((n_joints, N_MOMENTS))
@@ -293,6 +329,8 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
         start_energy = limit_energy(theta, model.lower, model.upper, s.limit_weight) + energy(
             frames, joints, local, all_targets, weights, local_normals, s.plane_weight
         )
+        if prior > 0.0:
+            start_energy += prior_energy(theta, prior_Q, prior_mean, prior)
         if profile:
             t1 = _clock()
             timings[0] += t1 - t0
@@ -308,6 +346,8 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
                          model.dof_axes, frames, axes_w, origins)  # fmt: skip
             energy_now = normal_equations(frames, axes_w, origins, model.chain_dofs, joints, local, all_targets,
                                           weights, local_normals, s.plane_weight, moments, H, g)  # fmt: skip
+            if prior > 0.0:
+                energy_now += add_prior(theta, prior_Q, prior_mean, prior, H, g)
             if profile:
                 t1 = _clock()
                 timings[1] += t1 - t0
@@ -325,6 +365,8 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
             new_energy = limit_energy(candidate, model.lower, model.upper, s.limit_weight) + energy(
                 frames, joints, local, all_targets, weights, local_normals, s.plane_weight
             )
+            if prior > 0.0:
+                new_energy += prior_energy(candidate, prior_Q, prior_mean, prior)
             if profile:
                 timings[3] += _clock() - t0
             if new_energy < energy_now:

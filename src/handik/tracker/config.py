@@ -15,7 +15,9 @@ from handik.solve.ik import IKConfig
 from handik.solve.initialise import SearchConfig
 from handik.tracker.monitor import MonitorConfig
 
-METHODS = ("full", "pca", "pca-refine", "adaptive")
+METHODS = ("full", "pca", "pca-refine", "adaptive", "adaptive-soft")
+ADAPTIVE_METHODS = ("adaptive", "adaptive-soft")  # the methods with an adaptive synergy model
+FULL_SPACE_METHODS = ("full", "adaptive-soft")  # the methods fitted in the full space
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,9 @@ class TrackerConfig:
         with the calibrated model, from where they started, and tracking goes on from there.
     calibration : ScaleConfig
         Search range and refit of the calibration.
+    soft_prior_weight : float
+        ``adaptive-soft``: weight of the soft prior, ``0.5 w d^2`` for the posture's distance
+        ``d`` (rad) from the adaptive subspace (m^2 per rad^2, as ``damping``).
     silhouette_weight : float
         Weight of the silhouette term in the frame-to-frame fits and refinements (model
         points the camera would see outside the segmented hand pulled back in;
@@ -99,7 +104,7 @@ class TrackerConfig:
         Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
     """
 
-    method: str = "adaptive"
+    method: str = "adaptive-soft"
     n_components: int = 3
     n_correctives: int = 3
     buffer_size: int = 250
@@ -131,20 +136,21 @@ class TrackerConfig:
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
     silhouette_weight: float = 0.0
+    soft_prior_weight: float = 3e-5
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
-        lowest = 0 if self.method == "adaptive" else 1  # an empty anchor: learning from scratch (section 5.3)
+        lowest = 0 if self.method in ADAPTIVE_METHODS else 1  # an empty anchor: learning from scratch (section 5.3)
         if not lowest <= self.n_components <= N_POSTURE:
             raise ValueError(f"n_components must be in {lowest}..{N_POSTURE}, got {self.n_components}")
-        if self.method == "adaptive" and not 1 <= self.n_correctives <= N_POSTURE - self.n_components:
+        if self.method in ADAPTIVE_METHODS and not 1 <= self.n_correctives <= N_POSTURE - self.n_components:
             raise ValueError(f"n_correctives must be in 1..{N_POSTURE - self.n_components}, got {self.n_correctives}")
         if self.hand_scale is not None:
             check_scale(self.hand_scale, "hand_scale")
         replace(self.segment, n_points=self.n_points)  # the segmentation's own check of n_points
-        for name in ("damping", "subspace_damping", "silhouette_weight"):
+        for name in ("damping", "subspace_damping", "silhouette_weight", "soft_prior_weight"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
         if self.search_every < 0:
@@ -162,8 +168,9 @@ class TrackerConfig:
 
     def ik_config(self) -> IKConfig:
         """The frame-to-frame fit, in the method's space."""
-        damping = self.damping if self.method == "full" else self.subspace_damping
-        return self._per_frame(self.rounds, self.rigid_rounds, damping)
+        damping = self.damping if self.method in FULL_SPACE_METHODS else self.subspace_damping
+        config = self._per_frame(self.rounds, self.rigid_rounds, damping)
+        return replace(config, prior_weight=self.soft_prior_weight) if self.method == "adaptive-soft" else config
 
     def refine_config(self) -> IKConfig:
         """The full-DoF refinement of a subspace fit."""

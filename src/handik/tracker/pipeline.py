@@ -51,7 +51,7 @@ from handik.solve.subspace import Subspace
 from handik.synergy.adaptive import AdaptiveSynergy
 from handik.synergy.pca import SynergyModel
 from handik.tracker.backend import FAST, Backend
-from handik.tracker.config import TrackerConfig
+from handik.tracker.config import ADAPTIVE_METHODS, FULL_SPACE_METHODS, TrackerConfig
 from handik.tracker.monitor import FitCheck, FitMonitor
 from handik.tracker.result import FrameResult, Status
 
@@ -103,7 +103,7 @@ class Tracker:
                                  f"{cfg.n_components} asked for")  # fmt: skip
             anchor = self.synergy.truncated(cfg.n_components) if cfg.n_components else _no_directions(self.synergy)
             self._fixed = Subspace.from_posture_basis(anchor.components_.T, anchor.mean_)
-            if cfg.method == "adaptive":
+            if cfg.method in ADAPTIVE_METHODS:
                 self.adaptive = AdaptiveSynergy(
                     anchor, cfg.n_correctives, cfg.buffer_size, cfg.s_min_rad, cfg.s_max_rad, cfg.pca_backend,
                     cfg.centered, cfg.adapt_before_full,
@@ -130,9 +130,15 @@ class Tracker:
         self.screener = IKSolver(model, cfg.search.screen_config(), loop)
 
     def subspace(self) -> Subspace:
-        """The subspace the next frame is fitted in."""
-        if self.config.method == "full":
+        """The subspace the next frame is fitted in (``adaptive-soft``: the full space; its
+        prior is :meth:`adaptive_subspace`)."""
+        if self.config.method in FULL_SPACE_METHODS:
             return Subspace.full()
+        return self.adaptive_subspace()
+
+    def adaptive_subspace(self) -> Subspace:
+        """The synergy subspace now: the fixed PCA space, or the adaptive model's anchor and
+        active correctives."""
         if self.adaptive is None:
             return self._fixed
         key = (self.adaptive.n_updates_, self.adaptive.n_active_)
@@ -286,7 +292,7 @@ class Tracker:
             polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette)
             polished.iterations += found.fit.iterations
             found = replace(found, fit=polished)
-        if self.config.method == "full":
+        if self.config.method in FULL_SPACE_METHODS:
             return [found.fit]
         fit = self.solver.solve(points, found.fit.theta, normals, subspace=self.subspace())
         fit.iterations += found.fit.iterations
@@ -311,12 +317,12 @@ class Tracker:
             status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
         else:
             searched = False
-            sil = self._silhouette
-            fits = [self.solver.solve(points, self.theta, normals, subspace=self.subspace(), silhouette=sil)]
+            sil, prior = self._silhouette, self._prior()
+            fits = [self.solver.solve(points, self.theta, normals, self.subspace(), silhouette=sil, prior=prior)]
             why = self._lost(fits[0], points) if cfg.reinitialise and view is None else ""
             if (
                 why
-                and cfg.method != "full"
+                and cfg.method not in FULL_SPACE_METHODS
                 and not self._lost(self.refiner.solve(points, fits[0].theta, normals), points)
             ):
                 why = ""  # the subspace cannot express the posture, but the pose is right
@@ -334,7 +340,7 @@ class Tracker:
         best = self._best(first)
         t2 = time.perf_counter()
         if view is not None and not searched:
-            if best.check.doubtful and cfg.method != "full":
+            if best.check.doubtful and cfg.method not in FULL_SPACE_METHODS:
                 best, why = self._full_dof_instead(best, points, normals, view)
                 reason = why or reason
             due = cfg.search_every and self.frames_since_search + 1 >= cfg.search_every
@@ -427,6 +433,10 @@ class Tracker:
             return hypotheses[0]
         return min(hypotheses, key=lambda h: h.check.score)
 
+    def _prior(self) -> Subspace | None:
+        """``adaptive-soft``'s soft prior: the adaptive subspace (None for the other methods)."""
+        return self.adaptive_subspace() if self.config.method == "adaptive-soft" else None
+
     def _silhouette_of(self, seg: Segmentation | None) -> SilhouetteMap | None:
         """The silhouette term's map of ``seg`` (:meth:`SilhouetteMap.around_hand`, on the fit
         monitor's grid of every ``width / 160``-th pixel); None where the term is off or there
@@ -448,7 +458,9 @@ class Tracker:
         (reported as it is: its refinement is itself)."""
         theta, iterations, refined, error_m = fit.theta, fit.iterations, None, fit.mean_distance_m
         refined_error_m = error_m
-        if self.config.method in ("pca-refine", "adaptive"):
+        if self.config.method == "adaptive-soft":
+            refined, refined_error_m = theta, error_m  # (a full-DoF fit: what the adaptive model learns from)
+        elif self.config.method in ("pca-refine", "adaptive"):
             refinement = self.refiner.solve(points, theta, normals, silhouette=self._silhouette)
             refined, refined_error_m = refinement.theta, refinement.mean_distance_m
             iterations += refinement.iterations
