@@ -284,3 +284,38 @@ def test_working_width_segments_on_every_other_pixel(folder, tmp_path):
     assert main(["track", str(folder), "--out", str(out), *TRACK, "--working-width", "160"]) == 0
     statuses = [row.split(",")[27] for row in rows(out)]
     assert len(statuses) == FRAMES and set(statuses) <= {"ok", "reinitialised"}, statuses
+
+
+def test_a_synergy_model_built_elsewhere_is_used_by_track(folder, folder_csv, tmp_path, capsys):
+    """``--synergy-model``: the PCA method tracks in the subspace of the model given. A model whose
+    mean posture is the flat hand and whose 6 directions are the default's last (least varying)
+    ones tracks differently from the default; a file that is no synergy model is one error line."""
+    from handik.synergy.pca import SynergyModel
+
+    default = SynergyModel.default()
+    odd = SynergyModel(np.zeros(20), default.components_[::-1], default.explained_variance_[::-1],
+                       default.total_variance_)  # fmt: skip
+    odd.save(tmp_path / "odd.npz")
+    runs = {}
+    for name, extra in (("default", []), ("odd", ["--synergy-model", str(tmp_path / "odd.npz")])):
+        out = tmp_path / f"{name}.csv"
+        assert main(["track", str(folder), "--out", str(out), "--method", "pca", "--points", "64", *extra]) == 0
+        runs[name] = rows(out)
+    assert runs["default"] != runs["odd"]
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    bad = ["--synergy-model", str(tmp_path / "bad.npz")]
+    assert main(["track", str(folder), "--out", str(tmp_path / "b.csv"), *bad]) == 2
+    assert "bad.npz" in capsys.readouterr().err
+
+
+def test_hand_model_writes_the_default_hand_to_track_with(folder, tmp_path):
+    from handik.hand.model import HandModel
+
+    assert main(["hand-model", "--out", str(tmp_path / "left.json"), "--left", "--scale", "0.9"]) == 0
+    left = HandModel.load_json(tmp_path / "left.json")
+    assert (left.handedness, left.scale) == ("left", 0.9)
+    np.testing.assert_allclose(left.offsets, HandModel.default("left").offsets)
+    assert main(["hand-model", "--out", str(tmp_path / "right.json")]) == 0
+    out = tmp_path / "r.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--hand-model", str(tmp_path / "right.json")]) == 0
+    assert len(rows(out)) == FRAMES

@@ -24,6 +24,7 @@ COMMANDS = {
     "demo": ("handik.cli.evaluate", "demo"),
     "evaluate": ("handik.cli.evaluate", "evaluate"),
     "fit-demo": ("handik.cli.demo", "demo"),
+    "hand-model": ("handik.cli.hand_model", "hand_model"),
     "learn": ("handik.cli.learn", "learn"),
     "postures": ("handik.cli.postures", "postures"),
     "segment": ("handik.cli.segment", "segment"),

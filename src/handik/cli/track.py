@@ -77,10 +77,13 @@ class FpsLine:
 @click.option("--calibrate", "calibrate_frames", default=0, show_default=True, type=click.IntRange(min=0),
               help="Fit the hand's size to the first N frames with a hand, then track with it (0: off).")  # fmt: skip
 @click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Hand model JSON (HandModel.save_json) instead of the default hand.")  # fmt: skip
+              help="Hand model JSON (handik calibrate, handik hand-model) instead of the default hand.")  # fmt: skip
+@click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
+                   "default posture database's.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
-          reacquire, hand_scale, calibrate_frames, hand_model) -> None:  # fmt: skip
+          reacquire, hand_scale, calibrate_frames, hand_model, synergy_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -106,10 +109,15 @@ def track(source, method, out, summary, components, correctives, points, init, g
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd)]  # fmt: skip
     # refused before anything is written; each output locked until the command ends
-    click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model]))
+    click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model, synergy_model]))
 
     started = time.perf_counter()
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
+    synergy = None
+    if synergy_model is not None:
+        from handik.synergy.pca import SynergyModel
+
+        synergy = SynergyModel.load(synergy_model)
     if components is None:
         components = 6 if method in ("pca", "pca-refine") else 3
     config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
@@ -128,8 +136,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
             sink.close()
         frames.close()
         raise
-    options = dict(config=config, model=model, init=init, keypoints_csv=keypoints_csv, stream=stream,
-                   max_frames=max_frames, sinks=sinks)  # fmt: skip
+    options = dict(config=config, model=model, synergy=synergy, init=init, keypoints_csv=keypoints_csv,
+                   stream=stream, max_frames=max_frames, sinks=sinks)  # fmt: skip
     handed_over = False  # from then on track_source closes the sinks
     try:
         if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
