@@ -25,6 +25,14 @@ from handik.solve.ik import IKConfig, IKSolver
 GOLDEN = (5.0**0.5 - 1.0) / 2.0
 
 
+def refit_config(rigid_rounds: int = 2) -> IKConfig:
+    """The per-frame refit of a calibration: from a tracked pose, correspondences gated at 5 cm."""
+    return IKConfig(
+        max_rounds=20, iterations_per_round=2, rigid_rounds=rigid_rounds, base_rounds=0, max_distance_m=0.05,
+        step_tolerance=1e-6, energy_tolerance=1e-6,
+    )  # fmt: skip
+
+
 @dataclass(frozen=True)
 class ScaleConfig:
     """Settings of :func:`calibrate_scale`.
@@ -46,12 +54,7 @@ class ScaleConfig:
     high: float = 1.35
     grid: int = 13
     tolerance: float = 0.004
-    ik: IKConfig = field(
-        default_factory=lambda: IKConfig(
-            max_rounds=20, iterations_per_round=2, rigid_rounds=2, base_rounds=0, max_distance_m=0.05,
-            step_tolerance=1e-6, energy_tolerance=1e-6,
-        )
-    )  # fmt: skip
+    ik: IKConfig = field(default_factory=refit_config)
 
     def __post_init__(self) -> None:
         if not 0 < self.low < self.high:

@@ -28,6 +28,7 @@ from handik.hand.layout import N_PARAMS
 from handik.hand.model import HandModel
 from handik.hand.proportions import N_PROPORTIONS, with_proportions
 from handik.solve import lm
+from handik.solve.calibrate import refit_config
 from handik.solve.ik import IKConfig, IKSolver
 from handik.solve.silhouette import SilhouetteMap, model_samples, silhouette_targets
 
@@ -68,12 +69,7 @@ class ProportionConfig:
     gate_m: float = 0.015
     step: float = 1e-3
     silhouette_weight: float = 1.0
-    ik: IKConfig = field(
-        default_factory=lambda: IKConfig(
-            max_rounds=20, iterations_per_round=2, rigid_rounds=0, base_rounds=0, max_distance_m=0.05,
-            step_tolerance=1e-6, energy_tolerance=1e-6,
-        )
-    )  # fmt: skip
+    ik: IKConfig = field(default_factory=lambda: refit_config(rigid_rounds=0))
 
     def __post_init__(self) -> None:
         if not 0 < self.low < 1 < self.high:
