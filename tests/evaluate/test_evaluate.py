@@ -207,3 +207,17 @@ def test_a_killed_run_leaves_a_valid_csv_of_every_finished_frame(model, tmp_path
     frames, theta = read_theta_csv(out)
     np.testing.assert_array_equal(frames, np.arange(len(lines) - 1))
     assert np.all(np.isfinite(theta))
+
+
+def test_a_report_of_fewer_frames_than_the_running_mean(model, tmp_path):
+    """Two frames (a 3-frame recording, every 2nd): the curves' running mean is shortened to
+    them (the 9-frame mean made the x and y of the plot differ in length: an error, no report)."""
+    from handik.sensor.camera import CameraIntrinsics
+    from handik.synthetic.render import SensorNoise
+    from handik.synthetic.scenarios import scenario
+    from handik.synthetic.synth import synthesize
+
+    synthesize(scenario("spread", model).theta[:3], tmp_path / "rec", CameraIntrinsics.default(), model,
+               SensorNoise(), seed=1)  # fmt: skip
+    assert main(["evaluate", str(tmp_path / "rec"), "--step", "2", "--out", str(tmp_path / "report")]) == 0
+    assert (tmp_path / "report" / "error_curves.png").stat().st_size > 10_000

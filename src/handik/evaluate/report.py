@@ -63,7 +63,8 @@ def plot_error_curves(runs: dict[str, MethodRun], path: Path, fps: float = 30.0)
     fig, ax = plt.subplots(figsize=(11, 3.6))
     for label, run in runs.items():
         e = run.joint_error_deg
-        smooth = np.convolve(e, np.ones(9) / 9, mode="same")
+        width = min(9, len(e))  # (mode "same" returns the longer input's length: never the kernel's)
+        smooth = np.convolve(e, np.ones(width) / width, mode="same")
         ax.plot(np.arange(len(e)) / fps, smooth, label=label, color=COLOURS.get(label), lw=1.3)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("joint-angle error (deg)")
