@@ -319,3 +319,21 @@ def test_hand_model_writes_the_default_hand_to_track_with(folder, tmp_path):
     out = tmp_path / "r.csv"
     assert main(["track", str(folder), "--out", str(out), *TRACK, "--hand-model", str(tmp_path / "right.json")]) == 0
     assert len(rows(out)) == FRAMES
+
+
+def test_overlay_pictures_one_png_per_frame(folder, tmp_path):
+    """``--overlay DIR``: a PNG per frame, the size of the depth image, with the fitted hand's
+    outline drawn in green and the points in yellow; never inside the recording."""
+    from PIL import Image
+
+    from handik.run.overlays import OUTLINE, POINTS
+
+    out = tmp_path / "overlays"
+    assert main(["track", str(folder), "--out", str(tmp_path / "o.csv"), *TRACK, "--overlay", str(out)]) == 0
+    pictures = sorted(out.iterdir())
+    assert [p.name for p in pictures] == [f"{i:06d}.png" for i in range(FRAMES)]
+    image = np.asarray(Image.open(pictures[0]))
+    assert image.shape == (240, 320, 3)
+    for colour in (OUTLINE, POINTS):
+        assert np.all(image == colour, axis=-1).sum() > 20, colour
+    assert main(["track", str(folder), "--out", str(tmp_path / "p.csv"), *TRACK, "--overlay", str(folder / "x")]) == 2

@@ -78,12 +78,15 @@ class FpsLine:
               help="Fit the hand's size to the first N frames with a hand, then track with it (0: off).")  # fmt: skip
 @click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Hand model JSON (handik calibrate, handik hand-model) instead of the default hand.")  # fmt: skip
+@click.option("--overlay", type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for one PNG per frame: depth, the points fitted, the fitted hand's outline and skeleton, "
+                   "status.")  # fmt: skip
 @click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
                    "default posture database's.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
-          reacquire, hand_scale, calibrate_frames, hand_model, synergy_model) -> None:  # fmt: skip
+          reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -97,7 +100,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     """
     from handik.files import write_json_atomic
     from handik.hand.model import HandModel
-    from handik.outputs import claim, output_file
+    from handik.outputs import claim, output_file, output_folder
     from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
     from handik.run.track import track_source
@@ -107,7 +110,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.tracker.monitor import MonitorConfig
 
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
-               output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd)]  # fmt: skip
+               output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
+               output_folder("--overlay", overlay)]  # fmt: skip
     # refused before anything is written; each output locked until the command ends
     click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model, synergy_model]))
 
@@ -127,6 +131,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     frames = open_source(source, ground_truth)
     sinks = []
     try:
+        if overlay is not None:
+            from handik.run.overlays import OverlaySink
+
+            sinks.append(OverlaySink(overlay, model, frames.camera))
         if view or save_rrd is not None:  # first: a viewer that cannot start leaves no BVH behind
             sinks.append(ViewerSink(model, frames.camera, spawn=view, save_path=save_rrd))
         if bvh_path is not None:

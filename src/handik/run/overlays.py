@@ -1,0 +1,107 @@
+"""Pictures of what the tracker did, one PNG per frame (``handik track --overlay DIR``).
+
+Each picture is the depth image in grey (near is light), the frame's target points in yellow,
+the fitted hand's silhouette outlined in green (the capsule model rendered at the estimate by
+the ray caster), its skeleton in cyan (the 21 keypoints, wrist to fingertips), and a line of
+text: the source frame, the status with its reason, the mean data distance. A frame without a
+hand shows the depth and its status only.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from handik.hand.layout import FINGERS, KEYPOINT_NAMES
+from handik.hand.model import HandModel
+from handik.sensor.camera import CameraIntrinsics
+from handik.sensor.frames import Frame
+from handik.synthetic.render import render_hand
+from handik.tracker import FrameResult
+
+POINTS, OUTLINE, SKELETON, TEXT = (255, 230, 0), (40, 230, 60), (0, 220, 255), (255, 255, 255)
+LEGEND = "yellow: points fitted  green: fitted hand  cyan: skeleton"
+
+
+def _bones() -> list[tuple[int, int]]:
+    """Keypoint index pairs of the skeleton: the wrist to each digit's first keypoint, then on."""
+    bones = []
+    for finger in FINGERS:
+        chain = [0] + [k for k, name in enumerate(KEYPOINT_NAMES) if name.startswith(finger + "_")]
+        bones += list(itertools.pairwise(chain))
+    return bones
+
+
+BONES = _bones()
+
+
+def grey_depth(depth_m: np.ndarray) -> np.ndarray:
+    """RGB float (H, W, 3) 0-255 of a depth image (H, W) m: near light, far dark, nothing black."""
+    valid = depth_m > 0
+    grey = np.zeros(depth_m.shape)
+    if valid.any():
+        lo, hi = np.percentile(depth_m[valid], [1, 99])
+        grey[valid] = 1.0 - np.clip((depth_m[valid] - lo) / max(hi - lo, 1e-6), 0, 1) * 0.8
+    return np.repeat((grey * 255)[..., None], 3, axis=-1)
+
+
+def tracked_overlay(
+    depth_m: np.ndarray, camera: CameraIntrinsics, model: HandModel, result: FrameResult, keypoints: np.ndarray,
+    frame_index: int,
+) -> Image.Image:  # fmt: skip
+    """The picture of one tracked frame (see the module docstring); ``keypoints`` (21, 3) m."""
+    rgb = grey_depth(depth_m)
+    H, W = depth_m.shape
+    if result.has_hand:
+        silhouette = render_hand(model, result.theta, camera).depth_m > 0
+        inner = silhouette.copy()
+        inner[1:-1, 1:-1] &= silhouette[:-2, 1:-1] & silhouette[2:, 1:-1] & silhouette[1:-1, :-2] & silhouette[1:-1, 2:]
+        rgb[silhouette & ~inner] = OUTLINE
+        if result.points is not None and len(result.points):
+            uv = np.rint(camera.project(result.points)).astype(int)
+            for dv in (-1, 0, 1):  # (3 x 3 dots: a single pixel is lost in a 640-wide picture)
+                for du in (-1, 0, 1):
+                    u, v = uv[:, 0] + du, uv[:, 1] + dv
+                    inside = (u >= 0) & (u < W) & (v >= 0) & (v < H)
+                    rgb[v[inside], u[inside]] = POINTS
+    image = Image.fromarray(rgb.astype(np.uint8))
+    draw = ImageDraw.Draw(image)
+    if result.has_hand and np.all(np.isfinite(keypoints)):
+        uv = camera.project(keypoints)
+        for a, b in BONES:
+            draw.line([tuple(uv[a]), tuple(uv[b])], fill=SKELETON, width=1)
+    text = f"frame {frame_index}  {result.status.value}"
+    if result.has_hand:
+        text += f"  {result.constraint_error_mm:.1f} mm"
+    if result.reason:
+        text += f"  ({result.reason[:60]})"
+    draw.text((3, 2), text, fill=TEXT)
+    draw.text((3, H - 12), LEGEND, fill=TEXT)
+    return image
+
+
+class OverlaySink:
+    """One PNG per frame into ``folder`` (``{frame:06d}.png``, the source's frame index), see
+    :func:`tracked_overlay`; a skipped frame (its depth unreadable) has none. The hand model
+    follows the tracker's (:meth:`bind`: a calibrated size)."""
+
+    def __init__(self, folder: str | Path, model: HandModel, camera: CameraIntrinsics) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.model, self.camera, self._tracker = model, camera, None
+
+    def bind(self, tracker) -> None:
+        self._tracker = tracker
+
+    def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
+        if not frame.ok:
+            return
+        model = self._tracker.model if self._tracker is not None else self.model
+        image = tracked_overlay(frame.depth, self.camera, model, result, keypoints, frame.index)
+        image.save(self.folder / f"{frame.index:06d}.png")
+
+    def close(self) -> None:
+        pass
