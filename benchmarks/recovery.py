@@ -1,7 +1,7 @@
 """Recovery and hand size: the figures of ``docs/recovery.md``.
 
-Run: ``python benchmarks/recovery.py [--initialise] [--reacquire] [--scale] [--quick]`` (all
-three without a flag; ``--quick``: fewer frames and cases).
+Run: ``python benchmarks/recovery.py [--initialise] [--reacquire [--methods adaptive,full]] [--scale]
+[--quick]`` (all three without a flag; ``--quick``: fewer frames and cases).
 
 - ``--initialise``: single frames fitted from scratch, every 20th frame of five scenarios:
   how often the pose is found (wrist within 15 mm, orientation within 15 degrees), the four
@@ -78,7 +78,7 @@ def bench_initialise(model, camera, quick: bool) -> None:
             print(f"{name:14s} {label:>12s} {found:>5d} of {n:<3d} {np.mean(errors):>18.1f} {seconds / n * 1e3:>6.0f}")
 
 
-def bench_reacquire(model, camera, quick: bool) -> None:
+def bench_reacquire(model, camera, quick: bool, methods=("adaptive", "full")) -> None:
     print(f"\n## Leaving the view for {GAP} frames and coming back elsewhere (256 points)")
     print("frames to re-acquire: until the joint-angle error stays within max(1 deg, 10%) and the joint-position")
     print("error within max(2 mm, 10%) of the run without the gap (-: not within the 40 frames after the return);")
@@ -87,7 +87,7 @@ def bench_reacquire(model, camera, quick: bool) -> None:
         f"{'scenario':14s} {'leaves':>6s} {'method':>9s} {'no gap':>12s} | {'re-acquisition off':>24s} | "
         f"{'re-acquisition on':>24s} | statuses at the return"
     )
-    methods = ("adaptive", "full") if not quick else ("adaptive",)
+    methods = methods if not quick else methods[:1]
     within, cases = 0, 0
     for name in SCENARIOS[:2] if quick else SCENARIOS:
         for leave in (40, 100):
@@ -179,13 +179,14 @@ def main() -> None:
     parser.add_argument("--reacquire", action="store_true")
     parser.add_argument("--scale", action="store_true")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--methods", default="adaptive,full", help="--reacquire: the methods, comma-separated.")
     args = parser.parse_args()
     every = not (args.initialise or args.reacquire or args.scale)
     model, camera = HandModel.default(), CameraIntrinsics.default()
     if every or args.initialise:
         bench_initialise(model, camera, args.quick)
     if every or args.reacquire:
-        bench_reacquire(model, camera, args.quick)
+        bench_reacquire(model, camera, args.quick, tuple(args.methods.split(",")))
     if every or args.scale:
         bench_scale(model, camera, args.quick)
 

@@ -37,3 +37,29 @@ def test_learn_cli_from_rendered_demonstrations(model, tmp_path, capsys):
     angle = np.rad2deg(np.arccos(np.max(np.abs(learned.components_ @ pinky))))
     print(f"pinky synergy {angle:.1f} deg from the demonstrated direction")
     assert angle < 10.0
+
+
+def test_learn_adds_to_a_synergy_model_given(model, tmp_path, capsys):
+    """``--synergy-model``: the directions learned from a demonstration are added to the model
+    given (its directions kept as they are, one new direction on the demonstrated finger), and
+    ``evaluate --synergy-model`` tracks in a model given (one with the 6 directions pca-6 needs)."""
+    flat, target = POSTURES["flat"], POSTURES["pinky-alone"]
+    theta = keyframe_sequence(model, [(flat, "front", 0, 4), (target, "front", 25, 4), (flat, "front", 25, 4)])
+    write_pose_csv(tmp_path / "pinky.csv", theta)
+    assert main(["synth", str(tmp_path / "pinky.csv"), "--out", str(tmp_path / "pinky")]) == 0
+    SynergyModel.default().truncated(2).save(tmp_path / "two.npz")
+    args = ["--synergy-model", str(tmp_path / "two.npz"), "--buffer-size", "40", "--initial", "default-mean"]
+    assert main(["learn", str(tmp_path / "pinky"), "--out", str(tmp_path / "three.npz"), *args]) == 0
+    three = SynergyModel.load(tmp_path / "three.npz")
+    two = SynergyModel.default().truncated(2)
+    assert three.n_components_ == 3
+    # the given directions span the same space as before, the new one lies mostly on the pinky
+    overlap = np.linalg.svd(two.components_ @ three.components_.T, compute_uv=False)
+    assert np.sum(overlap > 0.999) == 2
+    new = three.components_[np.argmin(np.abs(three.components_ @ two.components_.T).max(axis=1))]
+    assert (new[16:20] ** 2).sum() > 0.5
+    capsys.readouterr()
+    SynergyModel.default().truncated(8).save(tmp_path / "eight.npz")
+    assert main(["evaluate", "--scenario", "spread", "--step", "8", "--json", "--synergy-model",
+                 str(tmp_path / "eight.npz")]) == 0  # fmt: skip
+    assert "adaptive-soft-3+3" in capsys.readouterr().out

@@ -22,9 +22,11 @@ def run_evaluation(
     backend: str = "fast",
     recording: Path | None = None,
     ground_truth: Path | None = None,
+    synergy_model: Path | None = None,
 ) -> dict:
     """Render the scenario (or read ``recording`` and its ground truth), track it with every
-    method, write the report; returns the JSON dict."""
+    method (the synergy methods in the subspaces of ``synergy_model``, default the posture
+    database's), write the report; returns the JSON dict."""
     from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment
     from handik.evaluate.report import REPORT_FILES, results_json, summary_table, write_report
     from handik.hand.model import HandModel
@@ -36,8 +38,13 @@ def run_evaluation(
 
     # refused before anything is written (handik.outputs); created and locked for the command
     outputs = [output_folder("--out", out, REPORT_FILES)]
-    click.get_current_context().with_resource(claim(outputs, inputs=[recording, ground_truth]))
+    click.get_current_context().with_resource(claim(outputs, inputs=[recording, ground_truth, synergy_model]))
     model = HandModel.default()
+    synergy = None
+    if synergy_model is not None:
+        from handik.synergy.pca import SynergyModel
+
+        synergy = SynergyModel.load(synergy_model)
     say = (lambda *a, **k: None) if quiet else click.echo
     t0 = time.perf_counter()
     if recording is not None:
@@ -71,7 +78,7 @@ def run_evaluation(
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "seed": seed,
                  "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout, "backend": backend}  # fmt: skip
     say(f"tracking with every method ({time.perf_counter() - t0:.0f} s so far)")
-    runs = run_experiment(frames, model, n_points=points, backend=BACKENDS[backend])
+    runs = run_experiment(frames, model, synergy, n_points=points, backend=BACKENDS[backend])
     say("")
     say(summary_table(runs))
     if out is not None:
@@ -95,14 +102,16 @@ def run_evaluation(
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
 @click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
               help="Kernels: compiled, or their NumPy/SciPy specifications (the same results, slower).")  # fmt: skip
+@click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Synergy model .npz (handik postures build, handik learn) for the methods' subspaces.")  # fmt: skip
 def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json, seed, axial_sigma_m_at_1m, dropout,
-             backend) -> None:  # fmt: skip
+             backend, synergy_model) -> None:  # fmt: skip
     """Track a synthetic scenario (or RECORDING with its ground truth) with every method of the
     paper, and adaptive-soft beyond it, and compare the errors."""
     if ground_truth is not None and recording is None:
         raise click.UsageError("--ground-truth needs a RECORDING")
     results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, backend,
-                             recording, ground_truth)  # fmt: skip
+                             recording, ground_truth, synergy_model)  # fmt: skip
     if as_json:
         click.echo(dumps_json(results, indent=2))
 
@@ -110,7 +119,9 @@ def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json,
 @click.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("handik-demo"), show_default=True)
 @click.option("--step", default=2, show_default=True, help="Use every n-th frame of the benchmark.")
-def demo(out: Path, step: int) -> None:
+@click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Synergy model .npz (handik postures build, handik learn) for the methods' subspaces.")  # fmt: skip
+def demo(out: Path, step: int, synergy_model: Path | None) -> None:
     """The main job: the paper's comparison on the built-in benchmark (and adaptive-soft beyond
     it), with a report."""
-    run_evaluation("benchmark", step, 256, out, 0, quiet=False)
+    run_evaluation("benchmark", step, 256, out, 0, quiet=False, synergy_model=synergy_model)

@@ -19,7 +19,10 @@ import click
     show_default=True,
     help="Starting posture: the flat hand or the default corpus's mean.",
 )
-def learn(recordings, out, correctives, buffer_size, initial) -> None:
+@click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Synergy model .npz to start from (its directions the anchor, its mean the starting posture); "
+                   "the directions learned are added to it.")  # fmt: skip
+def learn(recordings, out, correctives, buffer_size, initial, synergy_model) -> None:
     """Learn one synergy per RECORDING (each one demonstrated movement) and save them to --out."""
     import numpy as np
 
@@ -28,9 +31,10 @@ def learn(recordings, out, correctives, buffer_size, initial) -> None:
     from handik.run.learn import learn_from_recordings
     from handik.synergy.pca import SynergyModel
 
-    click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=recordings))
+    click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=[*recordings, synergy_model]))
+    anchor = SynergyModel.load(synergy_model) if synergy_model is not None else None
     start = np.zeros(N_POSTURE) if initial == "flat" else SynergyModel.default().mean_
-    synergy = learn_from_recordings(recordings, start, correctives, buffer_size)
+    synergy = learn_from_recordings(recordings, start, correctives, buffer_size, anchor=anchor)
     synergy.save(out)
     click.echo(f"learned {synergy.n_components_} synergies from {len(recordings)} recordings; saved to {out}")
     for k, direction in enumerate(synergy.components_):

@@ -31,6 +31,7 @@ def learn_from_recordings(
     model: HandModel | None = None,
     progress: Callable[[], None] | None = None,
     refine_rounds: int = 12,
+    anchor: SynergyModel | None = None,
 ) -> SynergyModel:
     """Track each recording folder with the adaptive method in the synergies learned so far,
     learning ``n_correctives`` new ones from it; ``initial_posture`` (20,) becomes the mean.
@@ -40,9 +41,13 @@ def learn_from_recordings(
     the solver's own negligible damping, not tracking's: a demonstration must be followed where
     the data show it (the learned directions come out further from the demonstrated ones with
     tracking's dampings, ``docs/evaluation.md``). ``progress()`` is called after each frame.
+    ``anchor``: a synergy model to start from instead (its directions the anchor, its mean the
+    posture; ``initial_posture`` is then not used); the model returned holds them and the new ones.
     """
     model = model or HandModel.default()
     mean, P = empty_anchor(initial_posture)
+    if anchor is not None:
+        mean, P = np.array(anchor.mean_), np.array(anchor.components_.T)
     postures = []
     for path in recordings:
         source = FolderSource(path)
