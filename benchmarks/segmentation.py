@@ -1,6 +1,6 @@
 """Segmentation on the real-like scenes: how often the hand is found, and why not.
 
-Run: ``python benchmarks/segmentation.py [--scenes scene-body,...] [--step 1]`` (prints; no
+Run: ``python benchmarks/segmentation.py [--scenes scene-body,...] [--step 1] [--colour]`` (prints; no
 asserts; a few minutes for every scene). Each scene of :mod:`handik.synthetic.scenes` is
 rendered with sensor noise and segmented frame by frame on its own (no previous frame); the
 outcomes are those of :mod:`handik.evaluate.segmentation`.
@@ -25,6 +25,8 @@ def main() -> None:
     parser.add_argument("--scenes", default=",".join(SCENE_NAMES))
     parser.add_argument("--step", type=int, default=1, help="Every n-th frame.")
     parser.add_argument("--points", type=int, default=256)
+    parser.add_argument("--colour", action="store_true",
+                        help="Give the segmentation a colour image (hand and arm skin, the rest not).")  # fmt: skip
     parser.add_argument("--working-width", type=int, default=SegmentConfig().working_width,
                         help="Segment wider images on every f-th pixel (0: full resolution).")  # fmt: skip
     args = parser.parse_args()
@@ -39,7 +41,7 @@ def main() -> None:
             if i % args.step:
                 continue
             t0 = time.perf_counter()
-            seg = segment_hand(frame.depth_m, sc.camera, config)
+            seg = segment_hand(frame.depth_m, sc.camera, config, frame.colour(i) if args.colour else None)
             ms.append((time.perf_counter() - t0) * 1e3)
             s = score(seg, frame, sc.camera)
             scores.append(s)

@@ -101,3 +101,15 @@ def test_numba_and_scipy_choose_alike_in_scenes(hand_model, name, i):
     np.testing.assert_array_equal(a.mask, b.mask)
     np.testing.assert_array_equal(a.points, b.points)
     assert (frame.labels[a.mask] == HAND).mean() > 0.6
+
+
+def test_a_held_ball_is_taken_for_the_hand_by_depth_and_left_out_by_colour(hand_model):
+    """grasp-sphere frame 30 (the ball in the grip, palm to the camera): by depth alone the ball
+    is in the mask and most of it (an object in the hand is one piece with it); with a colour
+    image the skin test leaves it out and the hand is what is kept."""
+    sc, frame = _frame(hand_model, "grasp-sphere", 30)
+    config = SegmentConfig(n_points=256)
+    assert score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera).outcome == "other object"
+    s = score(segment_hand(frame.depth_m, sc.camera, config, frame.colour()), frame, sc.camera)
+    assert s.outcome == "hand", s
+    assert s.other_share < 0.05

@@ -28,12 +28,15 @@ import click
 @click.option("--overwrite", is_flag=True,
               help="Replace an existing recording folder at --out (the new one is written beside it and takes its "
                    "place when complete).")  # fmt: skip
+@click.option("--colour", is_flag=True,
+              help="Scenes: also write color/, a registered colour image (the hand and arm skin-coloured, the rest "
+                   "not), for the skin test.")  # fmt: skip
 @click.pass_context
 def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
-          axial_sigma_m_at_1m, dropout, hand_scale, seed, overwrite) -> None:  # fmt: skip
+          axial_sigma_m_at_1m, dropout, hand_scale, seed, overwrite, colour) -> None:  # fmt: skip
     """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out.
 
-    The scenes (scene-*, no-hand-*) are real-like: the hand with an arm, a body, a table, a held
+    The scenes (scene-*, grasp-*, no-hand-*) are real-like: the hand with an arm, a body, a table, a held
     object, specks, or no hand at all, each with its own camera; they also write labels/, each
     pixel's label as an 8-bit PNG (0 nothing measured, 1 hand, 2 arm, 3 other)."""
     from handik.synthetic.scenarios import DESCRIPTIONS
@@ -53,8 +56,10 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
         raise click.UsageError("give either POSTURES.csv or --scenario NAME")
     _claim_recording(ctx, out, postures, overwrite)
     if scenario in SCENE_DESCRIPTIONS:
-        _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed)
+        _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour)
         return
+    if colour:
+        raise click.UsageError("--colour is for the scenes (scene-*, grasp-*, no-hand-*)")
 
     import numpy as np
 
@@ -102,7 +107,7 @@ def _claim_recording(ctx, out, postures, overwrite) -> None:
 _CAMERA_OPTIONS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
 
 
-def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed) -> None:
+def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour=False) -> None:
     import numpy as np
 
     from handik.hand.model import HandModel
@@ -121,7 +126,7 @@ def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale
         SensorNoise.none() if noise == "none" else SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
     )
     with click.progressbar(length=chosen.frames, label="rendering") as bar, staged_folder(out) as staging:
-        result = synthesize_scene(chosen, staging, model, sensor, seed, progress=bar.update)
+        result = synthesize_scene(chosen, staging, model, sensor, seed, progress=bar.update, colour=colour)
     cam = chosen.camera
     hand = "no hand" if chosen.theta is None else f"median {int(np.median(result.hand_pixels))} hand pixels per frame"
     click.echo(

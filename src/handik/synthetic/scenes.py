@@ -88,6 +88,10 @@ def capsule_objects(*items: tuple, label: int = OTHER) -> SceneObjects:
                         np.full(len(items), label, dtype=np.uint8))  # fmt: skip
 
 
+SKIN_RGB = (224.0, 172.0, 150.0)  # inside the YCrCb skin box of handik.preprocess.segment.skin_mask
+OBJECT_RGB = (70.0, 110.0, 170.0)  # outside it
+
+
 @dataclass
 class SceneFrame:
     """A rendered scene: noisy ``depth_m`` (H, W) metres (0: none), ``labels`` (H, W) uint8 of
@@ -101,6 +105,20 @@ class SceneFrame:
         """Metric area of the measured hand pixels (m^2)."""
         z = self.depth_m[self.labels == HAND]
         return float(np.sum(z * z) / (camera.fx * camera.fy))
+
+    def colour(self, seed: int = 0) -> np.ndarray:
+        """A registered RGB image (H, W, 3) uint8 of the labels: the hand and the arm in a skin
+        tone, everything else (objects, tables, the body and its face too) a blue-grey that no
+        skin test keeps, each pixel with some noise (seeded), black where nothing was measured.
+        A stand-in for a colour camera, for the skin test: a real face is skin-coloured."""
+        rng = np.random.default_rng(seed)
+        rgb = np.zeros((*self.labels.shape, 3))
+        skin = (self.labels == HAND) | (self.labels == ARM)
+        other = (self.labels != NONE) & ~skin
+        rgb[skin] = SKIN_RGB
+        rgb[other] = OBJECT_RGB
+        rgb[skin | other] += rng.normal(scale=6.0, size=(int((skin | other).sum()), 3))
+        return np.clip(rgb, 0, 255).astype(np.uint8)
 
 
 def render_scene(
@@ -230,6 +248,13 @@ def held_cylinder(theta: np.ndarray, radius_m: float = 0.035, length_m: float = 
     return capsule_objects(*items)
 
 
+def held_sphere(theta: np.ndarray, radius_m: float = 0.04):
+    """A ball in the hand's grip (in front of the palm)."""
+    R, wrist = rotvec_to_matrix(theta[3:6]), theta[0:3]
+    centre = wrist + R @ np.array([0.075, -0.005, -(radius_m + 0.018)])
+    return capsule_objects((centre - [0.0, 5e-4, 0.0], centre + [0.0, 5e-4, 0.0], radius_m))  # (a capsule this short)
+
+
 # -- the named scenes --------------------------------------------------------------------------------
 
 SCENE_DESCRIPTIONS = {
@@ -248,6 +273,10 @@ SCENE_DESCRIPTIONS = {
     "out of the image (nearer than the hand, and joined to the body)",
     "scene-jumps": "every 20th frame of the benchmark (large jumps between frames), the body behind",
     "scene-close": "the hand close to a short-range camera (28 cm), arm from below",
+    "grasp-cylinder": "grasp family: reach, grasp a cylinder, turn the wrist edge on, to the back and the pinky "
+    "side, release; the object rendered (it hides fingers)",
+    "grasp-mug": "grasp family: the same with a mug (a handle beside it), another camera",
+    "grasp-sphere": "grasp family: the same with a ball",
     "no-hand-wall": "a flat wall moving from 30 to 50 cm",
     "no-hand-ramp": "a floor-like ramp rising towards the camera",
     "no-hand-torso": "a person's torso and head at 60-90 cm, arms down",
@@ -306,6 +335,16 @@ def _grasp_motion(model: HandModel, view: str, seed: int) -> np.ndarray:
     return keyframe_sequence(model, keys, seed)
 
 
+def _grasp_turn(model: HandModel, seed: int) -> np.ndarray:
+    """Reaching and closing around an object, the wrist turning it through the views (thumb side
+    to the camera, the back, the pinky side), back to the front, and letting go."""
+    P = POSTURES
+    cup = posture((45, 30, 25, 15), (0, 45, 55, 30), (0, 48, 58, 30), (0, 50, 60, 32), (0, 52, 62, 35))
+    keys = [(P["relaxed"], "front", 0, 6), (cup, "front", 20, 8), (cup, "radial", 20, 8), (cup, "top", 25, 8),
+            (cup, "ulnar", 25, 8), (cup, "front", 20, 6), (P["relaxed"], "front", 20, 6)]  # fmt: skip
+    return keyframe_sequence(model, keys, seed)
+
+
 def _scenes(model: HandModel) -> dict[str, Scene]:
     def motion(name: str, seed: int = 0) -> np.ndarray:
         return scenario(name, model, seed=seed).theta
@@ -356,6 +395,11 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
     add("scene-other-arm", sr640, _placed(motion("spread"), offset=(-0.1, -0.04, 0.0)), other_arm)
     add("scene-jumps", sr305, motion("benchmark")[::20], body((0.1, 0.15, 0.8), (0.0, 0.0, 0.82)))
     add("scene-close", d405, _placed(motion("thumb-touch"), scale_z=0.62), arm_only(0.5))
+    # the grasp family (issue 16): the object turns with the hand, hiding its fingers
+    add("grasp-cylinder", sr305, _grasp_turn(model, 4), lambda i, t: arm(t, 0.4).plus(held_cylinder(t)))
+    add("grasp-mug", d405, _grasp_turn(model, 5),
+        lambda i, t: arm(t, 0.4).plus(held_cylinder(t, 0.04, 0.1, mug=True)))  # fmt: skip
+    add("grasp-sphere", d848, _grasp_turn(model, 6), lambda i, t: arm(t, 0.4).plus(held_sphere(t)))
     # scenes without a hand: nothing there must be reported as one
     walls = [Plane((0.0, 0.0, 0.3 + 0.2 * i / 59), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), 2.0, 2.0) for i in range(60)]
     add("no-hand-wall", sr305, None, lambda i, t: planes(walls[i])(i, t), frames=60)

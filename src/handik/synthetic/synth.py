@@ -74,20 +74,27 @@ def synthesize_scene(
     noise: SensorNoise | None = None,
     seed: int = 0,
     progress=None,
+    colour: bool = False,
 ) -> SynthResult:
     """Render a real-like :class:`~handik.synthetic.scenes.Scene` into ``out``: the depth PNGs
     and ``intrinsics.json`` of its own camera, ``ground_truth.csv`` (scenes with a hand) and
     ``labels/NNNNNN.png``, 8-bit, each pixel's :mod:`~handik.synthetic.scenes` label (0 none,
-    1 hand, 2 arm, 3 other). ``hand_pixels`` counts the pixels labelled hand."""
+    1 hand, 2 arm, 3 other); with ``colour``, ``color/NNNNNN.png`` too
+    (:meth:`~handik.synthetic.scenes.SceneFrame.colour`: the hand and arm in a skin tone, the
+    rest not). ``hand_pixels`` counts the pixels labelled hand."""
     from handik.synthetic.scenes import HAND
 
     out = Path(out)
     (out / LABELS).mkdir(parents=True, exist_ok=True)
+    if colour:
+        (out / COLOUR_FOLDER).mkdir(exist_ok=True)
     pixels = []
 
     def frames():
         for i, frame in enumerate(scene.render(model, seed, noise)):
             Image.fromarray(frame.labels).save(out / LABELS / f"{i:06d}.png")
+            if colour:
+                Image.fromarray(frame.colour(i)).save(out / COLOUR_FOLDER / f"{i:06d}.png")
             pixels.append(int((frame.labels == HAND).sum()))
             yield frame.depth_m
             if progress is not None:
