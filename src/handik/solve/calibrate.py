@@ -33,6 +33,17 @@ def refit_config(rigid_rounds: int = 2) -> IKConfig:
     )  # fmt: skip
 
 
+def calibration_frames(points, thetas) -> tuple[list[np.ndarray], np.ndarray]:
+    """The frames of a calibration checked: ``(points, each (k_i, 3) float64 C-ordered; thetas
+    (n, 26), a copy)``; ``ValueError`` for no frame or a pose per frame missing."""
+    thetas = np.array(thetas, dtype=np.float64)
+    if thetas.ndim != 2 or thetas.shape != (len(points), N_PARAMS):
+        raise ValueError(f"thetas must have shape ({len(points)}, {N_PARAMS}), got {thetas.shape}")
+    if len(points) == 0:
+        raise ValueError("calibration needs at least one frame")
+    return [np.ascontiguousarray(p, dtype=np.float64) for p in points], thetas
+
+
 @dataclass(frozen=True)
 class ScaleConfig:
     """Settings of :func:`calibrate_scale`.
@@ -110,12 +121,7 @@ def calibrate_scale(
         How the fits run (:data:`~handik.solve.lm.COMPILED` or ``INTERPRETED``).
     """
     config = config or ScaleConfig()
-    thetas = np.asarray(thetas, dtype=np.float64)
-    if thetas.ndim != 2 or thetas.shape != (len(points), N_PARAMS):
-        raise ValueError(f"thetas must have shape ({len(points)}, {N_PARAMS}), got {thetas.shape}")
-    if len(points) == 0:
-        raise ValueError("calibration needs at least one frame")
-    points = [np.asarray(p, dtype=np.float64) for p in points]
+    points, thetas = calibration_frames(points, thetas)
     seen: dict[float, tuple[float, np.ndarray]] = {}
 
     def objective(scale: float) -> float:

@@ -24,11 +24,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from handik.hand.kinematics import kinematics
-from handik.hand.layout import N_PARAMS
 from handik.hand.model import HandModel
 from handik.hand.proportions import N_PROPORTIONS, with_proportions
 from handik.solve import lm
-from handik.solve.calibrate import refit_config
+from handik.solve.calibrate import calibration_frames, refit_config
 from handik.solve.ik import IKConfig, IKSolver
 from handik.solve.silhouette import SilhouetteMap, model_samples, silhouette_targets
 
@@ -113,12 +112,7 @@ def calibrate_proportions(
         Each frame's (see ``config.silhouette_weight``).
     """
     config = config or ProportionConfig()
-    thetas = np.array(thetas, dtype=np.float64)
-    if thetas.ndim != 2 or thetas.shape != (len(points), N_PARAMS):
-        raise ValueError(f"thetas must have shape ({len(points)}, {N_PARAMS}), got {thetas.shape}")
-    if len(points) == 0:
-        raise ValueError("calibration needs at least one frame")
-    points = [np.ascontiguousarray(p, dtype=np.float64) for p in points]
+    points, thetas = calibration_frames(points, thetas)
     factors = np.ones(N_PROPORTIONS)
     mu = 1e-3
     maps = list(silhouettes) if silhouettes is not None else [None] * len(points)
