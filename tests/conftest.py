@@ -6,8 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from handik.hand.model import HandModel
+
+# hypothesis draws the same examples on every run (CI reproducible; a failure found once is
+# found again), as every other random draw of the tests is seeded
+settings.register_profile("handik", derandomize=True)
+settings.load_profile("handik")
 
 
 @pytest.fixture(scope="session")

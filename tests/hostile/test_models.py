@@ -6,7 +6,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from handik.hand.model import HandModel
@@ -148,6 +148,7 @@ def test_synergy_model_load_fifo(tmp_path):
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000), st.binary(min_size=1, max_size=64))
+@example(6758, b"\x00@")  # (a central directory claiming zip version 6.4: NotImplementedError escaped)
 def test_synergy_model_load_fuzzed(synergy_file, tmp_path_factory, at, junk):
     """Bytes overwritten anywhere in the archive: loaded, or one ValueError naming the file."""
     data = bytearray(synergy_file.read_bytes())

@@ -15,7 +15,9 @@ arrays and anything that does not fit.
 
 from __future__ import annotations
 
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -204,7 +206,7 @@ class SynergyModel:
             raise ValueError(f"{path}: not a synergy model (an .npz archive is expected)")
         try:
             data = np.load(path, allow_pickle=False)
-        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:  # truncated, damaged inside
+        except _DAMAGED as exc:  # truncated, damaged inside
             raise ValueError(f"{path}: cannot load synergy model ({exc})") from exc
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError(f"{path}: not a synergy model (an .npz archive is expected)")
@@ -225,15 +227,16 @@ class SynergyModel:
                     components, explained = data["components"], data["explained_variance"]
                     total = float(data["total_variance"])
                 return cls(data["mean"], components, explained, total, int(data["n_samples"]), str(data["source"]))
-        except (
-            ValueError,
-            KeyError,
-            TypeError,
-            OSError,
-            EOFError,
-            zipfile.BadZipFile,
-        ) as exc:  # object arrays: ValueError
+        except (KeyError, TypeError, *_DAMAGED) as exc:  # object arrays: ValueError
             raise ValueError(f"{path}: cannot load synergy model ({exc})") from exc
+
+
+# what reading a damaged .npz raises: a truncated or damaged archive (BadZipFile, EOFError,
+# OSError), a damaged header claiming a zip version or method zipfile lacks (NotImplementedError),
+# damaged compressed data (zlib.error), damaged structures inside (struct.error, ValueError), a
+# damaged flag claiming the member is encrypted (zipfile's RuntimeError)
+_DAMAGED = (ValueError, OSError, EOFError, zipfile.BadZipFile, NotImplementedError, RuntimeError, zlib.error,
+            struct.error)  # fmt: skip
 
 
 @lru_cache(maxsize=1)
