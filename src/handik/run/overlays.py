@@ -17,6 +17,7 @@ from PIL import Image, ImageDraw
 
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES
 from handik.hand.model import HandModel
+from handik.preprocess.overlay import grey_depth, outline
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.frames import Frame
 from handik.synthetic.render import render_hand
@@ -38,16 +39,6 @@ def _bones() -> list[tuple[int, int]]:
 BONES = _bones()
 
 
-def grey_depth(depth_m: np.ndarray) -> np.ndarray:
-    """RGB float (H, W, 3) 0-255 of a depth image (H, W) m: near light, far dark, nothing black."""
-    valid = depth_m > 0
-    grey = np.zeros(depth_m.shape)
-    if valid.any():
-        lo, hi = np.percentile(depth_m[valid], [1, 99])
-        grey[valid] = 1.0 - np.clip((depth_m[valid] - lo) / max(hi - lo, 1e-6), 0, 1) * 0.8
-    return np.repeat((grey * 255)[..., None], 3, axis=-1)
-
-
 def tracked_overlay(
     depth_m: np.ndarray, camera: CameraIntrinsics, model: HandModel, result: FrameResult, keypoints: np.ndarray,
     frame_index: int,
@@ -56,10 +47,7 @@ def tracked_overlay(
     rgb = grey_depth(depth_m)
     H, W = depth_m.shape
     if result.has_hand:
-        silhouette = render_hand(model, result.theta, camera).depth_m > 0
-        inner = silhouette.copy()
-        inner[1:-1, 1:-1] &= silhouette[:-2, 1:-1] & silhouette[2:, 1:-1] & silhouette[1:-1, :-2] & silhouette[1:-1, 2:]
-        rgb[silhouette & ~inner] = OUTLINE
+        rgb[outline(render_hand(model, result.theta, camera).depth_m > 0)] = OUTLINE
         if result.points is not None and len(result.points):
             uv = np.rint(camera.project(result.points)).astype(int)
             for dv in (-1, 0, 1):  # (3 x 3 dots: a single pixel is lost in a 640-wide picture)

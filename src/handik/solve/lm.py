@@ -145,13 +145,15 @@ def add_prior(theta, prior_Q, prior_mean, weight, H, g):
     """Add the soft prior's Gauss-Newton terms to ``H`` (26, 26) and ``g`` (26,) (``g`` is
     the descent direction, minus the gradient); returns its energy."""
     n = theta.shape[0]
+    e = 0.0
     for a in range(n):
         row = 0.0
         for b in range(n):
             H[a, b] += weight * prior_Q[a, b]
             row += prior_Q[a, b] * (theta[b] - prior_mean[b])
         g[a] -= weight * row
-    return prior_energy(theta, prior_Q, prior_mean, weight)
+        e += (theta[a] - prior_mean[a]) * row  # (the energy from the same rows)
+    return 0.5 * weight * e
 
 
 @numba.njit(cache=True)
@@ -289,8 +291,11 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     local = np.empty((k + n_samples, 3))
     local_normals = np.zeros((k + n_samples, 3))  # (the silhouette's stay zero: point to point)
     weights = np.empty(k + n_samples)
-    all_targets = np.empty((k + n_samples, 3))
-    all_targets[:k] = targets
+    if n_samples > 0:
+        all_targets = np.empty((k + n_samples, 3))
+        all_targets[:k] = targets
+    else:
+        all_targets = targets  # (no copy of the targets where there is no silhouette term)
     for i in range(n_samples):
         joints[k + i] = sample_joints[i]
         local[k + i] = sample_local[i]

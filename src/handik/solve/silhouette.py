@@ -142,21 +142,22 @@ def silhouette_targets(frames, sample_joints, sample_local, inside, nearest_v, n
     outside = 0
     for i in range(n):
         F = frames[sample_joints[i]]
-        p = np.empty(3)
-        for a in range(3):
-            p[a] = F[a, 0] * sample_local[i, 0] + F[a, 1] * sample_local[i, 1] + F[a, 2] * sample_local[i, 2] + F[a, 3]
-        targets[i, 0], targets[i, 1], targets[i, 2] = p[0], p[1], p[2]
+        lx, ly, lz = sample_local[i, 0], sample_local[i, 1], sample_local[i, 2]
+        px = F[0, 0] * lx + F[0, 1] * ly + F[0, 2] * lz + F[0, 3]
+        py = F[1, 0] * lx + F[1, 1] * ly + F[1, 2] * lz + F[1, 3]
+        pz = F[2, 0] * lx + F[2, 1] * ly + F[2, 2] * lz + F[2, 3]
+        targets[i, 0], targets[i, 1], targets[i, 2] = px, py, pz
         weights[i] = 0.0
-        if p[2] <= 1e-6 or step <= 0.0:
+        if pz <= 1e-6 or step <= 0.0:
             continue
-        u = fx * p[0] / p[2] + cx
-        v = fy * p[1] / p[2] + cy
+        u = fx * px / pz + cx
+        v = fy * py / pz + cy
         a_cell = min(max(int(np.floor((v - v0) / step + 0.5)), 0), h - 1)
         b_cell = min(max(int(np.floor((u - u0) / step + 0.5)), 0), w - 1)
         if inside[a_cell, b_cell] and abs(v - (v0 + a_cell * step)) <= step and abs(u - (u0 + b_cell * step)) <= step:
             continue  # (a projection beyond the map's edge is outside, wherever it is clamped)
-        targets[i, 0] = (nearest_u[a_cell, b_cell] - cx) / fx * p[2]
-        targets[i, 1] = (nearest_v[a_cell, b_cell] - cy) / fy * p[2]
+        targets[i, 0] = (nearest_u[a_cell, b_cell] - cx) / fx * pz
+        targets[i, 1] = (nearest_v[a_cell, b_cell] - cy) / fy * pz
         weights[i] = weight / n
         outside += 1
     return outside
