@@ -18,7 +18,9 @@ from handik.hand.model import HandModel
 
 
 @lru_cache(maxsize=8)
-def _pairs(model: HandModel) -> tuple[np.ndarray, np.ndarray]:
+def non_adjacent_pairs(model: HandModel) -> tuple[np.ndarray, np.ndarray]:
+    """The capsule pairs ``(first (m,), second (m,))`` (segment indices, ``first < second``)
+    that may not overlap: not of one joint, nor of a joint and its parent."""
     joints = model.arrays.segment_joints
     parents = model.arrays.parents
     first, second = [], []
@@ -44,7 +46,7 @@ def self_penetration(model: HandModel, theta: np.ndarray) -> np.ndarray:
     ndarray, shape (...)
     """
     starts, ends, radii = capsules(model, theta)
-    i, j = _pairs(model)
+    i, j = non_adjacent_pairs(model)
     gap = segment_distances(starts[..., i, :], ends[..., i, :], starts[..., j, :], ends[..., j, :])
     depth = radii[i] + radii[j] - gap
     return np.maximum(depth.max(axis=-1), 0.0)

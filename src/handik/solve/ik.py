@@ -18,7 +18,8 @@ import numpy as np
 from handik.hand.layout import N_JOINTS, N_PARAMS, N_POSE
 from handik.hand.model import HandModel
 from handik.solve import lm
-from handik.solve.silhouette import NO_MAP, SilhouetteMap, model_samples
+from handik.solve.collisions import collision_pairs
+from handik.solve.silhouette import NO_DEPTH, NO_MAP, SilhouetteMap, model_sample_radii, model_samples
 from handik.solve.subspace import Subspace
 
 
@@ -68,9 +69,26 @@ class IKConfig:
         the hand mask: the model's samples outside it, each pulled to the nearest mask pixel,
         weigh ``silhouette_weight / n`` each against the data term's total of one (0: the
         paper's energy, data to model only).
+    free_space_weight : float
+        Weight of the free-space term (:mod:`handik.solve.free_space`) where a solve is given
+        a map with depth: model samples whose front lies more than ``free_space_margin_m``
+        in front of the measured depth are pushed behind it, ``free_space_weight / n`` each
+        (0: off).
+    free_space_margin_m : float
+        How far in front of the measurement (m) a model surface may lie before it counts as in
+        free space (the sensor's noise and the capsules' rounder shape than a real finger's).
+    collision_weight : float
+        Weight of the collision term (:mod:`handik.solve.collisions`): each of the two points
+        of a pair of overlapping capsules weighs this much against the data term's total of
+        one (0: off).
     prior_weight : float
         Weight of the soft prior where a full-space solve is given one (``prior``): ``0.5 w d^2``
         for the posture's distance ``d`` (rad) from a subspace (m^2 per rad^2, as ``damping``).
+    velocity_weight : float
+        Weight of the velocity prior where a solve is given the previous frame's parameters
+        (``previous``): ``0.5 w |phi - phi_prev|^2`` over the 20 posture angles ``phi`` (rad;
+        m^2 per rad^2, as ``damping``). Unlike the damping, which only slows each step of one
+        fit, it holds what the data leave free (a hidden finger) at its last pose.
     """
 
     max_rounds: int = 100
@@ -90,7 +108,11 @@ class IKConfig:
     max_step_rad: float = 0.05
     limit_weight: float = 0.1
     silhouette_weight: float = 0.0
+    free_space_weight: float = 0.0
+    free_space_margin_m: float = 0.005
+    collision_weight: float = 0.0
     prior_weight: float = 0.0
+    velocity_weight: float = 0.0
 
     def settings(self, with_normals: bool) -> lm.Settings:
         """The loop's settings (a fit without target normals has no normal test)."""
@@ -100,7 +122,8 @@ class IKConfig:
             float(self.step_tolerance), float(self.energy_tolerance), float(self.min_energy),
             np.inf if self.max_distance_m is None else float(self.max_distance_m), float(self.plane_weight),
             float(self.max_step_rad), float(self.limit_weight), float(self.min_normal_cos) if with_normals else -2.0,
-            float(self.silhouette_weight), float(self.prior_weight),
+            float(self.silhouette_weight), float(self.free_space_weight), float(self.free_space_margin_m),
+            float(self.collision_weight), 1.0 if self.prior_weight > 0 or self.velocity_weight > 0 else 0.0,
         )  # fmt: skip
 
 
@@ -175,6 +198,8 @@ class IKSolver:
         base = {int(d) for j in range(N_JOINTS) if model.parents[j] == 0 for d in model.joint_dofs[j] if d >= 0}
         self._distal_mask = np.array([d >= N_POSE and d not in base for d in range(N_PARAMS)])
         self._samples = model_samples(model)
+        self._sample_radii = model_sample_radii(model)
+        self._pairs = collision_pairs(model)
 
     def solve(
         self,
@@ -184,6 +209,7 @@ class IKSolver:
         subspace: Subspace | None = None,
         silhouette: SilhouetteMap | None = None,
         prior: Subspace | None = None,
+        previous: np.ndarray | None = None,
     ) -> IKResult:
         """Fit the hand to ``targets``.
 
@@ -208,6 +234,9 @@ class IKSolver:
             A soft prior for a full-space solve (with ``config.prior_weight > 0``): the
             posture's squared distance from this subspace is penalised (see
             :func:`handik.solve.lm.prior_energy`); a subspace solve ignores it.
+        previous : ndarray, shape (26,), optional
+            The previous frame's parameters, for the velocity prior (with
+            ``config.velocity_weight > 0``), in the full space and in a subspace.
         """
         targets = np.ascontiguousarray(targets, dtype=np.float64)
         if targets.ndim != 2 or targets.shape[1] != 3:
@@ -227,15 +256,27 @@ class IKSolver:
         if len(targets) == 0:
             return IKResult(theta, False, 0, 0.0, "no_points")
         out = np.empty(N_PARAMS)
-        pulled = silhouette is not None and self.config.silhouette_weight > 0
+        config = self.config
+        pulled = silhouette is not None and (config.silhouette_weight > 0 or config.free_space_weight > 0)
         sample_joints, sample_local = self._samples if pulled else _NO_SAMPLES
+        free_depth = silhouette.depth_grid() if pulled and config.free_space_weight > 0 else NO_DEPTH
+        soft = prior if subspace is None and self.config.prior_weight > 0 else None
+        if previous is not None and self.config.velocity_weight <= 0:
+            previous = None
+        settings = self._settings[target_normals is not None]
+        if soft is None and previous is None:
+            settings, quadratic = settings._replace(prior_weight=0.0), _NO_PRIOR
+        elif previous is None:  # the soft prior alone: its weight scales it in the loop, as it always has
+            settings, quadratic = settings._replace(prior_weight=config.prior_weight), _prior_arrays(soft)
+        else:
+            quadratic = _prior_arrays(soft, config.prior_weight, previous, config.velocity_weight)
         iterations, energy, reason, rounds, distance = self.loop.solve(
-            self.model.arrays, self._settings[target_normals is not None], targets,
+            self.model.arrays, settings, targets,
             targets if target_normals is None else target_normals, theta,
             _IDENTITY if subspace is None else subspace.basis, subspace is not None, self._distal_mask,
             self._threads(), out, _NO_TIMINGS if self.profile is None else self.profile, sample_joints, sample_local,
             silhouette.arrays() if pulled else NO_MAP,
-            *(_prior_arrays(prior) if prior is not None and self.config.prior_weight > 0 else _NO_PRIOR),
+            *quadratic, self._sample_radii if pulled else _NO_RADII, free_depth, self._pairs,
         )  # fmt: skip
         return IKResult(
             theta=out,
@@ -266,16 +307,34 @@ _IDENTITY = np.eye(N_PARAMS)
 _IDENTITY.setflags(write=False)  # read-only like every Subspace basis: one compiled signature
 _NO_TIMINGS = np.zeros(0)
 _NO_SAMPLES = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
+_NO_RADII = np.zeros(0)
 _NO_PRIOR = (np.zeros((N_PARAMS, N_PARAMS)), np.zeros(N_PARAMS))
 
 
-def _prior_arrays(prior: Subspace) -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, mean)`` of a soft prior: ``Q = I - B B^T`` on the posture block (B the subspace's
-    orthonormal posture directions), zero on the pose."""
-    B = prior.basis[N_POSE:, N_POSE:]
+def _prior_arrays(
+    prior: Subspace | None, weight: float = 1.0, previous: np.ndarray | None = None, velocity_weight: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, mean)`` of the loop's quadratic prior ``0.5 (theta - mean)^T Q (theta - mean)``,
+    the sum of the soft prior and the velocity prior up to a constant (zero on the pose).
+
+    The soft prior ``prior`` alone: ``Q = weight (I - B B^T)`` on the posture block (B the
+    subspace's orthonormal posture directions), ``mean`` the subspace's. The velocity prior
+    alone: ``Q = velocity_weight I`` on the posture, ``mean = previous`` (26,). Both: ``Q`` the
+    sum, ``mean`` the minimiser of the sum on the posture (``Q`` is then positive definite)."""
+    n = N_PARAMS - N_POSE
     Q = np.zeros((N_PARAMS, N_PARAMS))
-    Q[N_POSE:, N_POSE:] = np.eye(N_PARAMS - N_POSE) - B @ B.T
-    return Q, np.ascontiguousarray(prior.mean)
+    mean = np.zeros(N_PARAMS)
+    pull = np.zeros(n)  # sum of Q_i mean_i on the posture
+    if prior is not None:
+        B = prior.basis[N_POSE:, N_POSE:]
+        Q[N_POSE:, N_POSE:] = weight * (np.eye(n) - B @ B.T)
+        mean[:] = prior.mean
+        pull += Q[N_POSE:, N_POSE:] @ prior.mean[N_POSE:]
+    if previous is not None:
+        Q[N_POSE:, N_POSE:] += velocity_weight * np.eye(n)
+        pull += velocity_weight * np.asarray(previous, dtype=np.float64)[N_POSE:]
+        mean[N_POSE:] = np.linalg.solve(Q[N_POSE:, N_POSE:], pull)
+    return Q, mean
 
 
 def solve_ik(model: HandModel, targets: np.ndarray, theta0: np.ndarray, config: IKConfig | None = None) -> IKResult:

@@ -36,6 +36,8 @@ from handik.geometry.rotations import compose_rotvec_into
 from handik.hand.jacobian import N_MOMENTS
 from handik.hand.kinematics import world_capsules_into
 from handik.hand.layout import N_POSE
+from handik.solve.collisions import collision_targets
+from handik.solve.free_space import free_space_targets
 from handik.solve.silhouette import silhouette_targets
 from handik.solve.stages import closest_points, energy, joint_frames, normal_equations
 
@@ -73,7 +75,10 @@ class Settings(NamedTuple):
     limit_weight: float
     min_normal_cos: float  # -2: no normal test
     silhouette_weight: float  # 0: no silhouette term
-    prior_weight: float  # 0: no soft prior (full space only)
+    free_space_weight: float  # 0: no free-space term
+    free_space_margin_m: float
+    collision_weight: float  # 0: no collision term
+    prior_weight: float  # scale of the quadratic prior (the soft and the velocity prior); 0: none
 
 
 @numba.njit(cache=True)
@@ -252,7 +257,8 @@ def subspace_step(theta, H, g, energy, lam, damping, mode, M, lower, upper, limi
 
 
 def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subspace, distal_mask, n_threads,
-               theta_out, timings, sample_joints, sample_local, silhouette, prior_Q, prior_mean):  # fmt: skip
+               theta_out, timings, sample_joints, sample_local, silhouette, prior_Q, prior_mean, sample_radii,
+               free_depth, pairs):  # fmt: skip
     """Fit the hand to ``targets`` (k, 3) from ``theta0`` (26,), already clipped (full space) or
     projected onto the subspace of ``basis`` (26, m) (``use_subspace``).
 
@@ -260,8 +266,14 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     ``sample_local`` (n, 3) that project outside the hand mask ``silhouette`` (the arrays of
     :meth:`handik.solve.silhouette.SilhouetteMap.arrays`) are pulled towards it in each round
     (:func:`handik.solve.silhouette.silhouette_targets`); n = 0: no silhouette term. With
-    ``settings.prior_weight > 0`` in the full space, the soft prior :func:`prior_energy` of
-    ``prior_Q`` (26, 26) and ``prior_mean`` (26,) is added to the energy.
+    ``settings.free_space_weight > 0`` the same samples (their capsules' radii ``sample_radii``
+    (n,)) that lie in front of the depth ``free_depth`` (the map's cells, m) are pushed behind
+    it (:func:`handik.solve.free_space.free_space_targets`). With ``settings.collision_weight >
+    0`` the capsule pairs ``pairs`` (M, 2) that overlap are pushed apart
+    (:func:`handik.solve.collisions.collision_targets`). With
+    ``settings.prior_weight > 0``, the quadratic prior :func:`prior_energy` of ``prior_Q``
+    (26, 26) and ``prior_mean`` (26,) is added to the energy (the soft prior of a full-space
+    fit and the velocity prior, see :func:`handik.solve.ik._prior_arrays`).
 
     ``model`` is the :class:`handik.hand.model.KinematicArrays` of the hand; ``target_normals``
     (k, 3) is read only when ``settings.min_normal_cos > -1``; ``distal_mask`` (26,) marks the
@@ -285,14 +297,17 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     surface = np.empty((k, 3))
     dist = np.empty(k)
     normals = np.empty((k, 3))
-    # the attached points: the k data correspondences, then the n silhouette samples
-    n_samples = sample_joints.shape[0] if s.silhouette_weight > 0.0 else 0
-    joints = np.empty(k + n_samples, dtype=np.int64)
-    local = np.empty((k + n_samples, 3))
-    local_normals = np.zeros((k + n_samples, 3))  # (the silhouette's stay zero: point to point)
-    weights = np.empty(k + n_samples)
-    if n_samples > 0:
-        all_targets = np.empty((k + n_samples, 3))
+    # the attached points: the k data correspondences, the n model samples (silhouette, free
+    # space), then two points per capsule pair (collisions)
+    n_samples = sample_joints.shape[0] if s.silhouette_weight > 0.0 or s.free_space_weight > 0.0 else 0
+    n_pairs = pairs.shape[0] if s.collision_weight > 0.0 else 0
+    n_all = k + n_samples + 2 * n_pairs
+    joints = np.empty(n_all, dtype=np.int64)
+    local = np.empty((n_all, 3))
+    local_normals = np.zeros((n_all, 3))  # (the model terms' stay zero: point to point)
+    weights = np.empty(n_all)
+    if n_all > k:
+        all_targets = np.empty((n_all, 3))
         all_targets[:k] = targets
     else:
         all_targets = targets  # (no copy of the targets where there is no silhouette term)
@@ -300,7 +315,7 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
         joints[k + i] = sample_joints[i]
         local[k + i] = sample_local[i]
     sil_inside, sil_v, sil_u, sil_grid = silhouette
-    prior = s.prior_weight if not use_subspace else 0.0
+    prior = s.prior_weight
     H = np.empty((n_params, n_params))
     g = np.empty(n_params)
     moments = np.empty((n_joints, N_MOMENTS))
@@ -329,8 +344,17 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
             reason = NO_POINTS
             break
         if n_samples > 0:
+            sample_targets, sample_weights = all_targets[k : k + n_samples], weights[k : k + n_samples]
             silhouette_targets(frames, sample_joints, sample_local, sil_inside, sil_v, sil_u, sil_grid,
-                               s.silhouette_weight, all_targets[k:], weights[k:])  # fmt: skip
+                               s.silhouette_weight, sample_targets, sample_weights)  # fmt: skip
+            if s.free_space_weight > 0.0:
+                free_space_targets(frames, sample_joints, sample_local, sample_radii, sil_inside, free_depth,
+                                   sil_grid, s.free_space_weight, s.free_space_margin_m, sample_targets,
+                                   sample_weights)  # fmt: skip
+        if n_pairs > 0:
+            c = k + n_samples
+            collision_targets(frames, model.segment_joints, starts, ends, model.segment_radii, pairs,
+                              s.collision_weight, joints[c:], local[c:], all_targets[c:], weights[c:])  # fmt: skip
         start_energy = limit_energy(theta, model.lower, model.upper, s.limit_weight) + energy(
             frames, joints, local, all_targets, weights, local_normals, s.plane_weight
         )

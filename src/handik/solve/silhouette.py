@@ -38,7 +38,9 @@ class SilhouetteMap:
 
     ``inside`` (h, w) bool: grid cell ``(a, b)`` (pixel ``(v0 + a step, u0 + b step)``) is hand;
     ``nearest_v, nearest_u`` (h, w) float: the image pixel ``(v, u)`` of the nearest hand cell;
-    ``intrinsics`` ``(fx, fy, cx, cy)`` (pixels) of the image.
+    ``intrinsics`` ``(fx, fy, cx, cy)`` (pixels) of the image; ``depth`` (h, w) float or None:
+    the depth measured at each cell's pixel (m, 0 where none), for the free-space term
+    (:mod:`handik.solve.free_space`).
     """
 
     inside: np.ndarray
@@ -48,14 +50,17 @@ class SilhouetteMap:
     u0: int
     step: int
     intrinsics: tuple[float, float, float, float]
+    depth: np.ndarray | None = None
 
     @classmethod
     def from_mask(
-        cls, mask: np.ndarray, intrinsics, step: int = 1, margin_px: int = 60, grow_px: int = 2
-    ) -> SilhouetteMap | None:
+        cls, mask: np.ndarray, intrinsics, step: int = 1, margin_px: int = 60, grow_px: int = 2,
+        depth_m: np.ndarray | None = None,
+    ) -> SilhouetteMap | None:  # fmt: skip
         """The map of a hand ``mask`` (H, W) bool: its cells on the grid of every ``step``-th
         pixel within its bounding box widened by ``margin_px``, the mask grown by ``grow_px``
-        first (sensor noise and the rim the segmentation erodes). None for an empty mask."""
+        first (sensor noise and the rim the segmentation erodes); with ``depth_m`` (H, W) m the
+        depth at each cell (zero off the mask). None for an empty mask."""
         mask = np.asarray(mask, dtype=bool)
         if not mask.any():
             return None
@@ -71,8 +76,11 @@ class SilhouetteMap:
         # the nearest hand cell of every cell (the indices of the nearest zero of ~inside)
         _, (a, b) = ndi.distance_transform_edt(~inside, return_indices=True)
         fx, fy, cx, cy = (float(x) for x in intrinsics)
+        depth = None
+        if depth_m is not None:
+            depth = np.where(inside, np.asarray(depth_m, dtype=np.float64)[v0:v1:step, u0:u1:step], 0.0)
         return cls(inside, (v0 + a * step).astype(np.float64), (u0 + b * step).astype(np.float64), int(v0), int(u0),
-                   step, (fx, fy, cx, cy))  # fmt: skip
+                   step, (fx, fy, cx, cy), depth)  # fmt: skip
 
     @classmethod
     def around_hand(
@@ -97,15 +105,20 @@ class SilhouetteMap:
         near = np.zeros(hand.shape, dtype=bool)
         d = depth_m[window]
         near[window] = (d > 0) & (d <= float(z.max()) + behind_m)
-        return cls.from_mask(near, intrinsics, step, margin_px=0, grow_px=step)
+        return cls.from_mask(near, intrinsics, step, margin_px=0, grow_px=step, depth_m=depth_m)
 
     def arrays(self) -> tuple:
         """``(inside, nearest_v, nearest_u, grid (v0, u0, step, fx, fy, cx, cy))`` as the loop takes them."""
         return self.inside, self.nearest_v, self.nearest_u, np.array([self.v0, self.u0, self.step, *self.intrinsics])
 
+    def depth_grid(self) -> np.ndarray:
+        """``depth`` (h, w) as the loop takes it (all zero where the map has none: no free space)."""
+        return np.zeros(self.inside.shape) if self.depth is None else self.depth
+
 
 # a map with no cell: the loop's arguments where there is no silhouette term (one signature)
 NO_MAP = (np.zeros((1, 1), dtype=np.bool_), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(7))
+NO_DEPTH = np.zeros((1, 1))
 
 
 def model_samples(model: HandModel) -> tuple[np.ndarray, np.ndarray]:
@@ -126,6 +139,18 @@ def model_samples(model: HandModel) -> tuple[np.ndarray, np.ndarray]:
             joints.append(model.segment_joints[s])
             local.append(end + model.segment_radii[s] * axis / max(float(np.linalg.norm(axis)), 1e-12))
     return np.array(joints, dtype=np.int64), np.array(local, dtype=np.float64).reshape(-1, 3)
+
+
+def model_sample_radii(model: HandModel) -> np.ndarray:
+    """The radius (m), shape (n,), of the capsule under each of :func:`model_samples`' points on
+    a capsule's axis, and 0 for each fingertip's far end (a point on the surface): how far in
+    front of a sample the model's surface lies, seen along its axis's normal."""
+    radii = []
+    for s, name in enumerate(model.segment_names):
+        if name in UNPULLED_SEGMENTS:
+            continue
+        radii += [float(model.segment_radii[s])] * 3 + ([0.0] if name.endswith(TIP_SUFFIX) else [])
+    return np.array(radii, dtype=np.float64)
 
 
 def silhouette_targets(frames, sample_joints, sample_local, inside, nearest_v, nearest_u, grid, weight, targets,

@@ -96,10 +96,21 @@ class TrackerConfig:
     soft_prior_weight : float
         ``adaptive-soft``: weight of the soft prior, ``0.5 w d^2`` for the posture's distance
         ``d`` (rad) from the adaptive subspace (m^2 per rad^2, as ``damping``).
+    velocity_weight : float
+        Weight of the velocity prior of the frame-to-frame fits, ``0.5 w |phi - phi_prev|^2``
+        for the posture's change ``phi - phi_prev`` (rad) since the previous frame (m^2 per
+        rad^2, as ``damping``; 0: off). The damping only slows each step of a fit; this holds
+        what the data leave free (a hidden finger) where it was.
     silhouette_weight : float
         Weight of the silhouette term in the frame-to-frame fits and refinements (model
         points the camera would see outside the segmented hand pulled back in;
         :mod:`handik.solve.silhouette`; against the data term's one). 0: the paper's energy.
+    free_space_weight : float
+        Weight of the free-space term in the same fits (model surface in front of the measured
+        depth pushed behind it; :mod:`handik.solve.free_space`). 0: off.
+    collision_weight : float
+        Weight of the collision term in the same fits (overlapping non-adjacent capsules
+        pushed apart; :mod:`handik.solve.collisions`). 0: off.
     segment : SegmentConfig
         Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
     """
@@ -137,6 +148,9 @@ class TrackerConfig:
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
     silhouette_weight: float = 0.0
     soft_prior_weight: float = 3e-5
+    velocity_weight: float = 0.0
+    free_space_weight: float = 0.0
+    collision_weight: float = 0.0
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
@@ -150,7 +164,8 @@ class TrackerConfig:
         if self.hand_scale is not None:
             check_scale(self.hand_scale, "hand_scale")
         replace(self.segment, n_points=self.n_points)  # the segmentation's own check of n_points
-        for name in ("damping", "subspace_damping", "silhouette_weight", "soft_prior_weight"):
+        for name in ("damping", "subspace_damping", "silhouette_weight", "soft_prior_weight", "velocity_weight",
+                     "free_space_weight", "collision_weight"):  # fmt: skip
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
         if self.search_every < 0:
@@ -163,7 +178,8 @@ class TrackerConfig:
         return IKConfig(
             max_rounds=rigid_rounds + rounds, iterations_per_round=self.iterations_per_round, damping=damping,
             rigid_rounds=rigid_rounds, base_rounds=0, step_tolerance=1e-6, energy_tolerance=1e-6, max_distance_m=0.05,
-            silhouette_weight=self.silhouette_weight,
+            silhouette_weight=self.silhouette_weight, velocity_weight=self.velocity_weight,
+            free_space_weight=self.free_space_weight, collision_weight=self.collision_weight,
         )  # fmt: skip
 
     def ik_config(self) -> IKConfig:

@@ -318,7 +318,8 @@ class Tracker:
         else:
             searched = False
             sil, prior = self._silhouette, self._prior()
-            fits = [self.solver.solve(points, self.theta, normals, self.subspace(), silhouette=sil, prior=prior)]
+            fits = [self.solver.solve(points, self.theta, normals, self.subspace(), silhouette=sil, prior=prior,
+                                      previous=self.theta)]  # fmt: skip
             why = self._lost(fits[0], points) if cfg.reinitialise and view is None else ""
             if (
                 why
@@ -441,7 +442,8 @@ class Tracker:
         """The silhouette term's map of ``seg`` (:meth:`SilhouetteMap.around_hand`, on the fit
         monitor's grid of every ``width / 160``-th pixel); None where the term is off or there
         is no image."""
-        if self.config.silhouette_weight <= 0 or seg is None or not seg.found or seg.depth_m is None:
+        image_terms = self.config.silhouette_weight > 0 or self.config.free_space_weight > 0
+        if not image_terms or seg is None or not seg.found or seg.depth_m is None:
             return None
         c = self.camera
         return SilhouetteMap.around_hand(seg.depth_m, seg.mask, (c.fx, c.fy, c.cx, c.cy), max(c.width // 160, 1))
