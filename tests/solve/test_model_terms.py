@@ -46,6 +46,23 @@ def test_a_sample_in_front_of_the_measurement_is_pushed_along_its_ray_behind_it(
     np.testing.assert_array_equal(targets[1:], local[1:])
 
 
+def test_the_map_depth_is_the_nearest_measured_beside_each_cell_and_none_where_only_grown():
+    """A mask of columns 100-199, measured at 0.5 m left of column 150 and 0.6 m from it, grown
+    by 2 pixels, every pixel a cell: a cell beside the step sees the nearer 0.5 m, one two
+    cells into the far side 0.6 m; the grown rim has no depth."""
+    mask = np.zeros((240, 320), dtype=bool)
+    mask[:, 100:200] = True
+    depth = np.where(np.arange(320) < 150, 0.5, 0.6) * mask
+    smap = SilhouetteMap.from_mask(mask, INTRINSICS, step=1, margin_px=5, grow_px=2, depth_m=depth)
+    grid = smap.depth_grid()
+    column = {u: grid[120, u - smap.u0] for u in (98, 99, 100, 149, 150, 151, 152, 199, 200)}
+    assert column[98] == 0.0  # (grown, one cell from the first grown column: no measurement beside it)
+    assert column[99] == 0.5 and column[100] == 0.5  # (beside the mask's first column)
+    assert column[150] == 0.5 and column[151] == 0.6 and column[152] == 0.6
+    assert column[199] == 0.6 and column[200] == 0.6
+    assert smap.inside[120, 98 - smap.u0]
+
+
 def test_a_map_without_depth_has_no_free_space():
     smap = SilhouetteMap.from_mask(np.ones((240, 320), dtype=bool), INTRINSICS, step=2)
     local = np.array([[0.0, 0.0, 0.3]])

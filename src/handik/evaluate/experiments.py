@@ -87,6 +87,22 @@ def prepare_synthetic(
     return out
 
 
+def prepare_scene(scene, model: HandModel, noise: SensorNoise | None = None, n_points: int = 256, seed: int = 0,
+                  colour: bool = True) -> PreparedFrames:  # fmt: skip
+    """Render a :class:`handik.synthetic.scenes.Scene` with a hand (its objects too, which hide
+    fingers and whose points are not the hand's) and segment every frame, with the scene's
+    stand-in colour image for the skin test (``colour``) or depth alone."""
+    if scene.theta is None:
+        raise ValueError(f"scene {scene.name!r} has no hand to evaluate")
+    config = SegmentConfig(n_points=n_points, seed=seed)
+    out = PreparedFrames(np.asarray(scene.theta), [], [], scene.camera)
+    for i, frame in enumerate(scene.render(model, seed, noise)):
+        rgb = frame.colour(i + 1000 * seed) if colour else None  # (seed 0: the colour `handik synth` writes)
+        out.segmentations.append(segment_hand(frame.depth_m, scene.camera, config, rgb))
+        out.depth.append(frame.depth_m)
+    return out
+
+
 def prepare_recording(recording, truth: np.ndarray, n_points: int = 256, seed: int = 0) -> PreparedFrames:
     """Segment every frame of a :class:`handik.sensor.recording.Recording` against its ground
     truth ``truth`` (n, 26). A frame that cannot be read counts as one without a hand (status

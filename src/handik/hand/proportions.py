@@ -76,3 +76,17 @@ def proportions_of(model: HandModel, reference: HandModel) -> np.ndarray:
         mask = np.abs(ref) > 1e-6
         out[k] = float(np.median(model.offsets[base, axis][mask] / ref[mask]))
     return out
+
+
+def lengths_m(model: HandModel) -> np.ndarray:
+    """The 17 lengths of :data:`PROPORTION_NAMES` (m, ``scale`` applied), shape (17,): each
+    phalanx's capsule length; the palm's length, wrist to the middle finger's knuckle along
+    ``x``; its width, the index knuckle to the little finger's across ``y``."""
+    out = np.empty(N_PROPORTIONS)
+    for k, name in enumerate(PHALANGES):
+        s = model.segment_names.index(name)
+        out[k] = np.linalg.norm(model.segment_ends[s] - model.segment_starts[s])
+    mcp = {name: model.joint_names.index(f"{name}_mcp") for name in ("index", "middle", "pinky")}
+    out[-2] = abs(model.offsets[mcp["middle"], 0])
+    out[-1] = abs(model.offsets[mcp["index"], 1] - model.offsets[mcp["pinky"], 1])
+    return out * model.scale

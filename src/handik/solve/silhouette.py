@@ -39,7 +39,7 @@ class SilhouetteMap:
     ``inside`` (h, w) bool: grid cell ``(a, b)`` (pixel ``(v0 + a step, u0 + b step)``) is hand;
     ``nearest_v, nearest_u`` (h, w) float: the image pixel ``(v, u)`` of the nearest hand cell;
     ``intrinsics`` ``(fx, fy, cx, cy)`` (pixels) of the image; ``depth`` (h, w) float or None:
-    the depth measured at each cell's pixel (m, 0 where none), for the free-space term
+    the nearest depth measured at or beside each cell (m, 0 where none), for the free-space term
     (:mod:`handik.solve.free_space`).
     """
 
@@ -60,11 +60,13 @@ class SilhouetteMap:
         """The map of a hand ``mask`` (H, W) bool: its cells on the grid of every ``step``-th
         pixel within its bounding box widened by ``margin_px``, the mask grown by ``grow_px``
         first (sensor noise and the rim the segmentation erodes); with ``depth_m`` (H, W) m the
-        depth at each cell (zero off the mask). None for an empty mask."""
+        nearest depth of the mask as given (not where it was only grown) within one cell of each
+        cell (zero where none). None for an empty mask."""
         mask = np.asarray(mask, dtype=bool)
         if not mask.any():
             return None
         step = max(int(step), 1)
+        measured = mask  # (the depth is evidence only where the mask was measured, not where it was grown)
         if grow_px > 0:
             mask = ndi.binary_dilation(mask, iterations=int(grow_px))
         rows, cols = np.nonzero(mask)
@@ -78,7 +80,13 @@ class SilhouetteMap:
         fx, fy, cx, cy = (float(x) for x in intrinsics)
         depth = None
         if depth_m is not None:
-            depth = np.where(inside, np.asarray(depth_m, dtype=np.float64)[v0:v1:step, u0:u1:step], 0.0)
+            # the nearest depth measured within a cell of each cell: a model point whose pixel
+            # lies at an edge (a fingertip's) is judged by the surface beside it, not by what
+            # the camera saw past the edge
+            cells = np.s_[v0:v1:step, u0:u1:step]
+            depth = np.where(measured[cells], np.asarray(depth_m, dtype=np.float64)[cells], np.inf)
+            depth = ndi.minimum_filter(depth, size=3, mode="constant", cval=np.inf)
+            depth[~np.isfinite(depth)] = 0.0
         return cls(inside, (v0 + a * step).astype(np.float64), (u0 + b * step).astype(np.float64), int(v0), int(u0),
                    step, (fx, fy, cx, cy), depth)  # fmt: skip
 
