@@ -56,6 +56,8 @@ def test_max_frames(folder, folder_csv, tmp_path):
 
 
 def test_bad_sources_are_one_line(tmp_path, capsys, monkeypatch):
+    from handik.extras import install_command
+
     assert main(["track", str(tmp_path / "nothing"), "--out", str(tmp_path / "r.csv")]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"handik: error: {tmp_path / 'nothing'}: no such file or folder"
@@ -63,7 +65,7 @@ def test_bad_sources_are_one_line(tmp_path, capsys, monkeypatch):
     assert main(["track", "realsense://", "--out", str(tmp_path / "r.csv")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("handik: error: RealSense input needs pyrealsense2") and "\n" not in err
-    assert 'pip install "handik[realsense]"' in err and "libusb-1.0-0" in err
+    assert install_command("realsense") in err and "libusb-1.0-0" in err
 
 
 class Interrupted(FolderSource):
@@ -337,3 +339,97 @@ def test_overlay_pictures_one_png_per_frame(folder, tmp_path):
     for colour in (OUTLINE, POINTS):
         assert np.all(image == colour, axis=-1).sum() > 20, colour
     assert main(["track", str(folder), "--out", str(tmp_path / "p.csv"), *TRACK, "--overlay", str(folder / "x")]) == 2
+
+
+def gif_frames(path) -> np.ndarray:
+    """Every frame of a GIF as RGB, (n, H, W, 3)."""
+    from PIL import Image, ImageSequence
+
+    return np.array([np.asarray(f.convert("RGB"), dtype=int) for f in ImageSequence.Iterator(Image.open(path))])
+
+
+def test_video_gif_holds_the_overlay_pictures(folder, tmp_path):
+    """``--video FILE.gif``: one GIF frame per tracked frame, the size of the depth image, each the
+    ``--overlay`` picture of that frame (the drawing colours exact, the grey depth within one level
+    of 255); without ``--overlay`` the same video."""
+    from PIL import Image
+
+    both, alone, pictures = tmp_path / "both.gif", tmp_path / "alone.gif", tmp_path / "overlays"
+    args = ["track", str(folder), *TRACK]
+    assert main([*args, "--out", str(tmp_path / "a.csv"), "--overlay", str(pictures), "--video", str(both)]) == 0
+    assert main([*args, "--out", str(tmp_path / "b.csv"), "--video", str(alone)]) == 0
+    gif = Image.open(both)
+    assert gif.n_frames == FRAMES and gif.size == (320, 240) and gif.info["loop"] == 0
+    frames = gif_frames(both)
+    for i, frame in enumerate(frames):
+        png = np.asarray(Image.open(pictures / f"{i:06d}.png"), dtype=int)
+        assert np.abs(frame - png).max() <= 1, i
+    np.testing.assert_array_equal(gif_frames(alone), frames)
+
+
+class NoClaim:
+    """Fails the test if an output is claimed (created): ``monkeypatch.setattr(outputs, "claim", NoClaim())``."""
+
+    def __call__(self, *args, **kwargs):
+        raise AssertionError("an output was claimed (created) before the command refused")
+
+
+def test_video_mp4_without_the_extra_is_refused_before_any_output(folder, tmp_path, capsys, monkeypatch):
+    """``--video x.mp4`` without imageio-ffmpeg: one line naming the ``video`` extra's install
+    command (and that a GIF needs none), exit status 2, and no output created, not even for a
+    moment (the claim that creates them is never reached)."""
+    from handik import outputs
+    from handik.extras import install_command
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # as if it were not installed
+    monkeypatch.setattr(outputs, "claim", NoClaim())
+    out, video = tmp_path / "r.csv", tmp_path / "v.mp4"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--bvh", str(tmp_path / "m.bvh"),
+                 "--video", str(video)]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("handik: error: --video v.mp4 needs imageio-ffmpeg: ") and "\n" not in err
+    assert install_command("video") in err and ".gif" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_video_of_another_kind_is_refused(folder, tmp_path, capsys, monkeypatch):
+    from handik import outputs
+
+    monkeypatch.setattr(outputs, "claim", NoClaim())
+    for name in ("v.avi", "v"):
+        assert main(["track", str(folder), "--out", str(tmp_path / "r.csv"), "--video", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"handik: error: {tmp_path / name} (--video): a video is a .gif or an .mp4 file")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_viewer_without_rerun_is_refused_before_any_output(folder, tmp_path, capsys, monkeypatch):
+    """--save-rrd without the viewer extra: refused before the BVH (or anything) is created (it
+    once left a BVH with ``Frames: 0``)."""
+    from handik import outputs
+    from handik.extras import install_command
+
+    monkeypatch.setitem(sys.modules, "rerun", None)
+    monkeypatch.setattr(outputs, "claim", NoClaim())
+    assert main(["track", str(folder), "--out", str(tmp_path / "r.csv"), "--bvh", str(tmp_path / "m.bvh"),
+                 "--save-rrd", str(tmp_path / "r.rrd")]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("handik: error: the viewer needs the rerun SDK: ") and install_command("viewer") in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_video_mp4(folder, tmp_path):
+    """``--video FILE.mp4`` (the video extra): H.264 at the source's frame rate, one video frame per
+    tracked frame, the 320x240 pictures scaled up twice (so that one-pixel lines keep their
+    colour), the hand's outline still green."""
+    ffmpeg = pytest.importorskip("imageio_ffmpeg", reason='the video extra is optional: pip install ".[video]"')
+    from handik.run.overlays import OUTLINE
+
+    video = tmp_path / "v.mp4"
+    assert main(["track", str(folder), "--out", str(tmp_path / "r.csv"), *TRACK, "--video", str(video)]) == 0
+    reader = ffmpeg.read_frames(str(video))
+    meta = next(reader)
+    frames = [np.frombuffer(f, dtype=np.uint8).reshape(480, 640, 3) for f in reader]
+    assert meta["size"] == (640, 480) and meta["fps"] == 30 and len(frames) == FRAMES
+    green = np.all(np.abs(frames[0].astype(int) - OUTLINE) < 40, axis=-1)
+    assert green.sum() > 80

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from handik.hand.keypoints import keypoints
 from handik.hand.kinematics import capsules
-from handik.io.viewer import INSTALL_HINT, RerunViewer, ViewerUnavailableError, _quaternions_z_to
+from handik.io.viewer import RerunViewer, ViewerUnavailableError, _quaternions_z_to
 from handik.sensor.camera import CameraIntrinsics
 
 EXPECTED_ENTITIES = {
@@ -64,7 +64,7 @@ def _entities_and_rows(path):
 
 
 def test_a_saved_recording_reads_back_with_the_expected_entities(model, tmp_path, random_thetas, rng):
-    pytest.importorskip("rerun", reason='rerun-sdk is optional: pip install "handik[viewer]"')
+    pytest.importorskip("rerun", reason='rerun-sdk is optional: pip install ".[viewer]"')
     thetas = random_thetas(3)
     thetas[1] = np.nan  # a frame without a hand
     path = tmp_path / "run.rrd"
@@ -100,16 +100,19 @@ def test_capsule_orientations_point_along_the_capsules(model, random_thetas):
 
 def test_missing_rerun_names_the_extra(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "rerun", None)  # makes `import rerun` raise ImportError
-    with pytest.raises(ViewerUnavailableError, match=r'pip install "handik\[viewer\]"') as info:
+    from handik.extras import install_command
+
+    with pytest.raises(ViewerUnavailableError) as info:
         RerunViewer(save_path=tmp_path / "run.rrd")
     assert isinstance(info.value, ValueError)  # so the CLI reports it as one line
-    assert str(info.value).startswith(INSTALL_HINT) and "\n" not in str(info.value)
+    message = str(info.value)
+    assert message.startswith(f"the viewer needs the rerun SDK: {install_command('viewer')} (") and "\n" not in message
 
 
 def test_a_viewer_needs_somewhere_to_send_to(tmp_path):
     with pytest.raises(ValueError, match="spawn=True or a save_path"):
         RerunViewer()
-    pytest.importorskip("rerun", reason='rerun-sdk is optional: pip install "handik[viewer]"')
+    pytest.importorskip("rerun", reason='rerun-sdk is optional: pip install ".[viewer]"')
     with pytest.raises(ValueError, match="no such folder to save the rerun recording in"):
         RerunViewer(save_path=tmp_path / "missing" / "run.rrd")
 

@@ -164,6 +164,7 @@ def test_ground_truth_csv_replaces_the_folders_own(folder, tmp_path):
 
 
 def test_realsense_without_pyrealsense2_is_one_clear_error(monkeypatch, tmp_path):
+    from handik.extras import install_command
     from handik.sensor.realsense import RealSenseUnavailable
 
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # makes `import pyrealsense2` fail
@@ -172,7 +173,7 @@ def test_realsense_without_pyrealsense2_is_one_clear_error(monkeypatch, tmp_path
         with pytest.raises(RealSenseUnavailable) as info:
             open_source(spec)
         message = str(info.value)
-        assert 'pip install "handik[realsense]"' in message and "libusb-1.0-0" in message and "\n" not in message
+        assert install_command("realsense") in message and "libusb-1.0-0" in message and "\n" not in message
         assert isinstance(info.value, ValueError)  # so the CLI reports it in one line
 
 

@@ -56,8 +56,9 @@ class FpsLine:
 @click.option("--bvh", "bvh_path", type=click.Path(dir_okay=False, path_type=Path),
               help="The tracked motion as BVH for animation tools (centimetres, one row per frame).")  # fmt: skip
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True),
-              help="Frame rate for the BVH's frame time [default: the source's own, else 30].")  # fmt: skip
-@click.option("--view", is_flag=True, help='Stream every frame to a rerun viewer (pip install "handik[viewer]").')
+              help="Frame rate of the BVH and the --video [default: the source's own, else 30].")  # fmt: skip
+@click.option("--view", is_flag=True, help="Stream every frame to a rerun viewer (the viewer extra: "
+                                           'pip install ".[viewer]" in a clone).')  # fmt: skip
 @click.option("--save-rrd", type=click.Path(dir_okay=False, path_type=Path),
               help="Record depth, points, capsules, keypoints and joint angles to a rerun .rrd file.")  # fmt: skip
 @click.option("--monitor/--no-monitor", default=True, show_default=True,
@@ -81,18 +82,22 @@ class FpsLine:
 @click.option("--overlay", type=click.Path(file_okay=False, path_type=Path),
               help="Folder for one PNG per frame: depth, the points fitted, the fitted hand's outline and skeleton, "
                    "status.")  # fmt: skip
+@click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
+              help="The same pictures as --overlay as a video: FILE.gif (no extra needed) or FILE.mp4 (the video "
+                   'extra, imageio-ffmpeg: pip install ".[video]" in a clone).')  # fmt: skip
 @click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
                    "default posture database's.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
-          reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model) -> None:  # fmt: skip
+          reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
     RealSense recording (.db3, or .bag from older librealsense), or realsense:// for a live
     camera (realsense://SERIAL for a given one; ?width=W&height=H&fps=F picks the mode).
-    RealSense input needs pip install "handik[realsense]". A camera runs until Ctrl-C or
+    RealSense input needs the realsense extra (pip install ".[realsense]" in a clone of handik,
+    pip install "handik[realsense]" from an index). A camera runs until Ctrl-C or
     --max-frames; every finished frame is in --out either way. SIGTERM and SIGHUP stop a run as
     Ctrl-C does (every output up to the last finished frame, the summary; exit status 128 + the
     signal's number for a recording). No output may be an input, inside an input folder, or
@@ -104,14 +109,27 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
     from handik.run.track import track_source
-    from handik.sensor.sources import open_source
+    from handik.sensor.sources import needs_realsense, open_source
     from handik.stop import Stopped, raise_held
     from handik.tracker import TrackerConfig
     from handik.tracker.monitor import MonitorConfig
 
+    # the optional dependencies first: a missing one is refused before any output is created
+    if needs_realsense(source):
+        from handik.sensor.realsense import import_pyrealsense2
+
+        import_pyrealsense2()
+    if view or save_rrd is not None:
+        from handik.io.viewer import import_rerun
+
+        import_rerun()
+    if video is not None:
+        from handik.io.video import video_format
+
+        video_format(video)
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
-               output_folder("--overlay", overlay)]  # fmt: skip
+               output_folder("--overlay", overlay), output_file("--video", video)]  # fmt: skip
     # refused before anything is written; each output locked until the command ends
     click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model, synergy_model]))
 
@@ -131,10 +149,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     frames = open_source(source, ground_truth)
     sinks = []
     try:
-        if overlay is not None:
+        if overlay is not None or video is not None:
             from handik.run.overlays import OverlaySink
 
-            sinks.append(OverlaySink(overlay, model, frames.camera))
+            sinks.append(OverlaySink(overlay, model, frames.camera, video, fps or frames.fps or 30.0))
         if view or save_rrd is not None:  # first: a viewer that cannot start leaves no BVH behind
             sinks.append(ViewerSink(model, frames.camera, spawn=view, save_path=save_rrd))
         if bvh_path is not None:

@@ -1,4 +1,4 @@
-"""Live viewer and recordings of a tracking run with rerun (optional: ``pip install "handik[viewer]"``).
+"""Live viewer and recordings of a tracking run with rerun (optional: the ``viewer`` extra, :mod:`handik.extras`).
 
 Each frame logs, on the ``frame`` timeline (and the ``time`` timeline when a timestamp is given):
 
@@ -41,12 +41,11 @@ from pathlib import Path
 
 import numpy as np
 
+from handik.extras import MissingExtra, require
 from handik.hand.keypoints import keypoints as hand_keypoints
 from handik.hand.kinematics import capsules as hand_capsules
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES, N_PARAMS, POSTURE, POSTURE_NAMES
 from handik.hand.model import HandModel
-
-INSTALL_HINT = 'the viewer needs the rerun SDK: pip install "handik[viewer]"'
 
 # One colour per digit (thumb .. pinky), and grey for the palm and forearm.
 _DIGIT_COLOURS = np.array(
@@ -57,16 +56,14 @@ _POINTS_COLOUR = np.array([120, 200, 255], dtype=np.uint8)
 _OK_STATUSES = ("ok", "initialised")
 
 
-class ViewerUnavailableError(ImportError, ValueError):
+class ViewerUnavailableError(MissingExtra):
     """rerun-sdk is not installed. Also a ``ValueError`` so that the CLI reports it as one line."""
 
 
-def _import_rerun():
-    try:
-        import rerun as rr
-    except ImportError as exc:
-        raise ViewerUnavailableError(f"{INSTALL_HINT} ({exc})") from None
-    return rr
+def import_rerun():
+    """The ``rerun`` module, or :class:`ViewerUnavailableError` naming the install command of the
+    ``viewer`` extra (``handik track`` checks it so before it creates any output)."""
+    return require("viewer", "the viewer", error=ViewerUnavailableError)
 
 
 class RerunViewer:
@@ -90,7 +87,7 @@ class RerunViewer:
     Raises
     ------
     ViewerUnavailableError
-        rerun-sdk is not installed (the message names ``pip install "handik[viewer]"``).
+        rerun-sdk is not installed (the message names the ``viewer`` extra's install command).
     ValueError
         Neither ``spawn`` nor ``save_path`` given, or ``spawn`` on a Linux machine without a
         display (the viewer could not open a window; save a recording and open it elsewhere).
@@ -113,7 +110,7 @@ class RerunViewer:
                 "the rerun viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
                 "record to a file instead and open it with `rerun FILE` where there is one"
             )
-        rr = _import_rerun()
+        rr = import_rerun()
         self._rr = rr
         self.model = model or HandModel.default()
         self.save_path = None if save_path is None else Path(save_path)

@@ -1,4 +1,5 @@
-"""Pictures of what the tracker did, one PNG per frame (``handik track --overlay DIR``).
+"""Pictures of what the tracker did, one PNG per frame (``handik track --overlay DIR``) and/or a
+video of them (``--video FILE.gif|.mp4``, :mod:`handik.io.video`).
 
 Each picture is the depth image in grey (near is light), the frame's target points in yellow,
 the fitted hand's silhouette outlined in green (the capsule model rendered at the estimate by
@@ -17,6 +18,7 @@ from PIL import Image, ImageDraw
 
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES
 from handik.hand.model import HandModel
+from handik.io.video import VideoWriter
 from handik.preprocess.overlay import grey_depth, outline
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.frames import Frame
@@ -25,6 +27,7 @@ from handik.tracker import FrameResult
 
 POINTS, OUTLINE, SKELETON, TEXT = (255, 230, 0), (40, 230, 60), (0, 220, 255), (255, 255, 255)
 LEGEND = "yellow: points fitted  green: fitted hand  cyan: skeleton"
+COLOURS = (POINTS, OUTLINE, SKELETON, TEXT)  # what the pictures draw over the grey depth
 
 
 def _bones() -> list[tuple[int, int]]:
@@ -72,13 +75,20 @@ def tracked_overlay(
 
 
 class OverlaySink:
-    """One PNG per frame into ``folder`` (``{frame:06d}.png``, the source's frame index), see
-    :func:`tracked_overlay`; a skipped frame (its depth unreadable) has none. The hand model
-    follows the tracker's (:meth:`bind`: a calibrated size)."""
+    """The picture of every frame (:func:`tracked_overlay`): one PNG per frame into ``folder``
+    (``{frame:06d}.png``, the source's frame index) and/or a frame of the video ``video`` (.gif or
+    .mp4, :class:`handik.io.video.VideoWriter`, played at ``fps``), each picture drawn once for
+    both. A skipped frame (its depth unreadable) has none. The hand model follows the tracker's
+    (:meth:`bind`: a calibrated size)."""
 
-    def __init__(self, folder: str | Path, model: HandModel, camera: CameraIntrinsics) -> None:
-        self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
+    def __init__(self, folder: str | Path | None, model: HandModel, camera: CameraIntrinsics,
+                 video: str | Path | None = None, fps: float = 30.0) -> None:  # fmt: skip
+        if folder is None and video is None:
+            raise ValueError("OverlaySink needs a folder or a video (or both)")
+        self.folder = None if folder is None else Path(folder)
+        if self.folder is not None:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        self.video = None if video is None else VideoWriter(video, fps, colours=COLOURS)
         self.model, self.camera, self._tracker = model, camera, None
 
     def bind(self, tracker) -> None:
@@ -89,7 +99,11 @@ class OverlaySink:
             return
         model = self._tracker.model if self._tracker is not None else self.model
         image = tracked_overlay(frame.depth, self.camera, model, result, keypoints, frame.index)
-        image.save(self.folder / f"{frame.index:06d}.png")
+        if self.folder is not None:
+            image.save(self.folder / f"{frame.index:06d}.png")
+        if self.video is not None:
+            self.video.write(image)
 
     def close(self) -> None:
-        pass
+        if self.video is not None:
+            self.video.close()

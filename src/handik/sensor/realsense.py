@@ -1,4 +1,4 @@
-"""Intel RealSense input through ``pyrealsense2`` (optional: ``pip install "handik[realsense]"``).
+"""Intel RealSense input through ``pyrealsense2`` (optional: the ``realsense`` extra, :mod:`handik.extras`).
 
 - :class:`RealSensePlayback`: a recording, ``.db3`` (ROS 2 bag) or ``.bag`` (ROS 1 bag), played
   back every frame, as fast as the tracker takes them (``set_real_time(False)``);
@@ -35,14 +35,15 @@ from urllib.parse import parse_qs, urlparse
 
 import numpy as np
 
+from handik.extras import MissingExtra, require
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.frames import REALSENSE_SCHEME, Frame, FrameSource
 from handik.sensor.rosbag import count_depth_frames
 
-INSTALL_HINT = 'pip install "handik[realsense]", and the system libusb (Debian/Ubuntu: apt-get install libusb-1.0-0)'
+LIBUSB_HINT = "and the system libusb (Debian/Ubuntu: apt-get install libusb-1.0-0)"
 
 
-class RealSenseUnavailable(ImportError, ValueError):
+class RealSenseUnavailable(MissingExtra):
     """pyrealsense2 (or the libusb it loads) is missing; the message says what to install.
 
     A ValueError too, so the command line reports it in one line like other bad input.
@@ -51,11 +52,8 @@ class RealSenseUnavailable(ImportError, ValueError):
 
 def import_pyrealsense2():
     """The ``pyrealsense2`` module, or :class:`RealSenseUnavailable` with a one-line fix."""
-    try:
-        import pyrealsense2 as rs
-    except ImportError as exc:  # not installed, or libusb-1.0.so.0 missing
-        raise RealSenseUnavailable(f"RealSense input needs pyrealsense2: {INSTALL_HINT} ({exc})") from exc
-    return rs
+    # not installed, or libusb-1.0.so.0 missing
+    return require("realsense", "RealSense input", LIBUSB_HINT, RealSenseUnavailable)
 
 
 def librealsense_version() -> tuple[int, ...]:

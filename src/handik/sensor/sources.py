@@ -10,8 +10,8 @@
 - ``realsense://`` (the first camera) or ``realsense://SERIAL``, optionally with
   ``?width=640&height=480&fps=30``: a live camera, see :class:`handik.sensor.realsense.RealSenseCamera`.
 
-The RealSense sources need the optional ``pyrealsense2`` (``pip install "handik[realsense]"``),
-imported only when such a source is opened.
+The RealSense sources need the optional ``pyrealsense2`` (the ``realsense`` extra), imported
+only when such a source is opened; :func:`needs_realsense` tells a command beforehand.
 
 Iterating a source yields one :class:`handik.sensor.frames.Frame` per frame. A frame that
 cannot be read does not end the iteration: its ``depth`` is the ``ValueError`` saying why
@@ -218,6 +218,36 @@ def write_npz(
 # -- opening a spec ---------------------------------------------------------------------------
 
 
+def _resolve(spec: str | Path) -> tuple[str, Path | str]:
+    """``(kind, path)`` of ``spec``: kind ``camera``, ``folder``, ``npz`` or ``realsense`` (a
+    recording); a ROS 2 bag folder resolves to its ``.db3``."""
+    text = str(spec)
+    if text.startswith(REALSENSE_SCHEME):
+        return "camera", text
+    path = Path(spec)
+    if not path.exists():
+        raise ValueError(f"{path}: no such file or folder")
+    if path.is_dir():
+        bags = sorted(path.glob("*.db3"))
+        if not (path / INTRINSICS).exists() and len(bags) == 1:  # a ROS 2 bag folder (metadata.yaml + .db3)
+            path = bags[0]
+    if path.is_dir():
+        return "folder", path
+    if path.suffix.lower() == ".npz":
+        return "npz", path
+    if path.suffix.lower() in REALSENSE_SUFFIXES:
+        return "realsense", path
+    raise ValueError(
+        f"{path}: not a recording folder, .npz depth stack, RealSense .bag/.db3 recording or {REALSENSE_SCHEME}"
+    )
+
+
+def needs_realsense(spec: str | Path) -> bool:
+    """Whether opening ``spec`` needs pyrealsense2 (a camera or a RealSense recording); a
+    ``ValueError`` where ``spec`` is no source at all (as :func:`open_source` gives)."""
+    return _resolve(spec)[0] in ("camera", "realsense")
+
+
 def open_source(spec: str | Path, ground_truth: str | Path | np.ndarray | None = None) -> FrameSource:
     """The :class:`FrameSource` for ``spec`` (see the module docstring for what it may be).
 
@@ -227,27 +257,10 @@ def open_source(spec: str | Path, ground_truth: str | Path | np.ndarray | None =
         Attached to the source (replacing a folder's own ``ground_truth.csv``), so that
         ``--init auto`` and the error summary work for any input.
     """
-    text = str(spec)
-    if text.startswith(REALSENSE_SCHEME):
-        source = RealSenseCamera.from_url(text)
-    else:
-        path = Path(spec)
-        if not path.exists():
-            raise ValueError(f"{path}: no such file or folder")
-        if path.is_dir():
-            bags = sorted(path.glob("*.db3"))
-            if not (path / INTRINSICS).exists() and len(bags) == 1:  # a ROS 2 bag folder (metadata.yaml + .db3)
-                path = bags[0]
-        if path.is_dir():
-            source = FolderSource(path)
-        elif path.suffix.lower() == ".npz":
-            source = NpzSource(path)
-        elif path.suffix.lower() in REALSENSE_SUFFIXES:
-            source = RealSensePlayback(path)
-        else:
-            raise ValueError(
-                f"{path}: not a recording folder, .npz depth stack, RealSense .bag/.db3 recording or {REALSENSE_SCHEME}"
-            )
+    kind, path = _resolve(spec)
+    opener = {"camera": RealSenseCamera.from_url, "folder": FolderSource, "npz": NpzSource,
+              "realsense": RealSensePlayback}[kind]  # fmt: skip
+    source = opener(path)
     if ground_truth is not None:
         try:
             if isinstance(ground_truth, (str, Path)):
