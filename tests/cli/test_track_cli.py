@@ -62,6 +62,9 @@ def test_bad_sources_are_one_line(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err.strip()
     assert err == f"handik: error: {tmp_path / 'nothing'}: no such file or folder"
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # as if it were not installed
+    from handik import outputs
+
+    monkeypatch.setattr(outputs, "claim", NoClaim())  # refused before any output is created
     assert main(["track", "realsense://", "--out", str(tmp_path / "r.csv")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("handik: error: RealSense input needs pyrealsense2") and "\n" not in err

@@ -29,8 +29,9 @@ def calibrate(source, out, hand_model, n_frames, points) -> None:
     from handik.hand.proportions import PROPORTION_NAMES
     from handik.outputs import claim, output_file
     from handik.run.calibrate import calibrate_hand
-    from handik.sensor.sources import open_source
+    from handik.sensor.sources import check_source, open_source
 
+    check_source(source)  # (pyrealsense2 for a RealSense source, before the output is created)
     click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=[source, hand_model]))
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
     with open_source(source) as frames:

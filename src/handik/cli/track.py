@@ -109,16 +109,13 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
     from handik.run.track import track_source
-    from handik.sensor.sources import needs_realsense, open_source
+    from handik.sensor.sources import check_source, open_source
     from handik.stop import Stopped, raise_held
     from handik.tracker import TrackerConfig
     from handik.tracker.monitor import MonitorConfig
 
     # the optional dependencies first: a missing one is refused before any output is created
-    if needs_realsense(source):
-        from handik.sensor.realsense import import_pyrealsense2
-
-        import_pyrealsense2()
+    check_source(source)
     if view or save_rrd is not None:
         from handik.io.viewer import import_rerun
 

@@ -11,7 +11,7 @@
   ``?width=640&height=480&fps=30``: a live camera, see :class:`handik.sensor.realsense.RealSenseCamera`.
 
 The RealSense sources need the optional ``pyrealsense2`` (the ``realsense`` extra), imported
-only when such a source is opened; :func:`needs_realsense` tells a command beforehand.
+only when such a source is opened (or checked, :func:`check_source`).
 
 Iterating a source yields one :class:`handik.sensor.frames.Frame` per frame. A frame that
 cannot be read does not end the iteration: its ``depth`` is the ``ValueError`` saying why
@@ -30,7 +30,7 @@ from handik.files import check_regular, parse_json
 from handik.io.pose_csv import read_theta_csv
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.frames import REALSENSE_SCHEME, Frame, FrameSource, check_depth
-from handik.sensor.realsense import RealSenseCamera, RealSensePlayback
+from handik.sensor.realsense import RealSenseCamera, RealSensePlayback, import_pyrealsense2
 from handik.sensor.recording import INTRINSICS, Recording
 
 REALSENSE_SUFFIXES = (".bag", ".db3")
@@ -242,10 +242,13 @@ def _resolve(spec: str | Path) -> tuple[str, Path | str]:
     )
 
 
-def needs_realsense(spec: str | Path) -> bool:
-    """Whether opening ``spec`` needs pyrealsense2 (a camera or a RealSense recording); a
-    ``ValueError`` where ``spec`` is no source at all (as :func:`open_source` gives)."""
-    return _resolve(spec)[0] in ("camera", "realsense")
+def check_source(spec: str | Path) -> None:
+    """What :func:`open_source` would refuse before it reads anything, for a command to refuse
+    before it creates any output: a ``ValueError`` where ``spec`` is no source, and
+    :class:`handik.sensor.realsense.RealSenseUnavailable` where it needs pyrealsense2 (a camera,
+    a RealSense recording) and that is not installed."""
+    if _resolve(spec)[0] in ("camera", "realsense"):
+        import_pyrealsense2()
 
 
 def open_source(spec: str | Path, ground_truth: str | Path | np.ndarray | None = None) -> FrameSource:
