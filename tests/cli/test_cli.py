@@ -30,3 +30,19 @@ def test_bad_values_give_one_line_and_exit_2(capsys):
 def test_console_script_is_installed():
     out = subprocess.run([sys.executable, "-m", "handik.cli.main", "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and "handik" in out.stdout
+
+
+def test_evaluate_refuses_a_zero_step_and_options_it_would_ignore(tmp_path, capsys, model):
+    """``--step 0`` was "slice step cannot be zero"; the noise options with a RECORDING (which
+    has its own noise) were silently ignored."""
+    from handik.synthetic.scenarios import scenario
+    from handik.synthetic.synth import synthesize
+
+    for command in ("evaluate", "demo"):
+        assert main([command, "--step", "0", "--out", str(tmp_path / "r")]) == 2
+        assert "'--step': 0 is not in the range x>=1" in capsys.readouterr().err
+    synthesize(scenario("spread", model).theta[:2], tmp_path / "rec")
+    for option, value in (("--dropout", "0.1"), ("--axial-sigma-m-at-1m", "0.003"), ("--scenario", "fast")):
+        assert main(["evaluate", str(tmp_path / "rec"), option, value]) == 2
+        assert f"{option}: for a rendered scenario, not for RECORDING" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

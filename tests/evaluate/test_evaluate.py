@@ -221,3 +221,32 @@ def test_a_report_of_fewer_frames_than_the_running_mean(model, tmp_path):
                SensorNoise(), seed=1)  # fmt: skip
     assert main(["evaluate", str(tmp_path / "rec"), "--step", "2", "--out", str(tmp_path / "report")]) == 0
     assert (tmp_path / "report" / "error_curves.png").stat().st_size > 10_000
+
+
+def test_hard_frame_figure_shows_every_method_from_the_camera(model, small_runs, tmp_path):
+    """The hardest frame is the one of the highest mean joint-angle error (a method without an
+    estimate there counted by the others); the figure draws every method's hand in its colour
+    (its outline and skeleton: hundreds of pixels each) over the depth in grey."""
+    from matplotlib.colors import to_rgb
+    from PIL import Image
+
+    from handik.evaluate.report import COLOURS, hard_frame, plot_hard_frame
+
+    frames, runs = small_runs
+    errors = np.mean([run.joint_error_deg for run in runs.values()], axis=0)
+    frame = plot_hard_frame(runs, frames, model, tmp_path / "hard.png")
+    assert frame == hard_frame(runs) == int(np.argmax(errors))
+    picture = np.asarray(Image.open(tmp_path / "hard.png").convert("RGB"), dtype=int)
+    for label in runs:
+        colour = np.rint(np.array(to_rgb(COLOURS[label])) * 255)
+        assert (np.abs(picture - colour).max(axis=-1) <= 12).sum() > 300, label
+    grey = (picture[..., 0] == picture[..., 1]) & (picture[..., 1] == picture[..., 2]) & (picture[..., 0] > 60)
+    assert grey.sum() > 5000  # the depth image (near is light) under the hands
+
+    lost = runs["full"].joint_error_deg.copy()
+    runs["full"].joint_error_deg[:] = np.nan  # no estimate anywhere: the other methods decide
+    try:
+        others = np.mean([run.joint_error_deg for k, run in runs.items() if k != "full"], axis=0)
+        assert hard_frame(runs) == int(np.argmax(others))
+    finally:
+        runs["full"].joint_error_deg[:] = lost

@@ -27,6 +27,8 @@ def run_evaluation(
     """Render the scenario (or read ``recording`` and its ground truth), track it with every
     method (the synergy methods in the subspaces of ``synergy_model``, default the posture
     database's), write the report; returns the JSON dict."""
+    import numpy as np
+
     from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment
     from handik.evaluate.report import REPORT_FILES, results_json, summary_table, write_report
     from handik.hand.model import HandModel
@@ -73,7 +75,8 @@ def run_evaluation(
             f"({camera.width}x{camera.height}, k={points})"
         )
         noise = SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
-        frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed)
+        source_frames = np.arange(0, len(truth) * step, step)
+        frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed, source_frames=source_frames)
         setup = {"scenario": scenario_name, "frames": len(truth), "frame step": step, "target points": points,
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "seed": seed,
                  "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout, "backend": backend}  # fmt: skip
@@ -93,13 +96,15 @@ def run_evaluation(
               help="Ground-truth CSV of RECORDING (default: its ground_truth.csv).")  # fmt: skip
 @click.option("--scenario", "scenario_name", default="benchmark", show_default=True,
               help="Built-in scenario (without RECORDING).")  # fmt: skip
-@click.option("--step", default=1, show_default=True, help="Use every n-th frame.")
-@click.option("--points", default=256, show_default=True, help="Target points per frame.")
+@click.option("--step", default=1, show_default=True, type=click.IntRange(min=1), help="Use every n-th frame.")
+@click.option("--points", default=256, show_default=True, type=click.IntRange(min=1), help="Target points per frame.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), help="Report folder.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object keyed by method label.")
 @click.option("--seed", default=0, show_default=True)
-@click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, help="Depth noise at 1 m (grows with z^2).")
-@click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
+@click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, type=click.FloatRange(min=0),
+              help="Depth noise at 1 m (grows with z^2), of the rendered scenario (not for RECORDING).")  # fmt: skip
+@click.option("--dropout", default=0.01, show_default=True, type=click.FloatRange(0, 1),
+              help="Probability of a missing pixel on the rendered hand (not for RECORDING).")  # fmt: skip
 @click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
               help="Kernels: compiled, or their NumPy/SciPy specifications (the same results, slower).")  # fmt: skip
 @click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -110,6 +115,13 @@ def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json,
     paper, and adaptive-soft beyond it, and compare the errors."""
     if ground_truth is not None and recording is None:
         raise click.UsageError("--ground-truth needs a RECORDING")
+    if recording is not None:  # a recording has its own noise: refuse what would be silently ignored
+        ctx = click.get_current_context()
+        given = [name for name in ("scenario_name", "axial_sigma_m_at_1m", "dropout")
+                 if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]  # fmt: skip
+        if given:
+            names = ", ".join({"scenario_name": "--scenario"}.get(n, "--" + n.replace("_", "-")) for n in given)
+            raise click.UsageError(f"{names}: for a rendered scenario, not for RECORDING (its noise is its own)")
     results = run_evaluation(scenario_name, step, points, out, seed, as_json, axial_sigma_m_at_1m, dropout, backend,
                              recording, ground_truth, synergy_model)  # fmt: skip
     if as_json:
@@ -118,7 +130,8 @@ def evaluate(recording, ground_truth, scenario_name, step, points, out, as_json,
 
 @click.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("handik-demo"), show_default=True)
-@click.option("--step", default=2, show_default=True, help="Use every n-th frame of the benchmark.")
+@click.option("--step", default=2, show_default=True, type=click.IntRange(min=1),
+              help="Use every n-th frame of the benchmark.")  # fmt: skip
 @click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Synergy model .npz (handik postures build, handik learn) for the methods' subspaces.")  # fmt: skip
 def demo(out: Path, step: int, synergy_model: Path | None) -> None:

@@ -50,12 +50,21 @@ class PreparedFrames:
     depth : list of ndarray, each (H, W)
         The metric depth images (kept for figures).
     camera : CameraIntrinsics
+    source_frames : ndarray of int, shape (n,), optional
+        Each frame's number in the source (a scenario or recording used every n-th frame);
+        default 0, 1, 2, ...
     """
 
     truth: np.ndarray
     segmentations: list[Segmentation]
     depth: list
     camera: CameraIntrinsics
+    source_frames: np.ndarray | None = None
+
+    @property
+    def frame_numbers(self) -> np.ndarray:
+        """:attr:`source_frames`, or 0, 1, 2, ... where it is not given."""
+        return np.arange(len(self.truth)) if self.source_frames is None else np.asarray(self.source_frames)
 
     @property
     def points(self) -> list[np.ndarray]:
@@ -64,7 +73,10 @@ class PreparedFrames:
 
     def every(self, step: int) -> PreparedFrames:
         """Every ``step``-th frame."""
-        return PreparedFrames(self.truth[::step], self.segmentations[::step], self.depth[::step], self.camera)
+        if step < 1:
+            raise ValueError(f"frame step {step}: use every n-th frame with n at least 1")
+        return PreparedFrames(self.truth[::step], self.segmentations[::step], self.depth[::step], self.camera,
+                              self.frame_numbers[::step])  # fmt: skip
 
 
 def prepare_synthetic(
@@ -74,12 +86,14 @@ def prepare_synthetic(
     noise: SensorNoise | None = None,
     n_points: int = 256,
     seed: int = 0,
+    source_frames: np.ndarray | None = None,
 ) -> PreparedFrames:
-    """Render ``truth`` (n, 26) with sensor noise and segment every frame."""
+    """Render ``truth`` (n, 26) with sensor noise and segment every frame (``source_frames``:
+    their numbers in the scenario, :class:`PreparedFrames`)."""
     noise = SensorNoise() if noise is None else noise
     rng = np.random.default_rng(seed)
     config = SegmentConfig(n_points=n_points, seed=seed)
-    out = PreparedFrames(np.asarray(truth), [], [], camera)
+    out = PreparedFrames(np.asarray(truth), [], [], camera, source_frames)
     for pose in out.truth:
         depth = noise.apply(render_hand(model, pose, camera), camera, rng)
         out.segmentations.append(segment_hand(depth, camera, config))

@@ -6,11 +6,27 @@ the far end of the distal capsule's surface along its axis. Camera frame, metres
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from handik.hand.kinematics import capsules, forward_kinematics
-from handik.hand.layout import FINGERS, JOINT_NAMES, N_KEYPOINTS
+from handik.hand.layout import FINGERS, JOINT_NAMES, KEYPOINT_NAMES, N_KEYPOINTS
 from handik.hand.model import HandModel
+
+
+def _bones() -> tuple[tuple[int, int], ...]:
+    bones = []
+    for finger in FINGERS:
+        chain = [0] + [k for k, name in enumerate(KEYPOINT_NAMES) if name.startswith(finger + "_")]
+        bones += list(itertools.pairwise(chain))
+    return tuple(bones)
+
+
+BONES = _bones()
+"""The skeleton: index pairs into :data:`KEYPOINT_NAMES`, the wrist to each digit's first keypoint, then on."""
+TIPS = tuple(k for k, name in enumerate(KEYPOINT_NAMES) if name.endswith("_tip"))
+"""The indices of the five fingertips in :data:`KEYPOINT_NAMES`, thumb first."""
 
 
 def keypoints(model: HandModel, theta: np.ndarray) -> np.ndarray:

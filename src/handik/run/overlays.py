@@ -10,13 +10,12 @@ hand shows the depth and its status only.
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
-from handik.hand.layout import FINGERS, KEYPOINT_NAMES
+from handik.hand.keypoints import BONES
 from handik.hand.model import HandModel
 from handik.io.video import VideoWriter
 from handik.preprocess.overlay import grey_depth, outline
@@ -28,18 +27,6 @@ from handik.tracker import FrameResult
 POINTS, OUTLINE, SKELETON, TEXT = (255, 230, 0), (40, 230, 60), (0, 220, 255), (255, 255, 255)
 LEGEND = "yellow: points fitted  green: fitted hand  cyan: skeleton"
 COLOURS = (POINTS, OUTLINE, SKELETON, TEXT)  # what the pictures draw over the grey depth
-
-
-def _bones() -> list[tuple[int, int]]:
-    """Keypoint index pairs of the skeleton: the wrist to each digit's first keypoint, then on."""
-    bones = []
-    for finger in FINGERS:
-        chain = [0] + [k for k, name in enumerate(KEYPOINT_NAMES) if name.startswith(finger + "_")]
-        bones += list(itertools.pairwise(chain))
-    return bones
-
-
-BONES = _bones()
 
 
 def tracked_overlay(
