@@ -436,3 +436,33 @@ def test_video_mp4(folder, tmp_path):
     assert meta["size"] == (640, 480) and meta["fps"] == 30 and len(frames) == FRAMES
     green = np.all(np.abs(frames[0].astype(int) - OUTLINE) < 40, axis=-1)
     assert green.sum() > 80
+
+
+def test_track_with_a_model_built_by_postures_build(folder, tmp_path):
+    """``handik postures build`` on a small posture table, then ``handik track --synergy-model``
+    that file: the PCA method's postures lie in the built model's 3-space (its mean plus its
+    directions, to rounding), and not in the default model's."""
+    from handik.io.pose_csv import read_theta_csv, write_pose_csv
+    from handik.synergy.corpus import default_postures
+    from handik.synergy.pca import SynergyModel
+
+    table = default_postures(seed=7)[:300] * np.linspace(0.2, 1.0, 20)  # 300 postures, not the default's
+    write_pose_csv(tmp_path / "postures.csv", np.hstack([np.zeros((300, 6)), table]))
+    built = tmp_path / "m.npz"
+    assert main(["postures", "build", str(tmp_path / "postures.csv"), "--components", "3", "--out", str(built)]) == 0
+    runs = {}
+    for name, extra in (("built", ["--synergy-model", str(built)]), ("default", [])):
+        out = tmp_path / f"{name}.csv"
+        assert main(["track", str(folder), "--out", str(out), "--method", "pca", "--components", "3",
+                     "--points", "64", "--no-monitor", *extra]) == 0  # fmt: skip
+        runs[name] = read_theta_csv(out)[1][:, 6:]
+        assert runs[name].shape == (FRAMES, 20) and np.all(np.isfinite(runs[name]))
+
+    def off_the_space(model, postures):
+        centred = postures - model.mean_
+        basis = model.components_[:3]
+        return np.abs(centred - centred @ basis.T @ basis).max()
+
+    model, default = SynergyModel.load(built), SynergyModel.default()
+    assert off_the_space(model, runs["built"]) < 1e-6
+    assert off_the_space(model, runs["default"]) > 1e-2 and off_the_space(default, runs["default"]) < 1e-6
