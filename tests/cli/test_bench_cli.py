@@ -19,7 +19,7 @@ def test_bench_pca_json_has_every_backend_and_size():
 def test_bench_pca_table_and_bad_sizes():
     result = CliRunner().invoke(bench, ["pca", "--repeats", "2", "--sizes", "30"])
     assert result.exit_code == 0, result.output
-    lines = result.output.splitlines()
+    lines = result.stdout.splitlines()  # (the progress lines are on stderr)
     assert lines[1].split() == ["backend", "N", "=", "30"]
     assert [line.split()[0] for line in lines[2:7]] == list(BACKENDS)
     assert "Median of 2 updates per cell" in result.output

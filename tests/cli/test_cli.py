@@ -46,3 +46,20 @@ def test_evaluate_refuses_a_zero_step_and_options_it_would_ignore(tmp_path, caps
         assert main(["evaluate", str(tmp_path / "rec"), option, value]) == 2
         assert f"{option}: for a rendered scenario, not for RECORDING" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_evaluate_and_bench_pca_show_progress_on_stderr(capsys):
+    """Each long step of evaluate has a progress bar (its label alone where stderr is no
+    terminal) on stderr, so --json's stdout stays one JSON object; bench pca names each backend
+    as it times it."""
+    import json
+
+    assert main(["evaluate", "--scenario", "fast", "--step", "40", "--points", "64", "--json"]) == 0
+    printed = capsys.readouterr()
+    assert set(json.loads(printed.out)) == {"full", "pca-6", "pca-refine", "adaptive-3+3", "adaptive-3+6",
+                                            "adaptive-soft-3+3"}  # fmt: skip
+    assert "rendering and segmenting 3 frames of 'fast'" in printed.err and "tracking with 6 methods" in printed.err
+    assert main(["bench", "pca", "--repeats", "5", "--sizes", "100"]) == 0
+    err = capsys.readouterr().err
+    backends = ("svd", "evd", "em", "incremental", "warm")
+    assert [line.strip() for line in err.splitlines()] == [f"timing {b} ..." for b in backends]

@@ -466,3 +466,38 @@ def test_track_with_a_model_built_by_postures_build(folder, tmp_path):
     model, default = SynergyModel.load(built), SynergyModel.default()
     assert off_the_space(model, runs["built"]) < 1e-6
     assert off_the_space(model, runs["default"]) > 1e-2 and off_the_space(default, runs["default"]) < 1e-6
+
+
+def test_a_first_run_compiles_before_tracking_and_fps_is_warm(folder, tmp_path, capsys, monkeypatch):
+    """Where the kernels need compiling, track says so and compiles them before the progress bar
+    (out of its ETA and the fps); the fps printed and in the summary is over the frames after the
+    first, with the frame count; the first frame's time is in the summary."""
+    import handik.run.warmup as warmup
+
+    monkeypatch.setattr(warmup, "kernels_need_compiling", lambda: True)
+    monkeypatch.setattr(warmup, "warm_up", lambda *a, **k: 12.0)
+    out, summary = tmp_path / "r.csv", tmp_path / "s.json"
+    assert main(["track", str(folder), "--out", str(out), "--summary", str(summary), *TRACK]) == 0
+    printed = capsys.readouterr()
+    assert printed.err.startswith("compiling kernels, first run only") and "compiled the kernels in 12 s" in printed.err
+    assert printed.out.startswith("tracking\n")  # the bar (its label alone where stdout is no terminal) after it
+    info = json.loads(summary.read_text())
+    assert f"tracked {FRAMES} frames, {info['fps_warm']:.0f} fps warm (" in printed.out
+    assert info["first_frame_ms"] > 0 and info["fps_warm"] > 0
+
+
+def test_warm_fps_leaves_the_first_frame_out(folder, model):
+    from handik.run.track import TrackingRun
+    from handik.sensor.sources import open_source
+    from handik.tracker import FrameResult, Status
+
+    def result(ms):
+        return FrameResult(np.zeros(26), Status.OK, timings_ms={"segment": ms / 2, "track": ms / 2})
+
+    run = TrackingRun(open_source(folder), model, TrackerConfig(), [result(500.0)] + [result(5.0)] * 9)
+    assert run.first_frame_ms == 500.0
+    assert run.fps_warm == pytest.approx(200.0)
+    run.tracking_seconds = 0.545
+    summary = run.summary()
+    assert summary["fps"] == pytest.approx(10 / 0.545) and summary["fps_warm"] == pytest.approx(200.0)
+    assert np.isnan(TrackingRun(open_source(folder), model, TrackerConfig(), [result(5.0)]).fps_warm)

@@ -73,14 +73,15 @@ def _time_steps(basis: CorrectiveBasis, samples: np.ndarray) -> np.ndarray:
     return out
 
 
-def bench_pca(sizes=SIZES, repeats: int = 2000, backends=BACKENDS, n_correctives: int = 3, seed: int = 0):
+def bench_pca(sizes=SIZES, repeats: int = 2000, backends=BACKENDS, n_correctives: int = 3, seed: int = 0,
+              progress=None):  # fmt: skip
     """Table 1: the median update time of every backend at every buffer size.
 
     Each buffer is filled with a stream's samples first (and C computed once); then
     ``repeats`` updates are timed, fewer for an O(N) backend whose updates would take longer
     than :data:`BATCH_BUDGET_S` (at least :data:`MIN_UPDATES`). The sizes of one backend are
     timed in interleaved rounds, so a passing load on the machine hits them alike. Returns a
-    list of :class:`PCATiming`, backend-major.
+    list of :class:`PCATiming`, backend-major; ``progress(backend)`` before each backend.
     """
     anchor = random_anchor(3, seed)
     warmup, rounds = 3, 10
@@ -89,6 +90,8 @@ def bench_pca(sizes=SIZES, repeats: int = 2000, backends=BACKENDS, n_correctives
     gc.disable()  # a collection inside a timed update is noise, not cost
     try:
         for backend in backends:
+            if progress is not None:
+                progress(backend)
             bases, streams, counts, times = {}, {}, {}, {}
             for n in sizes:
                 bases[n] = basis = CorrectiveBasis(anchor, n_correctives, n, backend)

@@ -61,7 +61,8 @@ def pca(as_json: bool, repeats: int, sizes: str, blas_threads: int) -> None:
 
     from handik.bench.pca import BATCH_BUDGET_S, bench_pca
 
-    results = bench_pca(sizes=sizes_n, repeats=repeats)
+    results = bench_pca(sizes=sizes_n, repeats=repeats,
+                        progress=None if as_json else lambda b: click.echo(f"  timing {b} ...", err=True))  # fmt: skip
     if as_json:
         click.echo(dumps_json([{"backend": r.backend, "n": r.n, "us_per_update": r.us_per_update} for r in results]))
         return
@@ -132,6 +133,10 @@ def track(as_json, methods, ks, resolutions, backends, frames, reference_frames,
     def progress(label: str) -> None:
         click.echo(f"  {label} ...", err=True)
 
+    from handik.run.warmup import compile_kernels
+
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: out of the timed frames too
+
     results = bench_track(method_list, k_list, res_list, backend_list, frames, reference_frames, warmup, threads,
                           [m == "on" for m in monitor_list], None if as_json else progress, working_width)  # fmt: skip
     if as_json:
@@ -188,7 +193,11 @@ def kernels(as_json: bool, ks: str, repeats: int) -> None:
     if min(k_list) < 1:
         raise click.BadParameter("target points must be at least 1", param_hint="--k")
     from handik.bench.kernels import bench_kernels
+    from handik.run.warmup import compile_kernels
 
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: a step of its own
+    if not as_json:
+        click.echo("  timing the kernels ...", err=True)
     results = bench_kernels(k_list, repeats)
     if as_json:
         click.echo(dumps_json([{"kernel": r.kernel, "us": r.us, "calls": r.calls} for r in results]))

@@ -34,6 +34,9 @@ def calibrate(source, out, hand_model, n_frames, points) -> None:
     check_source(source)  # (pyrealsense2 for a RealSense source, before the output is created)
     click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=[source, hand_model]))
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
+    from handik.run.warmup import compile_kernels
+
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: a step of its own
     with open_source(source) as frames:
         click.echo(f"tracking {frames.name} to find {n_frames} frames to fit ...", err=True)
         found = calibrate_hand(frames, model, n_frames, points)

@@ -1,4 +1,4 @@
-"""``handik demo``: for now, full-DoF IK fitting from perturbed starts on random poses."""
+"""``handik fit-demo``: full-DoF IK fitting from perturbed starts on random poses."""
 
 from __future__ import annotations
 
@@ -19,9 +19,12 @@ from handik.bench.fit import FitTrial, fit_trials
 def demo(trials: int, points: int, start_error_deg: float, start_offset_m: float, seed: int) -> None:
     """Fit the hand to points sampled on random ground-truth poses and print the errors.
 
-    (The full demo, tracking synthetic depth sequences with every method of the paper, comes
-    with the tracker.)
+    (The main demo, tracking a synthetic depth sequence with every method of the paper, is
+    `handik demo`.)
     """
+    from handik.run.warmup import compile_kernels
+
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: a step of its own
     run_fitting_demo(trials, points, start_error_deg, start_offset_m, seed)
 
 

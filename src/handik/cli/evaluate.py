@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -49,6 +50,15 @@ def run_evaluation(
         synergy = SynergyModel.load(synergy_model)
     say = (lambda *a, **k: None) if quiet else click.echo
     t0 = time.perf_counter()
+    if backend == "fast":  # a first run compiles the kernels as a step of its own (out of the bars and the fps)
+        from handik.run.warmup import compile_kernels
+
+        compile_kernels(lambda text: click.echo(text, err=True), model)
+        t0 = time.perf_counter()
+
+    def bar(length: int, label: str):
+        return click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True)
+
     if recording is not None:
         from handik.io.pose_csv import read_theta_csv
         from handik.sensor.recording import Recording
@@ -62,26 +72,31 @@ def run_evaluation(
         else:
             raise ValueError(f"{rec.path}: no ground_truth.csv; give one with --ground-truth FILE")
         title = f"handik evaluation: {rec.path.name}"
-        say(f"segmenting {len(rec)} frames of {rec.path} ({camera.width}x{camera.height}, k={points})")
-        frames = prepare_recording(rec, truth, points, seed).every(step)
+        n = len(range(0, len(rec), step))
+        with bar(n, f"segmenting {n} frames of {rec.path} ({camera.width}x{camera.height}, k={points})") as shown:
+            frames = prepare_recording(rec, truth, points, seed, shown.update, step)
         setup = {"recording": str(rec.path), "frames": len(frames.truth), "frame step": step, "target points": points,
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "backend": backend}  # fmt: skip
     else:
         camera = CameraIntrinsics.default()
         truth = scenario(scenario_name, model).theta[::step]
         title = f"handik evaluation: {scenario_name}"
-        say(
-            f"rendering and segmenting {len(truth)} frames of '{scenario_name}' "
-            f"({camera.width}x{camera.height}, k={points})"
-        )
         noise = SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
         source_frames = np.arange(0, len(truth) * step, step)
-        frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed, source_frames=source_frames)
+        size = f"{camera.width}x{camera.height}, k={points}"
+        label = f"rendering and segmenting {len(truth)} frames of '{scenario_name}' ({size})"
+        with bar(len(truth), label) as shown:
+            frames = prepare_synthetic(truth, model, camera, noise, n_points=points, seed=seed,
+                                       source_frames=source_frames, progress=shown.update)  # fmt: skip
         setup = {"scenario": scenario_name, "frames": len(truth), "frame step": step, "target points": points,
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "seed": seed,
                  "depth noise at 1 m (m)": axial_sigma_m_at_1m, "dropout": dropout, "backend": backend}  # fmt: skip
-    say(f"tracking with every method ({time.perf_counter() - t0:.0f} s so far)")
-    runs = run_experiment(frames, model, synergy, n_points=points, backend=BACKENDS[backend])
+    from handik.evaluate.experiments import COMPARED_METHODS
+
+    n = len(frames.truth) * len(COMPARED_METHODS)
+    with bar(n, f"tracking with {len(COMPARED_METHODS)} methods ({time.perf_counter() - t0:.0f} s so far)") as shown:
+        runs = run_experiment(frames, model, synergy, n_points=points, backend=BACKENDS[backend],
+                              progress=shown.update)  # fmt: skip
     say("")
     say(summary_table(runs))
     if out is not None:

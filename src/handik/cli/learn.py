@@ -33,10 +33,15 @@ def learn(recordings, out, correctives, buffer_size, initial, synergy_model) -> 
 
     click.get_current_context().with_resource(claim([output_file("--out", out)], inputs=[*recordings, synergy_model]))
     anchor = SynergyModel.load(synergy_model) if synergy_model is not None else None
+    from handik.run.warmup import compile_kernels
+
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: a step of its own
     start = np.zeros(N_POSTURE) if initial == "flat" else SynergyModel.default().mean_
     synergy = learn_from_recordings(recordings, start, correctives, buffer_size, anchor=anchor)
     synergy.save(out)
-    click.echo(f"learned {synergy.n_components_} synergies from {len(recordings)} recordings; saved to {out}")
+    n = synergy.n_components_
+    click.echo(f"learned {n} {'synergy' if n == 1 else 'synergies'} from {len(recordings)} "
+               f"{'recording' if len(recordings) == 1 else 'recordings'}; saved to {out}")  # fmt: skip
     for k, direction in enumerate(synergy.components_):
         top = np.argsort(-np.abs(direction))[:3]
         names = ", ".join(f"{POSTURE_NAMES[i]} {direction[i]:+.2f}" for i in top)

@@ -28,6 +28,9 @@ def segment(recording: Path, out: Path | None, points: int, max_depth_m: float, 
     overlays = [f"{path.stem}_overlay.png" for path in rec.depth_files]
     # refused before anything is written (handik.outputs); created and locked for the command
     click.get_current_context().with_resource(claim([output_folder("--out", out, overlays)], inputs=[recording]))
+    from handik.run.warmup import compile_kernels
+
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: a step of its own
     if fit:
         from handik.hand.model import HandModel
         from handik.synthetic.render import render_hand

@@ -55,6 +55,9 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
     if (postures is None) == (scenario is None):
         raise click.UsageError("give either POSTURES.csv or --scenario NAME")
     _claim_recording(ctx, out, postures, overwrite)
+    from handik.run.warmup import compile_kernels
+
+    compile_kernels(lambda text: click.echo(text, err=True))  # a first run: a step of its own (the renderer's)
     if scenario in SCENE_DESCRIPTIONS:
         _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour)
         return

@@ -32,6 +32,18 @@ class FpsLine:
             click.echo("", err=True)
 
 
+def _speed_line(info: dict) -> str:
+    """``tracked N frames, F fps warm (...)``: the fps after the first frame, which loads the
+    compiled kernels (and without a first pose finds the hand), stated apart."""
+    n, first = info["frames"], info["first_frame_ms"]
+    if n == 0:
+        return "tracked no frames"
+    if n == 1 or info["fps_warm"] != info["fps_warm"]:  # (NaN: one frame, or no time measured)
+        return f"tracked 1 frame in {first:.0f} ms" if n == 1 else f"tracked {n} frames"
+    return (f"tracked {n} frames, {info['fps_warm']:.0f} fps warm (segmentation and tracking, frames 2-{n}; "
+            f"the first took {first:.0f} ms: loading the kernels, placing the hand)")  # fmt: skip
+
+
 @click.command()
 @click.argument("source")
 @click.option("--method", type=click.Choice(METHODS), default="adaptive-soft", show_default=True)
@@ -130,6 +142,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     # refused before anything is written; each output locked until the command ends
     click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model, synergy_model]))
 
+    from handik.run.warmup import compile_kernels, warm_up
+
+    # a first run compiles the kernels as a step of its own (out of the ETA and the fps)
+    compiled = compile_kernels(lambda text: click.echo(text, err=True))
     started = time.perf_counter()
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
     synergy = None
@@ -163,9 +179,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
                    stream=stream, max_frames=max_frames, sinks=sinks)  # fmt: skip
     handed_over = False  # from then on track_source closes the sinks
     try:
-        if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
-            from handik.run.warmup import warm_up
-
+        if frames.is_live and compiled is None:  # load the compiled kernels now, not during the camera's first frames
             click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
         handed_over = True
         total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
@@ -191,7 +205,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     info["seconds"] = time.perf_counter() - started
     if summary is not None:
         write_json_atomic(summary, info)
-    line = f"tracked {info['frames']} frames at {info['fps']:.0f} fps"
+    line = _speed_line(info)
     if info["constraint_error_mm"] is not None:
         line += f", mean constraint error {info['constraint_error_mm']:.2f} mm"
     if "joint_error_deg" in info:

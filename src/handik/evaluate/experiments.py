@@ -87,9 +87,10 @@ def prepare_synthetic(
     n_points: int = 256,
     seed: int = 0,
     source_frames: np.ndarray | None = None,
+    progress=None,
 ) -> PreparedFrames:
     """Render ``truth`` (n, 26) with sensor noise and segment every frame (``source_frames``:
-    their numbers in the scenario, :class:`PreparedFrames`)."""
+    their numbers in the scenario, :class:`PreparedFrames`); ``progress(1)`` after each frame."""
     noise = SensorNoise() if noise is None else noise
     rng = np.random.default_rng(seed)
     config = SegmentConfig(n_points=n_points, seed=seed)
@@ -98,30 +99,39 @@ def prepare_synthetic(
         depth = noise.apply(render_hand(model, pose, camera), camera, rng)
         out.segmentations.append(segment_hand(depth, camera, config))
         out.depth.append(depth)
+        if progress is not None:
+            progress(1)
     return out
 
 
-def prepare_recording(recording, truth: np.ndarray, n_points: int = 256, seed: int = 0) -> PreparedFrames:
-    """Segment every frame of a :class:`handik.sensor.recording.Recording` against its ground
-    truth ``truth`` (n, 26). A frame that cannot be read counts as one without a hand (status
-    ``skipped: ...``), so the methods still see every other frame."""
+def prepare_recording(recording, truth: np.ndarray, n_points: int = 256, seed: int = 0, progress=None,
+                      step: int = 1) -> PreparedFrames:  # fmt: skip
+    """Segment every ``step``-th frame of a :class:`handik.sensor.recording.Recording` against
+    its ground truth ``truth`` (n, 26). A frame that cannot be read counts as one without a hand
+    (status ``skipped: ...``), so the methods still see every other frame; ``progress(1)`` after
+    each frame."""
+    if step < 1:
+        raise ValueError(f"frame step {step}: use every n-th frame with n at least 1")
     truth = np.asarray(truth, dtype=np.float64)
     if truth.ndim != 2 or truth.shape != (len(recording), N_PARAMS):
         raise ValueError(
             f"{recording.path}: ground truth has shape {truth.shape}, the recording {len(recording)} frames"
         )
     config = SegmentConfig(n_points=n_points, seed=seed)
-    out = PreparedFrames(truth, [], [], recording.camera)
+    used = np.arange(0, len(recording), step)
+    out = PreparedFrames(truth[used], [], [], recording.camera, used)
     shape = (recording.camera.height, recording.camera.width)
-    for i in range(len(recording)):
+    for i in used:
         try:
             depth, colour = recording.depth(i), recording.colour(i)
         except ValueError as exc:
             out.segmentations.append(Segmentation(f"skipped: {exc}", np.zeros(shape, dtype=bool)))
             out.depth.append(np.zeros(shape))
-            continue
-        out.segmentations.append(segment_hand(depth, recording.camera, config, colour))
-        out.depth.append(depth)
+        else:
+            out.segmentations.append(segment_hand(depth, recording.camera, config, colour))
+            out.depth.append(depth)
+        if progress is not None:
+            progress(1)
     return out
 
 
@@ -142,7 +152,11 @@ class MethodRun:
 
     @property
     def fps(self) -> float:
-        return len(self.results) / self.seconds if self.seconds > 0 else float("inf")
+        """Frames per second of the tracker's stages over the frames after the first (which
+        loads the compiled kernels), as ``handik track`` reports its warm fps; segmentation is
+        not counted (it was done before, once for every method). NaN with fewer than two frames."""
+        seconds = sum(sum(r.timings_ms.values()) for r in self.results[1:]) / 1e3
+        return (len(self.results) - 1) / seconds if seconds > 0 else float("nan")
 
     def stage_ms(self) -> dict:
         """Median milliseconds per tracking stage."""
@@ -157,12 +171,17 @@ def run_method(
     model: HandModel,
     synergy: SynergyModel | None = None,
     backend: Backend = FAST,
+    progress=None,
 ) -> MethodRun:
     """Track prepared frames with one method, from the first frame's true pose (``synergy``:
-    the anchor's PCA, default :meth:`SynergyModel.default`)."""
+    the anchor's PCA, default :meth:`SynergyModel.default`); ``progress(1)`` after each frame."""
     tracker = Tracker(model, frames.camera, synergy, config, initial_theta=frames.truth[0], backend=backend)
     t0 = time.perf_counter()
-    results = list(tracker.track(frames.segmentations))
+    results = []
+    for result in tracker.track(frames.segmentations):
+        results.append(result)
+        if progress is not None:
+            progress(1)
     seconds = time.perf_counter() - t0
     theta = np.array([r.theta for r in results])
     constraint = np.array([r.constraint_error_mm for r in results])
@@ -178,13 +197,14 @@ def run_experiment(
     methods: dict[str, TrackerConfig] | None = None,
     n_points: int | None = None,
     backend: Backend = FAST,
+    progress=None,
 ) -> dict[str, MethodRun]:
     """Every method of ``methods`` (default :data:`COMPARED_METHODS`) on the same frames, on the
-    trackers' ``backend``."""
+    trackers' ``backend``; ``progress(1)`` after each frame of each method."""
     methods = COMPARED_METHODS if methods is None else methods
     runs = {}
     for label, config in methods.items():
         if n_points is not None:
             config = replace(config, n_points=n_points)
-        runs[label] = run_method(label, config, frames, model, synergy, backend)
+        runs[label] = run_method(label, config, frames, model, synergy, backend, progress)
     return runs

@@ -19,7 +19,7 @@ def summary_table(runs: dict[str, MethodRun]) -> str:
     """A Markdown table of the runs' errors and speed."""
     lines = [
         "| method | joint-angle error (deg) | constraint error (mm) | joint-position error (mm) "
-        "| frames within 20 / 30 / 40 mm | fps |",
+        "| frames within 20 / 30 / 40 mm | fps (tracking, warm) |",
         "|---|---|---|---|---|---|",
     ]
     for label, run in runs.items():
@@ -228,7 +228,9 @@ def write_report(
 
 Joint-angle error: mean absolute error over the 20 posture angles. Constraint error: mean
 distance from the sensor points to the fitted model surface. Joint-position error: mean over
-the 21 keypoints. Speed is tracking only (segmentation excluded, it is shared).
+the 21 keypoints. Speed is tracking only (segmentation excluded, it is shared), over the frames
+after the first (which loads the compiled kernels); `handik track` reports its warm fps the same
+way with segmentation included.
 
 ![per-method bars](error_bars.png)
 

@@ -77,12 +77,29 @@ class TrackingRun:
                 f"{self.config.calibrate_frames} frames with a hand it needs were tracked")  # fmt: skip
 
     @property
+    def first_frame_ms(self) -> float:
+        """The tracker's time on the first frame (ms; it loads the compiled kernels from numba's
+        cache and, without a first pose given, finds the hand from scratch); NaN without frames."""
+        return sum(self.results[0].timings_ms.values()) if self.results else float("nan")
+
+    @property
+    def fps_warm(self) -> float:
+        """Frames per second of the tracker's stages (segmentation included) over every frame
+        after the first (:attr:`first_frame_ms`); NaN with fewer than two frames."""
+        seconds = sum(sum(r.timings_ms.values()) for r in self.results[1:]) / 1e3
+        return (len(self.results) - 1) / seconds if seconds > 0 else float("nan")
+
+    @property
     def skipped(self) -> list[tuple[int, str]]:
         """``(frame, why)`` of the frames that could not be read."""
         return [(r.frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
 
     def summary(self) -> dict:
-        """Frames, fps, mean errors (joint errors too when the source has ground truth)."""
+        """Frames, fps, mean errors (joint errors too when the source has ground truth).
+
+        ``fps`` is over every frame, ``fps_warm`` over those after the first (which loads the
+        kernels, ``first_frame_ms``); both count the tracker's stages, segmentation included,
+        not reading the source or writing the outputs."""
         ok = [i for i, r in enumerate(self.results) if r.has_hand]
         statuses = [r.status.value for r in self.results]
         info = {
@@ -93,6 +110,8 @@ class TrackingRun:
             "frames_with_hand": len(ok),
             "frames_by_status": {s: statuses.count(s) for s in sorted(set(statuses))},
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
+            "fps_warm": self.fps_warm,
+            "first_frame_ms": self.first_frame_ms,
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
         if self.tracker is not None:

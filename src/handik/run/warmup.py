@@ -5,11 +5,19 @@ so only the first run after installing handik compiles (about half a minute on 2
 runs load the cache. Loading still takes a few hundred milliseconds spread over the first
 frames (the first fit from scratch, the first adaptive update), which would drop a live
 camera's frames; :func:`warm_up` spends that time before the camera is opened.
+
+:func:`compile_kernels` is what the commands call first: where the kernels are not compiled yet
+(:func:`kernels_need_compiling`), it says so ("compiling kernels, first run only") and compiles
+them all by a warm-up, so that compilation is a step of its own, out of every progress bar's
+ETA and every fps figure; otherwise it does nothing.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 from handik.hand.model import HandModel
@@ -41,3 +49,53 @@ def warm_up(
         for _ in tracker.track(frames):
             pass
     return time.perf_counter() - t0
+
+
+def kernels_need_compiling() -> bool:
+    """Whether numba would compile handik's kernels rather than load them from its cache.
+
+    Every numba kernel of the handik modules loaded (the tracker's, the renderer's) is looked at:
+    a kernel called from Python has an index file in numba's cache once it was compiled, valid
+    while its source file is unchanged; one only called from other kernels never has one (6 of
+    the 58 the tracker loads). True where one's index is stale (a source edited), or where no
+    more kernels have a valid one than have none at all (a fresh install, where creating the
+    default hand has compiled two). False where numba's cache cannot be read (nothing to say)."""
+    # (this module imports the tracker's and the renderer's kernels)
+    try:
+        from numba.core.dispatcher import Dispatcher
+    except ImportError:  # pragma: no cover (numba is a dependency)
+        return False
+    valid = stale = missing = 0
+    seen = set()
+    for name, module in list(sys.modules.items()):
+        if not name.startswith("handik.") or module is None:
+            continue
+        for kernel in list(vars(module).values()):
+            if not isinstance(kernel, Dispatcher) or id(kernel) in seen:
+                continue
+            seen.add(id(kernel))
+            try:
+                index = kernel._cache._cache_file  # numba's own cache of the kernel (cache=True)
+                if not os.path.exists(index._index_path):
+                    missing += 1
+                    continue
+                if index._load_index():
+                    valid += 1
+                else:
+                    stale += 1
+            except Exception:  # another numba version's layout: say nothing
+                return False
+    return stale > 0 or valid <= missing
+
+
+def compile_kernels(say: Callable[[str], None], model: HandModel | None = None,
+                    camera: CameraIntrinsics | None = None) -> float | None:  # fmt: skip
+    """Compile handik's kernels now where they are not yet (:func:`kernels_need_compiling`),
+    saying so through ``say`` before and after; returns the seconds it took, None where
+    nothing needed compiling."""
+    if not kernels_need_compiling():
+        return None
+    say("compiling kernels, first run only (about a minute on 2 cores; later runs load them) ...")
+    seconds = warm_up(model, camera)
+    say(f"compiled the kernels in {seconds:.0f} s")
+    return seconds
