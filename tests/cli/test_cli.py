@@ -63,3 +63,15 @@ def test_evaluate_and_bench_pca_show_progress_on_stderr(capsys):
     err = capsys.readouterr().err
     backends = ("svd", "evd", "em", "incremental", "warm")
     assert [line.strip() for line in err.splitlines()] == [f"timing {b} ..." for b in backends]
+
+
+def test_help_texts_say_what_the_options_are(capsys):
+    """fit-demo's help spoke of a demo that "comes with the tracker"; --init auto vs automatic was
+    unexplained; the extras are named as a clone installs them."""
+    assert main(["fit-demo", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "is `handik demo`" in text and "comes with the tracker" not in text
+    assert main(["track", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "automatic: searched for in the first frame" in text and "else automatic" in text
+    assert 'pip install ".[viewer]" in a clone' in text and 'pip install ".[video]" in a clone' in text

@@ -37,6 +37,8 @@ def test_learn_cli_from_rendered_demonstrations(model, tmp_path, capsys):
     angle = np.rad2deg(np.arccos(np.max(np.abs(learned.components_ @ pinky))))
     print(f"pinky synergy {angle:.1f} deg from the demonstrated direction")
     assert angle < 10.0
+    assert main(["learn", paths[1], "--out", str(tmp_path / "one.npz"), "--buffer-size", "40"]) == 0
+    assert f"learned 1 synergy from 1 recording; saved to {tmp_path / 'one.npz'}" in capsys.readouterr().out
 
 
 def test_learn_adds_to_a_synergy_model_given(model, tmp_path, capsys):

@@ -48,3 +48,15 @@ def test_hand_stays_in_view(model):
 def test_unknown_scenario(model):
     with pytest.raises(ValueError, match="unknown scenario 'walk'; choose one of single-finger"):
         scenario("walk", model)
+
+
+def test_a_frame_count_in_a_description_is_the_scenario_s(model):
+    """``synth --list`` said "over 600 frames" of the 1238-frame benchmark."""
+    import re
+
+    from handik.synthetic.scenarios import DESCRIPTIONS, scenario
+
+    counted = {name: int(m[1]) for name, text in DESCRIPTIONS.items() if (m := re.search(r"(\d+) frames", text))}
+    assert counted == {"benchmark": 1238}
+    for name, frames in counted.items():
+        assert len(scenario(name, model).theta) == frames

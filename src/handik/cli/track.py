@@ -57,7 +57,9 @@ def _speed_line(info: dict) -> str:
     type=click.Choice(["auto", "ground-truth", "automatic"]),
     default="auto",
     show_default=True,
-    help="First-frame pose: the source's ground truth (auto: if it has one), or found automatically.",
+    help="First-frame pose. ground-truth: the source's first true pose (--ground-truth, a folder's "
+    "ground_truth.csv); automatic: searched for in the first frame, as for a camera; auto: ground-truth where the "
+    "source has one, else automatic.",
 )
 @click.option("--ground-truth", "ground_truth", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Theta CSV of the true poses, for any source [default: a folder's ground_truth.csv].")  # fmt: skip

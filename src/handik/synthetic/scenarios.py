@@ -15,7 +15,7 @@ alignment always has work. They contain what makes tracking hard:
   adaptive model exists for: single fingers bending on their own, unusual spreads (index and
   middle together, ring and pinky apart), the thumb touching each fingertip in turn.
 
-``benchmark`` chains them into the default evaluation sequence (over 600 frames, so that an
+``benchmark`` chains them into the default evaluation sequence (1238 frames, so that an
 adaptive model with a 250-sample buffer has time to adapt).
 """
 
@@ -251,7 +251,7 @@ DESCRIPTIONS = {
     "occlusion": "fists and pointing seen from the pinky side, from above (back of the hand) and the thumb side",
     "fast": "counting gestures reached in a quarter of a second each",
     "natural": "postures of the posture database's distribution (held out), seen from occluding views",
-    "benchmark": "all of the above in one sequence (the default evaluation; over 600 frames)",
+    "benchmark": "all of the above in one sequence (the default evaluation; 1238 frames at 30 fps)",
 }
 SCENARIO_NAMES = tuple(DESCRIPTIONS)
 
