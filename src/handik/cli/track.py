@@ -32,6 +32,18 @@ class FpsLine:
             click.echo("", err=True)
 
 
+def _speed_line(info: dict) -> str:
+    """``tracked N frames, F fps warm (...)``: the fps after the first frame, which loads the
+    compiled kernels (and without a first pose finds the hand), stated apart."""
+    n, first = info["frames"], info["first_frame_ms"]
+    if n == 0:
+        return "tracked no frames"
+    if n == 1 or info["fps_warm"] != info["fps_warm"]:  # (NaN: one frame, or no time measured)
+        return f"tracked 1 frame in {first:.0f} ms" if n == 1 else f"tracked {n} frames"
+    return (f"tracked {n} frames, {info['fps_warm']:.0f} fps warm (segmentation and tracking, frames 2-{n}; "
+            f"the first took {first:.0f} ms: loading the kernels, placing the hand)")  # fmt: skip
+
+
 @click.command()
 @click.argument("source")
 @click.option("--method", type=click.Choice(METHODS), default="adaptive-soft", show_default=True)
@@ -45,7 +57,9 @@ class FpsLine:
     type=click.Choice(["auto", "ground-truth", "automatic"]),
     default="auto",
     show_default=True,
-    help="First-frame pose: the source's ground truth (auto: if it has one), or found automatically.",
+    help="First-frame pose. ground-truth: the source's first true pose (--ground-truth, a folder's "
+    "ground_truth.csv); automatic: searched for in the first frame, as for a camera; auto: ground-truth where the "
+    "source has one, else automatic.",
 )
 @click.option("--ground-truth", "ground_truth", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Theta CSV of the true poses, for any source [default: a folder's ground_truth.csv].")  # fmt: skip
@@ -56,8 +70,9 @@ class FpsLine:
 @click.option("--bvh", "bvh_path", type=click.Path(dir_okay=False, path_type=Path),
               help="The tracked motion as BVH for animation tools (centimetres, one row per frame).")  # fmt: skip
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True),
-              help="Frame rate for the BVH's frame time [default: the source's own, else 30].")  # fmt: skip
-@click.option("--view", is_flag=True, help='Stream every frame to a rerun viewer (pip install "handik[viewer]").')
+              help="Frame rate of the BVH and the --video [default: the source's own, else 30].")  # fmt: skip
+@click.option("--view", is_flag=True, help="Stream every frame to a rerun viewer (the viewer extra: "
+                                           'pip install ".[viewer]" in a clone).')  # fmt: skip
 @click.option("--save-rrd", type=click.Path(dir_okay=False, path_type=Path),
               help="Record depth, points, capsules, keypoints and joint angles to a rerun .rrd file.")  # fmt: skip
 @click.option("--monitor/--no-monitor", default=True, show_default=True,
@@ -81,18 +96,22 @@ class FpsLine:
 @click.option("--overlay", type=click.Path(file_okay=False, path_type=Path),
               help="Folder for one PNG per frame: depth, the points fitted, the fitted hand's outline and skeleton, "
                    "status.")  # fmt: skip
+@click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
+              help="The same pictures as --overlay as a video: FILE.gif (no extra needed) or FILE.mp4 (the video "
+                   'extra, imageio-ffmpeg: pip install ".[video]" in a clone).')  # fmt: skip
 @click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
                    "default posture database's.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
-          reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model) -> None:  # fmt: skip
+          reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
     RealSense recording (.db3, or .bag from older librealsense), or realsense:// for a live
     camera (realsense://SERIAL for a given one; ?width=W&height=H&fps=F picks the mode).
-    RealSense input needs pip install "handik[realsense]". A camera runs until Ctrl-C or
+    RealSense input needs the realsense extra (pip install ".[realsense]" in a clone of handik,
+    pip install "handik[realsense]" from an index). A camera runs until Ctrl-C or
     --max-frames; every finished frame is in --out either way. SIGTERM and SIGHUP stop a run as
     Ctrl-C does (every output up to the last finished frame, the summary; exit status 128 + the
     signal's number for a recording). No output may be an input, inside an input folder, or
@@ -104,17 +123,31 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
     from handik.run.track import track_source
-    from handik.sensor.sources import open_source
+    from handik.sensor.sources import check_source, open_source
     from handik.stop import Stopped, raise_held
     from handik.tracker import TrackerConfig
     from handik.tracker.monitor import MonitorConfig
 
+    # the optional dependencies first: a missing one is refused before any output is created
+    check_source(source)
+    if view or save_rrd is not None:
+        from handik.io.viewer import import_rerun
+
+        import_rerun()
+    if video is not None:
+        from handik.io.video import video_format
+
+        video_format(video)
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
-               output_folder("--overlay", overlay)]  # fmt: skip
+               output_folder("--overlay", overlay), output_file("--video", video)]  # fmt: skip
     # refused before anything is written; each output locked until the command ends
     click.get_current_context().with_resource(claim(outputs, inputs=[source, ground_truth, hand_model, synergy_model]))
 
+    from handik.run.warmup import compile_kernels, warm_up
+
+    # a first run compiles the kernels as a step of its own (out of the ETA and the fps)
+    compiled = compile_kernels(lambda text: click.echo(text, err=True))
     started = time.perf_counter()
     model = HandModel.load_json(hand_model) if hand_model is not None else HandModel.default()
     synergy = None
@@ -131,10 +164,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     frames = open_source(source, ground_truth)
     sinks = []
     try:
-        if overlay is not None:
+        if overlay is not None or video is not None:
             from handik.run.overlays import OverlaySink
 
-            sinks.append(OverlaySink(overlay, model, frames.camera))
+            sinks.append(OverlaySink(overlay, model, frames.camera, video, fps or frames.fps or 30.0))
         if view or save_rrd is not None:  # first: a viewer that cannot start leaves no BVH behind
             sinks.append(ViewerSink(model, frames.camera, spawn=view, save_path=save_rrd))
         if bvh_path is not None:
@@ -148,9 +181,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
                    stream=stream, max_frames=max_frames, sinks=sinks)  # fmt: skip
     handed_over = False  # from then on track_source closes the sinks
     try:
-        if frames.is_live:  # load the compiled kernels now, not during the camera's first frames
-            from handik.run.warmup import warm_up
-
+        if frames.is_live and compiled is None:  # load the compiled kernels now, not during the camera's first frames
             click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
         handed_over = True
         total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
@@ -176,7 +207,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     info["seconds"] = time.perf_counter() - started
     if summary is not None:
         write_json_atomic(summary, info)
-    line = f"tracked {info['frames']} frames at {info['fps']:.0f} fps"
+    line = _speed_line(info)
     if info["constraint_error_mm"] is not None:
         line += f", mean constraint error {info['constraint_error_mm']:.2f} mm"
     if "joint_error_deg" in info:
