@@ -11,11 +11,12 @@ Conditions: ``benchmark`` (the paper's sequence, demo noise, 256 points), ``benc
 (the three scenes ``grasp-cylinder``, ``grasp-mug``, ``grasp-sphere`` with their objects,
 segmented with the scenes' stand-in colour image; the mean over their frames).
 
-Configurations: the paper's five methods; then the default method (``adaptive-soft``, 3 + 3) as
-it ships, and with each term of issue 16 added on its own (silhouette, free space, collisions,
-velocity prior) and all together; and ``full`` with all the terms (which of them help without
-the soft prior). Errors: mean joint-angle error (deg), constraint error (mm, data to model) and
-joint-position error (mm) over the frames with a hand.
+Configurations: the paper's five methods; then ``adaptive-soft`` (3 + 3) with the soft prior
+alone, and with each term of issue 16 added on its own (silhouette, free space, collisions,
+velocity prior) and all together (``+ all``: the default method as it ships); and ``full``
+with all the terms (which of them help without the soft prior). Errors: mean joint-angle
+error (deg), constraint error (mm, data to model) and joint-position error (mm) over the frames
+with a hand.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from handik.synthetic.render import SensorNoise
 from handik.synthetic.scenarios import scenario
 from handik.synthetic.scenes import scene
 from handik.tracker import TrackerConfig
+from handik.tracker.config import TERMS as TERM_NAMES
 
 KINECT = SensorNoise(axial_sigma_m_at_1m=0.006, dropout=0.05)
 GRASP_SCENES = ("grasp-cylinder", "grasp-mug", "grasp-sphere")
@@ -48,13 +50,15 @@ TERMS = {
 
 def configurations(terms: dict = TERMS) -> dict[str, TrackerConfig]:
     """Label -> tracker configuration of every row of the table."""
-    default = TrackerConfig(method="adaptive-soft", n_components=3, n_correctives=3, monitor=None)
+    # the soft prior alone (the terms off), then each term added
+    default = TrackerConfig(method="adaptive-soft", n_components=3, n_correctives=3, monitor=None,
+                            **dict.fromkeys(TERM_NAMES, 0.0))  # fmt: skip
     everything = {k: v for weights in terms.values() for k, v in weights.items()}
     rows = dict(PAPER_METHODS)
     rows["adaptive-soft"] = default
     for name, weights in terms.items():
         rows[f"adaptive-soft + {name}"] = replace(default, **weights)
-    rows["adaptive-soft + all"] = replace(default, **everything)
+    rows["adaptive-soft + all"] = replace(default, **everything)  # (the default since issue 16: TERM_DEFAULTS)
     rows["full + all"] = replace(PAPER_METHODS["full"], **everything)
     return rows
 

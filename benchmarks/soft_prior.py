@@ -4,7 +4,8 @@ Run: ``python benchmarks/soft_prior.py [--weights 1e-5,3e-5,1e-4] [--scenarios b
 [--seeds 0] [--noisy] [--step 2]`` (prints; no asserts; about 5 s per scenario, method and seed on
 2 cores). Each scenario is rendered with sensor noise (Kinect-like with ``--noisy``: 6 mm at 1 m,
 5 % dropout, 64 points) and segmented once per noise seed; ``full``, ``adaptive-3+3`` and
-``adaptive-soft-3+3`` at each prior weight track the same frames from the first true pose, the
+``adaptive-soft-3+3`` at each prior weight (the soft prior alone: issue 16's other terms off)
+track the same frames from the first true pose, the
 fit monitor off (the paper's protocol). The table gives the mean joint-angle error (degrees) and
 mean keypoint error (mm) per scenario and method, averaged over the seeds.
 """
@@ -23,6 +24,7 @@ from handik.sensor.camera import CameraIntrinsics
 from handik.synthetic.render import SensorNoise
 from handik.synthetic.scenarios import scenario
 from handik.tracker import TrackerConfig
+from handik.tracker.config import TERMS
 
 
 def main() -> None:
@@ -38,7 +40,7 @@ def main() -> None:
     methods = {"full": PAPER_METHODS["full"], "adaptive-3+3": PAPER_METHODS["adaptive-3+3"]}
     for w in args.weights.split(","):
         methods[f"soft w={w}"] = TrackerConfig(method="adaptive-soft", n_components=3, n_correctives=3, monitor=None,
-                                               soft_prior_weight=float(w))  # fmt: skip
+                                               soft_prior_weight=float(w), **dict.fromkeys(TERMS, 0.0))  # fmt: skip
     seeds = [int(s) for s in args.seeds.split(",")]
     print(f"{'scenario':<12}{'method':<18}{'joint deg':>10}{'keypoint mm':>12}")
     for name in args.scenarios.split(","):

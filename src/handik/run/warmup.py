@@ -15,7 +15,6 @@ ETA and every fps figure; otherwise it does nothing.
 from __future__ import annotations
 
 import os
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -52,40 +51,25 @@ def warm_up(
 
 
 def kernels_need_compiling() -> bool:
-    """Whether numba would compile handik's kernels rather than load them from its cache.
+    """Whether numba would compile handik's IK loop rather than load it from its cache.
 
-    Every numba kernel of the handik modules loaded (the tracker's, the renderer's) is looked at:
-    a kernel called from Python has an index file in numba's cache once it was compiled, valid
-    while its source file is unchanged; one only called from other kernels never has one (6 of
-    the 58 the tracker loads). True where one's index is stale (a source edited), or where no
-    more kernels have a valid one than have none at all (a fresh install, where creating the
-    default hand has compiled two). False where numba's cache cannot be read (nothing to say)."""
-    # (this module imports the tracker's and the renderer's kernels)
+    The compiled loop (:data:`handik.solve.lm.COMPILED`, one kernel with every stage compiled
+    in) is most of the compile time, tens of seconds; the other kernels compile in a few. Its
+    entry points have an index file in numba's cache once compiled, valid while their source
+    files are unchanged: True where one is missing (a fresh install) or stale (a source edited).
+    Only kernels called from Python have an index (one compiled into another never does, and one
+    whose source changed keeps its stale index until it is called again), so the others say
+    nothing reliable. False where numba's cache cannot be read (nothing to say)."""
+    from handik.solve import lm
+
     try:
-        from numba.core.dispatcher import Dispatcher
-    except ImportError:  # pragma: no cover (numba is a dependency)
+        for kernel in (lm.COMPILED.solve, lm.COMPILED.distances):
+            index = kernel._cache._cache_file  # numba's own cache of the kernel (cache=True)
+            if not os.path.exists(index._index_path) or not index._load_index():
+                return True
+    except Exception:  # another numba version's layout: say nothing
         return False
-    valid = stale = missing = 0
-    seen = set()
-    for name, module in list(sys.modules.items()):
-        if not name.startswith("handik.") or module is None:
-            continue
-        for kernel in list(vars(module).values()):
-            if not isinstance(kernel, Dispatcher) or id(kernel) in seen:
-                continue
-            seen.add(id(kernel))
-            try:
-                index = kernel._cache._cache_file  # numba's own cache of the kernel (cache=True)
-                if not os.path.exists(index._index_path):
-                    missing += 1
-                    continue
-                if index._load_index():
-                    valid += 1
-                else:
-                    stale += 1
-            except Exception:  # another numba version's layout: say nothing
-                return False
-    return stale > 0 or valid <= missing
+    return False
 
 
 def compile_kernels(say: Callable[[str], None], model: HandModel | None = None,

@@ -302,12 +302,12 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     n_samples = sample_joints.shape[0] if s.silhouette_weight > 0.0 or s.free_space_weight > 0.0 else 0
     n_pairs = pairs.shape[0] if s.collision_weight > 0.0 else 0
     n_all = k + n_samples + 2 * n_pairs
-    joints = np.empty(n_all, dtype=np.int64)
-    local = np.empty((n_all, 3))
+    joints = np.zeros(n_all, dtype=np.int64)
+    local = np.zeros((n_all, 3))  # (zero, not garbage: a slot of weight 0 must add 0, not 0 * nan)
     local_normals = np.zeros((n_all, 3))  # (the model terms' stay zero: point to point)
     weights = np.empty(n_all)
     if n_all > k:
-        all_targets = np.empty((n_all, 3))
+        all_targets = np.zeros((n_all, 3))
         all_targets[:k] = targets
     else:
         all_targets = targets  # (no copy of the targets where there is no silhouette term)

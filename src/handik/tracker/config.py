@@ -18,6 +18,14 @@ from handik.tracker.monitor import MonitorConfig
 METHODS = ("full", "pca", "pca-refine", "adaptive", "adaptive-soft")
 ADAPTIVE_METHODS = ("adaptive", "adaptive-soft")  # the methods with an adaptive synergy model
 FULL_SPACE_METHODS = ("full", "adaptive-soft")  # the methods fitted in the full space
+# the energy terms beyond the paper (issue 16), and their weights where a method uses them
+# unless told otherwise: together they make adaptive-soft the most accurate method on every
+# condition of docs/evaluation.md (section 5); the other methods keep the paper's energy
+TERMS = ("velocity_weight", "silhouette_weight", "free_space_weight", "collision_weight")
+TERM_DEFAULTS = {
+    "adaptive-soft": {"velocity_weight": 1e-5, "silhouette_weight": 0.3, "free_space_weight": 0.1,
+                      "collision_weight": 1.0},
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -96,21 +104,21 @@ class TrackerConfig:
     soft_prior_weight : float
         ``adaptive-soft``: weight of the soft prior, ``0.5 w d^2`` for the posture's distance
         ``d`` (rad) from the adaptive subspace (m^2 per rad^2, as ``damping``).
-    velocity_weight : float
-        Weight of the velocity prior of the frame-to-frame fits, ``0.5 w |phi - phi_prev|^2``
-        for the posture's change ``phi - phi_prev`` (rad) since the previous frame (m^2 per
-        rad^2, as ``damping``; 0: off). The damping only slows each step of a fit; this holds
-        what the data leave free (a hidden finger) where it was.
-    silhouette_weight : float
-        Weight of the silhouette term in the frame-to-frame fits and refinements (model
-        points the camera would see outside the segmented hand pulled back in;
-        :mod:`handik.solve.silhouette`; against the data term's one). 0: the paper's energy.
-    free_space_weight : float
-        Weight of the free-space term in the same fits (model surface in front of the measured
-        depth pushed behind it; :mod:`handik.solve.free_space`). 0: off.
-    collision_weight : float
-        Weight of the collision term in the same fits (overlapping non-adjacent capsules
-        pushed apart; :mod:`handik.solve.collisions`). 0: off.
+    velocity_weight, silhouette_weight, free_space_weight, collision_weight : float or None
+        The energy terms beyond the paper, each in the frame-to-frame fits and refinements
+        (None: the method's default, :data:`TERM_DEFAULTS`: on for ``adaptive-soft``, 0 for
+        the others; :meth:`term_weights` gives the weights in use; 0: off):
+
+        - ``velocity_weight``: the velocity prior ``0.5 w |phi - phi_prev|^2`` for the
+          posture's change since the previous frame (rad; m^2 per rad^2, as ``damping``). The
+          damping only slows each step of a fit; this holds what the data leave free (a
+          hidden finger) where it was.
+        - ``silhouette_weight``: model points the camera would see outside the hand pulled
+          back in (:mod:`handik.solve.silhouette`; against the data term's total of one).
+        - ``free_space_weight``: model surface in front of the measured depth pushed behind it
+          (:mod:`handik.solve.free_space`).
+        - ``collision_weight``: overlapping non-adjacent capsules pushed apart
+          (:mod:`handik.solve.collisions`).
     segment : SegmentConfig
         Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
     """
@@ -146,11 +154,11 @@ class TrackerConfig:
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
-    silhouette_weight: float = 0.0
     soft_prior_weight: float = 3e-5
-    velocity_weight: float = 0.0
-    free_space_weight: float = 0.0
-    collision_weight: float = 0.0
+    velocity_weight: float | None = None
+    silhouette_weight: float | None = None
+    free_space_weight: float | None = None
+    collision_weight: float | None = None
     segment: SegmentConfig = field(default_factory=SegmentConfig)
 
     def __post_init__(self) -> None:
@@ -164,10 +172,12 @@ class TrackerConfig:
         if self.hand_scale is not None:
             check_scale(self.hand_scale, "hand_scale")
         replace(self.segment, n_points=self.n_points)  # the segmentation's own check of n_points
-        for name in ("damping", "subspace_damping", "silhouette_weight", "soft_prior_weight", "velocity_weight",
-                     "free_space_weight", "collision_weight"):  # fmt: skip
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {getattr(self, name)}")
+        for name in ("damping", "subspace_damping", "soft_prior_weight", *TERMS):
+            value = getattr(self, name)
+            if value is None and name in TERMS:
+                continue
+            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {value}")
         if self.search_every < 0:
             raise ValueError(f"search_every must be 0 (off) or more, got {self.search_every}")
         if self.calibrate_frames < 0:
@@ -178,9 +188,14 @@ class TrackerConfig:
         return IKConfig(
             max_rounds=rigid_rounds + rounds, iterations_per_round=self.iterations_per_round, damping=damping,
             rigid_rounds=rigid_rounds, base_rounds=0, step_tolerance=1e-6, energy_tolerance=1e-6, max_distance_m=0.05,
-            silhouette_weight=self.silhouette_weight, velocity_weight=self.velocity_weight,
-            free_space_weight=self.free_space_weight, collision_weight=self.collision_weight,
+            **self.term_weights(),
         )  # fmt: skip
+
+    def term_weights(self) -> dict[str, float]:
+        """The weights of :data:`TERMS` in use: each as given, or the method's default."""
+        defaults = TERM_DEFAULTS.get(self.method, {})
+        return {name: float(defaults.get(name, 0.0) if getattr(self, name) is None else getattr(self, name))
+                for name in TERMS}  # fmt: skip
 
     def ik_config(self) -> IKConfig:
         """The frame-to-frame fit, in the method's space."""

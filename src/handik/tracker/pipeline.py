@@ -442,7 +442,8 @@ class Tracker:
         """The silhouette term's map of ``seg`` (:meth:`SilhouetteMap.around_hand`, on the fit
         monitor's grid of every ``width / 160``-th pixel); None where the term is off or there
         is no image."""
-        image_terms = self.config.silhouette_weight > 0 or self.config.free_space_weight > 0
+        weights = self.config.term_weights()
+        image_terms = weights["silhouette_weight"] > 0 or weights["free_space_weight"] > 0
         if not image_terms or seg is None or not seg.found or seg.depth_m is None:
             return None
         c = self.camera
