@@ -55,7 +55,7 @@ def configurations(terms: dict = TERMS) -> dict[str, TrackerConfig]:
                             **dict.fromkeys(TERM_NAMES, 0.0))  # fmt: skip
     everything = {k: v for weights in terms.values() for k, v in weights.items()}
     rows = dict(PAPER_METHODS)
-    rows["adaptive-soft"] = default
+    rows["adaptive-soft (soft prior alone)"] = default
     for name, weights in terms.items():
         rows[f"adaptive-soft + {name}"] = replace(default, **weights)
     rows["adaptive-soft + all"] = replace(default, **everything)  # (the default since issue 16: TERM_DEFAULTS)
@@ -102,11 +102,11 @@ def main() -> None:
         print(f"# {condition}: done after {time.perf_counter() - t0:.0f} s", flush=True)
     print(f"\nseeds {','.join(map(str, seeds))}, every {args.step}. frame; joint-angle deg / constraint mm / "
           f"joint-position mm")  # fmt: skip
-    header = f"{'configuration':<28}" + "".join(f"{c:>24}" for c in conditions)
+    header = f"{'configuration':<34}" + "".join(f"{c:>24}" for c in conditions)
     print(header)
     cells = {}
     for label in rows:
-        line = f"{label:<28}"
+        line = f"{label:<34}"
         for condition in conditions:
             parts = table[(condition, label)]
             joint = np.concatenate([p[0] for p in parts]).mean()
