@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import overload
 
+from handik.solve.silhouette import sample_point
+
 
 def free_space_targets(frames, sample_joints, sample_local, sample_radii, inside, depth, grid, weight, margin,
                        targets, weights):  # fmt: skip
@@ -40,11 +42,7 @@ def free_space_targets(frames, sample_joints, sample_local, sample_radii, inside
         return 0
     found = 0
     for i in range(n):
-        F = frames[sample_joints[i]]
-        lx, ly, lz = sample_local[i, 0], sample_local[i, 1], sample_local[i, 2]
-        px = F[0, 0] * lx + F[0, 1] * ly + F[0, 2] * lz + F[0, 3]
-        py = F[1, 0] * lx + F[1, 1] * ly + F[1, 2] * lz + F[1, 3]
-        pz = F[2, 0] * lx + F[2, 1] * ly + F[2, 2] * lz + F[2, 3]
+        px, py, pz = sample_point(frames, sample_joints, sample_local, i)
         if pz <= 1e-6:
             continue
         u = fx * px / pz + cx

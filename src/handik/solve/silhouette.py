@@ -161,6 +161,15 @@ def model_sample_radii(model: HandModel) -> np.ndarray:
     return np.array(radii, dtype=np.float64)
 
 
+def sample_point(frames, sample_joints, sample_local, i):
+    """Model sample ``i`` in the camera frame: ``(x, y, z)`` (m) of ``sample_local[i]`` (3,)
+    in the frame ``frames[sample_joints[i]]`` (4, 4)."""
+    F = frames[sample_joints[i]]
+    lx, ly, lz = sample_local[i, 0], sample_local[i, 1], sample_local[i, 2]
+    return (F[0, 0] * lx + F[0, 1] * ly + F[0, 2] * lz + F[0, 3], F[1, 0] * lx + F[1, 1] * ly + F[1, 2] * lz + F[1, 3],
+            F[2, 0] * lx + F[2, 1] * ly + F[2, 2] * lz + F[2, 3])  # fmt: skip
+
+
 def silhouette_targets(frames, sample_joints, sample_local, inside, nearest_v, nearest_u, grid, weight, targets,
                        weights):  # fmt: skip
     """The term's correspondences at the joint ``frames`` (J, 4, 4) (camera from joint): for
@@ -174,11 +183,7 @@ def silhouette_targets(frames, sample_joints, sample_local, inside, nearest_v, n
     h, w = inside.shape
     outside = 0
     for i in range(n):
-        F = frames[sample_joints[i]]
-        lx, ly, lz = sample_local[i, 0], sample_local[i, 1], sample_local[i, 2]
-        px = F[0, 0] * lx + F[0, 1] * ly + F[0, 2] * lz + F[0, 3]
-        py = F[1, 0] * lx + F[1, 1] * ly + F[1, 2] * lz + F[1, 3]
-        pz = F[2, 0] * lx + F[2, 1] * ly + F[2, 2] * lz + F[2, 3]
+        px, py, pz = sample_point(frames, sample_joints, sample_local, i)
         targets[i, 0], targets[i, 1], targets[i, 2] = px, py, pz
         weights[i] = 0.0
         if pz <= 1e-6 or step <= 0.0:
@@ -194,6 +199,11 @@ def silhouette_targets(frames, sample_joints, sample_local, inside, nearest_v, n
         weights[i] = weight / n
         outside += 1
     return outside
+
+
+@overload(sample_point, jit_options={"cache": True})
+def _sample_point_compiled(frames, sample_joints, sample_local, i):
+    return sample_point
 
 
 @overload(silhouette_targets, jit_options={"cache": True})
