@@ -39,6 +39,7 @@ METHOD_CONFIGS: dict[str, TrackerConfig] = {
     "pca": TrackerConfig(method="pca", n_components=6),
     "pca-refine": TrackerConfig(method="pca-refine", n_components=6),
     "adaptive": TrackerConfig(method="adaptive", n_components=3, n_correctives=3),
+    "adaptive-soft": TrackerConfig(method="adaptive-soft", n_components=3, n_correctives=3),  # (the default)
 }
 TRACKER_STAGES = ("preprocess", "track", "refine", "adapt", "monitor", "recover")
 

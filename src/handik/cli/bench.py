@@ -92,7 +92,9 @@ def _resolution(text: str) -> tuple[int, int]:
 @bench.command()
 @click.option("--json", "as_json", is_flag=True,
               help="Print a JSON list of {fps, ms_per_stage, k, method, resolution, backend, ...}.")  # fmt: skip
-@click.option("--methods", default="full,pca,pca-refine,adaptive", show_default=True, help="Comma-separated.")
+@click.option(
+    "--methods", default="full,pca,pca-refine,adaptive,adaptive-soft", show_default=True, help="Comma-separated."
+)
 @click.option("--k", "ks", default="256,512,1024", show_default=True, help="Target points per frame, comma-separated.")
 @click.option("--resolutions", default="320x240,640x480", show_default=True, help="Comma-separated.")
 @click.option("--backends", default="fast,reference", show_default=True,
