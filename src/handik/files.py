@@ -124,15 +124,20 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
     Only a regular file is replaced (``ValueError`` for a device node, a FIFO, a folder); it
     keeps its mode, a new file gets 0666 less the umask (0644 as a rule), as ``open`` gives.
     A symlink at ``path`` is kept and the file it points to replaced."""
+    write_text_atomic(path, json.dumps(finite_json(data), indent=2, allow_nan=False) + "\n", "a summary")
+
+
+def write_text_atomic(path: str | Path, text: str, what: str = "handik") -> None:
+    """Write ``text`` to ``path`` whole or not at all, as :func:`write_json_atomic` does
+    (``what`` names the writer in the message for a path that is not a regular file)."""
     path = Path(path)
-    data = finite_json(data)
     target = path.resolve()
     try:
         mode = target.stat().st_mode
     except FileNotFoundError:
         mode = None
     if mode is not None and not stat.S_ISREG(mode):
-        raise ValueError(f"{path}: not a regular file; a summary replaces only regular files")
+        raise ValueError(f"{path}: not a regular file; {what} replaces only regular files")
     while True:  # not mkstemp: that makes the file 0600 whatever the umask
         tmp = target.parent / f".{target.name}.{secrets.token_hex(4)}.tmp"
         try:
@@ -144,8 +149,7 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
         if mode is not None and hasattr(os, "fchmod"):
             os.fchmod(fd, stat.S_IMODE(mode))
         with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2, allow_nan=False)
-            f.write("\n")
+            f.write(text)
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)

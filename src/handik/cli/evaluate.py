@@ -27,13 +27,12 @@ def run_evaluation(
     """Render the scenario (or read ``recording`` and its ground truth), track it with every
     method (the synergy methods in the subspaces of ``synergy_model``, default the posture
     database's), write the report; returns the JSON dict."""
-    from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment
+    from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment, scenario_truth
     from handik.evaluate.report import REPORT_FILES, results_json, summary_table, write_report
     from handik.hand.model import HandModel
     from handik.outputs import claim, output_folder
     from handik.sensor.camera import CameraIntrinsics
     from handik.synthetic.render import SensorNoise
-    from handik.synthetic.scenarios import scenario
     from handik.tracker import BACKENDS
 
     # refused before anything is written (handik.outputs); created and locked for the command
@@ -66,7 +65,7 @@ def run_evaluation(
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "backend": backend}  # fmt: skip
     else:
         camera = CameraIntrinsics.default()
-        truth = scenario(scenario_name, model).theta[::step]
+        truth = scenario_truth(scenario_name, model, step)
         title = f"handik evaluation: {scenario_name}"
         say(
             f"rendering and segmenting {len(truth)} frames of '{scenario_name}' "

@@ -19,6 +19,7 @@ EXIT_BAD_INPUT = 2
 
 # name -> (module, attribute) of each subcommand
 COMMANDS = {
+    "batch": ("handik.cli.batch", "batch"),
     "bench": ("handik.cli.bench", "bench"),
     "calibrate": ("handik.cli.calibrate", "calibrate"),
     "demo": ("handik.cli.evaluate", "demo"),
@@ -28,6 +29,7 @@ COMMANDS = {
     "learn": ("handik.cli.learn", "learn"),
     "postures": ("handik.cli.postures", "postures"),
     "segment": ("handik.cli.segment", "segment"),
+    "sweep": ("handik.cli.sweep", "sweep"),
     "synth": ("handik.cli.synth", "synth"),
     "track": ("handik.cli.track", "track"),
 }

@@ -32,58 +32,71 @@ class FpsLine:
             click.echo("", err=True)
 
 
+# the tracker's options, shared by ``handik track`` and ``handik batch track`` (one recording or many)
+TRACKER_OPTIONS = (
+    click.option("--method", type=click.Choice(METHODS), default="adaptive-soft", show_default=True),
+    click.option("--components", default=None, type=int, help="Anchor components l [3 adaptive, 6 pca]."),
+    click.option("--correctives", default=3, show_default=True, help="Corrective directions d (adaptive)."),
+    click.option("--points", default=256, show_default=True, help="Target points per frame."),
+    click.option(
+        "--init",
+        type=click.Choice(["auto", "ground-truth", "automatic"]),
+        default="auto",
+        show_default=True,
+        help="First-frame pose: the source's ground truth (auto: if it has one), or found automatically.",
+    ),
+    click.option("--max-frames", type=click.IntRange(min=1), help="Stop after N frames (a camera runs until Ctrl-C)."),
+    click.option("--fps", type=click.FloatRange(min=0, min_open=True),
+                 help="Frame rate for the BVH's frame time [default: the source's own, else 30]."),
+    click.option("--monitor/--no-monitor", default=True, show_default=True,
+                 help="Check each fit against the depth image; refit a failed one by the search, keep the better "
+                      "(status suspect when none passes)."),
+    click.option("--search-every", default=0, show_default=True, type=click.IntRange(min=0),
+                 help="With the monitor: also search every N frames and keep a clearly better fit (0: off)."),
+    click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
+                 help="Segment images at least twice as wide on every f-th pixel, f = width // N (320: a 640x480 "
+                      "camera about twice as fast, docs/recovery.md); 0: full resolution."),
+    click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
+                 help="Without the monitor: refit from scratch when a fit looks lost by its data distance."),
+    click.option("--reacquire/--no-reacquire", default=True, show_default=True,
+                 help="Search for the hand again on the first frame back after frames without it."),
+    click.option("--hand-scale", type=click.FloatRange(min=0, min_open=True),
+                 help="Global size of the hand (1: the default adult hand, 18.5 cm wrist to middle tip)."),
+    click.option("--calibrate", "calibrate_frames", default=0, show_default=True, type=click.IntRange(min=0),
+                 help="Fit the hand's size to the first N frames with a hand, then track with it (0: off)."),
+    click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                 help="Hand model JSON (handik calibrate, handik hand-model) instead of the default hand."),
+    click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                 help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
+                      "default posture database's."),
+)  # fmt: skip
+
+
+def tracker_options(command):
+    """``command`` with :data:`TRACKER_OPTIONS` (listed in their order in ``--help``)."""
+    for option in reversed(TRACKER_OPTIONS):
+        command = option(command)
+    return command
+
+
 @click.command()
 @click.argument("source")
-@click.option("--method", type=click.Choice(METHODS), default="adaptive-soft", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="Per-frame CSV.")
 @click.option("--summary", type=click.Path(dir_okay=False, path_type=Path), help="JSON summary.")
-@click.option("--components", default=None, type=int, help="Anchor components l [3 adaptive, 6 pca].")
-@click.option("--correctives", default=3, show_default=True, help="Corrective directions d (adaptive).")
-@click.option("--points", default=256, show_default=True, help="Target points per frame.")
-@click.option(
-    "--init",
-    type=click.Choice(["auto", "ground-truth", "automatic"]),
-    default="auto",
-    show_default=True,
-    help="First-frame pose: the source's ground truth (auto: if it has one), or found automatically.",
-)
+@tracker_options
 @click.option("--ground-truth", "ground_truth", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Theta CSV of the true poses, for any source [default: a folder's ground_truth.csv].")  # fmt: skip
-@click.option("--max-frames", type=click.IntRange(min=1), help="Stop after N frames (a camera runs until Ctrl-C).")
 @click.option("--keypoints", "keypoints_csv", type=click.Path(dir_okay=False, path_type=Path),
               help="CSV of the 21 keypoints per frame (metres, camera frame).")  # fmt: skip
 @click.option("--stream", help="Send one JSON message per frame to udp://HOST:PORT.")
 @click.option("--bvh", "bvh_path", type=click.Path(dir_okay=False, path_type=Path),
               help="The tracked motion as BVH for animation tools (centimetres, one row per frame).")  # fmt: skip
-@click.option("--fps", type=click.FloatRange(min=0, min_open=True),
-              help="Frame rate for the BVH's frame time [default: the source's own, else 30].")  # fmt: skip
 @click.option("--view", is_flag=True, help='Stream every frame to a rerun viewer (pip install "handik[viewer]").')
 @click.option("--save-rrd", type=click.Path(dir_okay=False, path_type=Path),
               help="Record depth, points, capsules, keypoints and joint angles to a rerun .rrd file.")  # fmt: skip
-@click.option("--monitor/--no-monitor", default=True, show_default=True,
-              help="Check each fit against the depth image; refit a failed one by the search, keep the better "
-                   "(status suspect when none passes).")  # fmt: skip
-@click.option("--search-every", default=0, show_default=True, type=click.IntRange(min=0),
-              help="With the monitor: also search every N frames and keep a clearly better fit (0: off).")  # fmt: skip
-@click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
-              help="Segment images at least twice as wide on every f-th pixel, f = width // N (320: a 640x480 "
-                   "camera about twice as fast, docs/recovery.md); 0: full resolution.")  # fmt: skip
-@click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
-              help="Without the monitor: refit from scratch when a fit looks lost by its data distance.")  # fmt: skip
-@click.option("--reacquire/--no-reacquire", default=True, show_default=True,
-              help="Search for the hand again on the first frame back after frames without it.")  # fmt: skip
-@click.option("--hand-scale", type=click.FloatRange(min=0, min_open=True),
-              help="Global size of the hand (1: the default adult hand, 18.5 cm wrist to middle tip).")  # fmt: skip
-@click.option("--calibrate", "calibrate_frames", default=0, show_default=True, type=click.IntRange(min=0),
-              help="Fit the hand's size to the first N frames with a hand, then track with it (0: off).")  # fmt: skip
-@click.option("--hand-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Hand model JSON (handik calibrate, handik hand-model) instead of the default hand.")  # fmt: skip
 @click.option("--overlay", type=click.Path(file_okay=False, path_type=Path),
               help="Folder for one PNG per frame: depth, the points fitted, the fitted hand's outline and skeleton, "
                    "status.")  # fmt: skip
-@click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
-                   "default posture database's.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model) -> None:  # fmt: skip
@@ -101,13 +114,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.files import write_json_atomic
     from handik.hand.model import HandModel
     from handik.outputs import claim, output_file, output_folder
-    from handik.preprocess.segment import SegmentConfig
     from handik.run.sinks import BVHSink, ViewerSink
-    from handik.run.track import track_source
+    from handik.run.track import track_source, tracker_config
     from handik.sensor.sources import open_source
     from handik.stop import Stopped, raise_held
-    from handik.tracker import TrackerConfig
-    from handik.tracker.monitor import MonitorConfig
 
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
@@ -122,12 +132,9 @@ def track(source, method, out, summary, components, correctives, points, init, g
         from handik.synergy.pca import SynergyModel
 
         synergy = SynergyModel.load(synergy_model)
-    if components is None:
-        components = 6 if method in ("pca", "pca-refine") else 3
-    config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
-                           reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
-                           reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
-                           search_every=search_every, segment=SegmentConfig(working_width=working_width))  # fmt: skip
+    config = tracker_config(method, components, correctives, points, reinitialise=reinitialise, hand_scale=hand_scale,
+                            calibrate_frames=calibrate_frames, reacquire=reacquire, monitor=monitor,
+                            search_every=search_every, working_width=working_width)  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:

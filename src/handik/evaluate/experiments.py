@@ -19,6 +19,7 @@ from handik.preprocess.segment import Segmentation, SegmentConfig, segment_hand
 from handik.sensor.camera import CameraIntrinsics
 from handik.synergy.pca import SynergyModel
 from handik.synthetic.render import SensorNoise, render_hand
+from handik.synthetic.scenarios import scenario
 from handik.tracker import FAST, Backend, FrameResult, Tracker, TrackerConfig
 
 # The paper's comparison (section 6.1 and 6.2): label -> tracker settings. The fit monitor is
@@ -65,6 +66,15 @@ class PreparedFrames:
     def every(self, step: int) -> PreparedFrames:
         """Every ``step``-th frame."""
         return PreparedFrames(self.truth[::step], self.segmentations[::step], self.depth[::step], self.camera)
+
+
+def scenario_truth(name: str, model: HandModel, step: int = 1, scenario_seed: int = 0) -> np.ndarray:
+    """The ground truth (n, 26) of the built-in scenario ``name`` every ``step``-th frame
+    (``scenario_seed``: which postures a drawn scenario, ``natural``, draws), as ``handik
+    evaluate`` and ``handik sweep`` track it."""
+    if step < 1:
+        raise ValueError(f"step must be 1 or more, got {step}")
+    return scenario(name, model, scenario_seed).theta[::step]
 
 
 def prepare_synthetic(

@@ -23,12 +23,40 @@ from handik.hand.keypoints import keypoints
 from handik.hand.layout import N_KEYPOINTS
 from handik.hand.model import HandModel
 from handik.io.results import FrameCSVWriter
+from handik.preprocess.segment import SegmentConfig
 from handik.run.sinks import FrameSink, KeypointCSVSink, UDPSink
 from handik.sensor.frames import Frame, FrameSource
 from handik.sensor.sources import open_source
 from handik.stop import Stopped, deferred, finishing
 from handik.synergy.pca import SynergyModel
 from handik.tracker import FrameResult, Status, Tracker, TrackerConfig
+from handik.tracker.monitor import MonitorConfig
+
+
+def tracker_config(
+    method: str = "adaptive-soft",
+    components: int | None = None,
+    correctives: int = 3,
+    points: int = 256,
+    *,
+    reinitialise: bool = True,
+    hand_scale: float | None = None,
+    calibrate_frames: int = 0,
+    reacquire: bool = True,
+    monitor: bool = True,
+    search_every: int = 0,
+    working_width: int = 0,
+) -> TrackerConfig:
+    """The tracker's settings as ``handik track`` makes them from its options (and ``handik
+    batch track`` for every recording): ``components`` None is 6 for the ``pca`` methods, else 3;
+    ``monitor`` the default :class:`MonitorConfig` or off; ``working_width`` the segmentation's
+    (pixels, 0: full resolution)."""
+    if components is None:
+        components = 6 if method in ("pca", "pca-refine") else 3
+    return TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
+                         reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
+                         reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
+                         search_every=search_every, segment=SegmentConfig(working_width=working_width))  # fmt: skip
 
 
 @dataclass
