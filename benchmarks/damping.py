@@ -8,20 +8,18 @@ and every refinement) and per coefficient of a synergy subspace. ``--noisy`` ren
 Kinect-like noise (6 mm at 1 m, 5 % dropout) and keeps 64 points, as in ``docs/evaluation.md``.
 Every method of the paper tracks the same prepared frames from the first true pose; the table
 gives each method's mean joint-angle error per pair, its mean over the seeds and the spread.
+It is a sweep (:mod:`handik.batch.sweep`, ``handik sweep --set damping/subspace_damping=...``):
+one evaluation per seed and pair, on Ray workers where Ray is installed (``--ray``, ``--workers``
+as for ``handik sweep``; ``--ray off``: in this process).
 """
 
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
+import sys
 
-import numpy as np
-
-from handik.evaluate.experiments import PAPER_METHODS, prepare_synthetic, run_method
-from handik.hand.model import HandModel
-from handik.sensor.camera import CameraIntrinsics
-from handik.synthetic.render import SensorNoise
-from handik.synthetic.scenarios import scenario
+from handik.batch.sweep import Sweep, evaluate_grid, seed_summary
+from handik.evaluate.experiments import PAPER_METHODS
 
 
 def main() -> None:
@@ -33,29 +31,26 @@ def main() -> None:
     parser.add_argument("--scenario-seed", type=int, default=0, help="Which postures `natural` draws.")
     parser.add_argument("--step", type=int, default=2)
     parser.add_argument("--methods", default=",".join(PAPER_METHODS))
+    parser.add_argument("--ray", default="local", help="local, auto, a cluster's ADDRESS, or off (as handik sweep)")
+    parser.add_argument("--workers", type=int, default=None)
     args = parser.parse_args()
     pairs = [tuple(float(v) for v in pair.split("/")) for pair in args.pairs.split(",")]
-    seeds = [int(s) for s in args.seeds.split(",")]
-    methods = args.methods.split(",")
-    model, camera = HandModel.default(), CameraIntrinsics.default()
-    truth = scenario(args.scenario, model, args.scenario_seed).theta[:: args.step]
-    noise = SensorNoise(axial_sigma_m_at_1m=0.006, dropout=0.05) if args.noisy else None
-    errors = {}  # (pair, method) -> per seed
-    for seed in seeds:
-        frames = prepare_synthetic(truth, model, camera, noise, n_points=64 if args.noisy else 256, seed=seed)
-        for damping, subspace_damping in pairs:
-            for method in methods:
-                config = replace(PAPER_METHODS[method], damping=damping, subspace_damping=subspace_damping)
-                run = run_method(method, config, frames, model)
-                errors.setdefault((damping, subspace_damping, method), []).append(run.summary.joint_error_deg)
+    noise = {"axial_sigma_m_at_1m": 0.006, "dropout": 0.05} if args.noisy else {}  # else the default SensorNoise
+    sweep = Sweep(
+        scenarios=(args.scenario,),
+        seeds=tuple(int(s) for s in args.seeds.split(",")),
+        methods=tuple(args.methods.split(",")),
+        points=tuple({"damping": d, "subspace_damping": s} for d, s in pairs),
+        fixed={"step": args.step, "points": 64 if args.noisy else 256, "scenario_seed": args.scenario_seed, **noise},
+    )
+    run = evaluate_grid(sweep, args.ray, args.workers, say=lambda line: print(line, file=sys.stderr))
     print(f"{args.scenario} (scenario seed {args.scenario_seed}), every {args.step}. frame, "
           f"{'noisy, 64' if args.noisy else 'default noise, 256'} points, noise seeds {args.seeds}: "
           "mean joint-angle error (deg)")  # fmt: skip
     print(f"{'damping':>8} {'subspace':>9} {'method':<14} {'mean':>6} {'min':>6} {'max':>6}  per seed")
-    for (damping, subspace_damping, method), values in errors.items():
-        v = np.array(values)
-        print(f"{damping:>8g} {subspace_damping:>9g} {method:<14} {v.mean():6.2f} {v.min():6.2f} {v.max():6.2f}  "
-              + " ".join(f"{x:.2f}" for x in v))  # fmt: skip
+    for e in seed_summary(run.rows, sweep.swept):
+        print(f"{e['damping']:>8g} {e['subspace_damping']:>9g} {e['method']:<14} {e['mean']:6.2f} {e['min']:6.2f} "
+              f"{e['max']:6.2f}  " + " ".join(f"{x:.2f}" for x in e["values"]))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -9,23 +9,28 @@ Run: ``python benchmarks/ordering.py [--scenario benchmark] [--step 2] [--seeds 
    of the target points at the true pose): where each method loses, on seen or on hidden fingers;
 3. the spread of the mean error over sensor-noise seeds (how much of a difference between two
    methods is only the noise draw).
+
+The seeds are a sweep (:mod:`handik.batch.sweep`): one evaluation per seed, on Ray workers where
+Ray is installed (``--ray``, ``--workers`` as for ``handik sweep``; ``--ray off``: in this
+process); tables 1 and 2 are made in the first seed's evaluation, from its frames and runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from functools import partial
 
 import numpy as np
 
-from handik.evaluate.experiments import prepare_synthetic, run_experiment
+from handik.batch.sweep import Sweep, evaluate_grid, seed_summary
 from handik.geometry.capsules import closest_points
 from handik.hand.kinematics import capsules
 from handik.hand.layout import FINGERS, N_POSE
 from handik.hand.model import HandModel
-from handik.sensor.camera import CameraIntrinsics
 from handik.solve.subspace import Subspace
 from handik.synergy.pca import SynergyModel
-from handik.synthetic.scenarios import benchmark_parts, scenario
+from handik.synthetic.scenarios import benchmark_parts
 
 VISIBILITY = ((0.0, 0.005, "hidden (<0.5% of points)"), (0.005, 0.05, "glimpsed (0.5-5%)"), (0.05, 1.01, "seen (>5%)"))
 
@@ -41,52 +46,54 @@ def finger_shares(model, frames, truth) -> np.ndarray:
     return share
 
 
+def part_and_visibility_tables(params, frames, runs, first_seed: int) -> str | None:
+    """Tables 1 and 2 (the module docstring) of the first seed's evaluation (None for the others)."""
+    if params["seed"] != first_seed:
+        return None
+    model, truth, step = HandModel.default(), frames.truth, params["step"]
+    lines = [f"{params['scenario']}, every {step}. frame, k = {params['points']}, noise seed {params['seed']}\n"]
+    if params["scenario"] == "benchmark":
+        synergy = SynergyModel.default()
+        parts = [(name, start // step, -(-stop // step)) for name, start, stop in benchmark_parts(model)]
+        lines.append("1. joint-angle error (deg) per part; 'projection' rows: the truth projected onto the space")
+        lines.append(f"{'':<22}" + "".join(f"{name:>15}" for name, _, _ in parts))
+        for label, run in runs.items():
+            lines.append(f"{label:<22}" + "".join(f"{run.joint_error_deg[a:b].mean():15.2f}" for _, a, b in parts))
+        for l in (3, 6):
+            space = Subspace.from_posture_basis(synergy.components_[:l].T, synergy.mean_)
+            error = np.degrees(np.abs(space.project(truth)[:, N_POSE:] - truth[:, N_POSE:])).mean(axis=1)
+            lines.append(f"{f'projection pca-{l}':<22}" + "".join(f"{error[a:b].mean():15.2f}" for _, a, b in parts))
+    share = finger_shares(model, frames, truth)
+    counts = [int(((share >= lo) & (share < hi)).sum()) for lo, hi, _ in VISIBILITY]
+    lines.append("\n2. joint-angle error (deg) per finger and frame, by how much of the finger is seen")
+    lines.append(
+        f"{'':<22}" + "".join(f"{f'{name} n={c}':>28}" for (_, _, name), c in zip(VISIBILITY, counts, strict=True))
+    )
+    for label, run in runs.items():
+        theta = np.array([r.theta for r in run.results])
+        per_finger = np.degrees(np.abs(theta[:, N_POSE:] - truth[:, N_POSE:])).reshape(len(truth), 5, 4).mean(axis=2)
+        cells = [per_finger[(share >= lo) & (share < hi)].mean() for lo, hi, _ in VISIBILITY]
+        lines.append(f"{label:<22}" + "".join(f"{c:28.2f}" for c in cells))
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="benchmark")
     parser.add_argument("--step", type=int, default=2)
     parser.add_argument("--points", type=int, default=256)
     parser.add_argument("--seeds", default="0,1,2,3")
+    parser.add_argument("--ray", default="local", help="local, auto, a cluster's ADDRESS, or off (as handik sweep)")
+    parser.add_argument("--workers", type=int, default=None)
     args = parser.parse_args()
-    model, camera = HandModel.default(), CameraIntrinsics.default()
-    truth = scenario(args.scenario, model).theta[:: args.step]
-    synergy = SynergyModel.default()
     seeds = [int(s) for s in args.seeds.split(",")]
-    means: dict[str, list[float]] = {}
-    for n, seed in enumerate(seeds):
-        frames = prepare_synthetic(truth, model, camera, n_points=args.points, seed=seed)
-        runs = run_experiment(frames, model, n_points=args.points)
-        for label, run in runs.items():
-            means.setdefault(label, []).append(run.summary.joint_error_deg)
-        if n > 0:
-            continue
-        print(f"{args.scenario}, every {args.step}. frame, k = {args.points}, noise seed {seed}\n")
-        if args.scenario == "benchmark":
-            parts = [(name, start // args.step, -(-stop // args.step)) for name, start, stop in benchmark_parts(model)]
-            print("1. joint-angle error (deg) per part; 'projection' rows: the truth projected onto the space")
-            print(f"{'':<22}" + "".join(f"{name:>15}" for name, _, _ in parts))
-            for label, run in runs.items():
-                print(f"{label:<22}" + "".join(f"{run.joint_error_deg[a:b].mean():15.2f}" for _, a, b in parts))
-            for l in (3, 6):
-                space = Subspace.from_posture_basis(synergy.components_[:l].T, synergy.mean_)
-                error = np.degrees(np.abs(space.project(truth)[:, N_POSE:] - truth[:, N_POSE:])).mean(axis=1)
-                print(f"{f'projection pca-{l}':<22}" + "".join(f"{error[a:b].mean():15.2f}" for _, a, b in parts))
-        share = finger_shares(model, frames, truth)
-        counts = [int(((share >= lo) & (share < hi)).sum()) for lo, hi, _ in VISIBILITY]
-        print("\n2. joint-angle error (deg) per finger and frame, by how much of the finger is seen")
-        print(
-            f"{'':<22}" + "".join(f"{f'{name} n={c}':>28}" for (_, _, name), c in zip(VISIBILITY, counts, strict=True))
-        )
-        for label, run in runs.items():
-            theta = np.array([r.theta for r in run.results])
-            per_finger = (
-                np.degrees(np.abs(theta[:, N_POSE:] - truth[:, N_POSE:])).reshape(len(truth), 5, 4).mean(axis=2)
-            )
-            cells = [per_finger[(share >= lo) & (share < hi)].mean() for lo, hi, _ in VISIBILITY]
-            print(f"{label:<22}" + "".join(f"{c:28.2f}" for c in cells))
+    sweep = Sweep(scenarios=(args.scenario,), seeds=tuple(seeds), fixed={"step": args.step, "points": args.points})
+    analyse = partial(part_and_visibility_tables, first_seed=seeds[0])
+    run = evaluate_grid(sweep, args.ray, args.workers, analyse, say=lambda line: print(line, file=sys.stderr))
+    print(run.results[0]["extra"])
     print(f"\n3. mean joint-angle error (deg) over noise seeds {seeds}: mean [min - max]")
-    for label, values in means.items():
-        print(f"{label:<22}{np.mean(values):8.2f}  [{min(values):.2f} - {max(values):.2f}]")
+    for e in seed_summary(run.rows, sweep.swept):
+        print(f"{e['method']:<22}{e['mean']:8.2f}  [{e['min']:.2f} - {e['max']:.2f}]")
 
 
 if __name__ == "__main__":

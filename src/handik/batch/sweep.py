@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handik.batch.engine import LocalEngine, Outcome, RayEngine, Task
+from handik.batch.engine import LocalEngine, Outcome, RayEngine, Task, open_engine
 from handik.batch.table import columns_of, write_table
 from handik.evaluate.experiments import COMPARED_METHODS, prepare_synthetic, run_experiment, scenario_truth
 from handik.evaluate.report import results_json
@@ -222,8 +222,8 @@ def evaluate_point(params: dict, analyse: Callable | None = None) -> dict:
     params : dict
         One of :meth:`Sweep.evaluations`.
     analyse : callable, optional
-        ``analyse(frames, runs) -> JSON-able``: more results from the prepared frames and the
-        methods' runs (a benchmark's own tables), kept as ``extra``.
+        ``analyse(params, frames, runs) -> JSON-able``: more results from the prepared frames
+        and the methods' runs (a benchmark's own tables), kept as ``extra``.
 
     Returns
     -------
@@ -239,7 +239,7 @@ def evaluate_point(params: dict, analyse: Callable | None = None) -> dict:
     methods = {label: replace(COMPARED_METHODS[label], **params["settings"]) for label in params["methods"]}
     runs = run_experiment(frames, model, synergy, methods, n_points=params["points"],
                           backend=BACKENDS[params["backend"]])  # fmt: skip
-    extra = analyse(frames, runs) if analyse is not None else None
+    extra = analyse(params, frames, runs) if analyse is not None else None
     return {"params": params, "methods": results_json(runs), "seconds": time.perf_counter() - started, "extra": extra}
 
 
@@ -354,6 +354,22 @@ def run_sweep(plan: SweepPlan, engine: LocalEngine | RayEngine | None,
         run.rows = [row for result in run.results for row in rows_of(result, swept)]
         if plan.out is not None:
             write_sweep(plan.out, run, swept, engine.description if engine else None)
+    return run
+
+
+def evaluate_grid(sweep: Sweep, ray: str = "local", workers: int | None = None, analyse: Callable | None = None,
+                  say: Callable[[str], None] | None = None) -> SweepRun:  # fmt: skip
+    """Every evaluation of ``sweep`` on the engine ``ray`` names (:func:`open_engine`), nothing
+    kept on disk (the studies in ``benchmarks/``); ``say`` gets the engine's line and each
+    evaluation's end. ``RuntimeError`` if any evaluation failed."""
+    plan = plan_sweep(sweep, None, analyse)
+    with open_engine(ray, workers) as engine:
+        if say is not None:
+            say(engine.note or f"{len(plan.tasks)} evaluations on {engine.description}")
+        report = None if say is None else (lambda o: say(f"{o.task.label}: {'ok' if o.ok else o.error}"))
+        run = run_sweep(plan, engine, report)
+    if run.failed:
+        raise RuntimeError("; ".join(f"{label}: {why}" for label, why in run.failed))
     return run
 
 
