@@ -70,12 +70,15 @@ class Outcome:
     seconds : float
         Time inside the task (the worker's clock) if it finished; for a failure, from its
         submission to the failure.
+    cpu_seconds : float or None
+        CPU time of the worker's process inside the task (all its threads), if it finished.
     """
 
     task: Task
     value: dict | None
     error: str | None
     seconds: float
+    cpu_seconds: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -92,11 +95,12 @@ def describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}{where}"
 
 
-def call(fn: Callable[..., dict], args: tuple) -> tuple[dict, float]:
-    """``fn(*args)`` and the seconds it took (what a worker runs for each task)."""
-    start = time.perf_counter()
+def call(fn: Callable[..., dict], args: tuple) -> tuple[dict, float, float]:
+    """``fn(*args)``, the seconds it took and the process's CPU seconds meanwhile (what a
+    worker runs for each task)."""
+    start, cpu = time.perf_counter(), time.process_time()
     value = fn(*args)
-    return value, time.perf_counter() - start
+    return value, time.perf_counter() - start, time.process_time() - cpu
 
 
 class LocalEngine:
@@ -131,11 +135,11 @@ class LocalEngine:
         for task in tasks:
             start = time.perf_counter()
             try:
-                value, seconds = call(task.fn, task.args)
+                value, seconds, cpu = call(task.fn, task.args)
             except Exception as exc:  # the task failed; a KeyboardInterrupt ends the batch
                 yield Outcome(task, None, describe(exc), time.perf_counter() - start)
                 continue
-            yield Outcome(task, value, None, seconds)
+            yield Outcome(task, value, None, seconds, cpu)
 
     def close(self) -> None:
         pass
@@ -235,7 +239,7 @@ class RayEngine:
     def _outcome(self, task: Task, ref, submitted: float) -> Outcome:
         ray = self._ray
         try:
-            value, seconds = ray.get(ref)
+            value, seconds, cpu = ray.get(ref)
         except ray.exceptions.RayTaskError as exc:  # the task raised: its own exception
             cause = exc.cause if isinstance(exc.cause, BaseException) else exc
             return Outcome(task, None, describe(cause), time.perf_counter() - submitted)
@@ -243,7 +247,7 @@ class RayEngine:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             why = f"its worker died {self.retries + 1} times (Ray: {type(exc).__name__}: {first})"
             return Outcome(task, None, why, time.perf_counter() - submitted)
-        return Outcome(task, value, None, seconds)
+        return Outcome(task, value, None, seconds, cpu)
 
     def close(self) -> None:
         """Shut down the Ray this engine started or joined (one it found connected stays)."""
