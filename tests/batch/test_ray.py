@@ -16,7 +16,7 @@ ray = pytest.importorskip("ray")
 
 from ray.cluster_utils import Cluster  # noqa: E402
 
-from handik.batch.engine import RayEngine  # noqa: E402
+from handik.batch.engine import RayEngine, Task  # noqa: E402
 from handik.batch.track import TrackSettings, find_recordings, plan_batch, track_batch, track_recording  # noqa: E402
 from handik.cli.main import main  # noqa: E402
 
@@ -62,6 +62,13 @@ def die_once_half_way(source, folder, settings, log):
     return {**track_recording(source, folder, settings, progress=progress), "pid": os.getpid()}
 
 
+def crash(x):
+    return {"x": 1 / x}
+
+
+CRASH_LINE = crash.__code__.co_firstlineno + 1
+
+
 @pytest.fixture
 def by_value():
     """Ray sends this module's functions by value (its workers cannot import a test module)."""
@@ -93,6 +100,8 @@ def test_two_nodes_a_broken_recording_and_a_killed_worker(cluster, takes, serial
         assert not [p for p in out.iterdir() if p.name.startswith(".")]  # the killed task's partial folder is gone
         again = plan_batch(recordings, out, settings, task=task)  # a re-run: only the failed one again
         assert [t.key for t in again.tasks] == ["broken"] and sorted(again.rows) == ["rec-a", "rec-b", "rec-c"]
+        (crashed,) = engine.run([Task("c", "c", crash, (0,))])  # a crash in a worker: where it was raised
+        assert crashed.error == f"ZeroDivisionError: division by zero (at test_ray.py:{CRASH_LINE} in crash)"
     assert not ray.is_initialized()
 
 

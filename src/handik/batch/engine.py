@@ -21,6 +21,7 @@ Ray is optional (``pip install "handik[ray]"``) and imported only by :class:`Ray
 from __future__ import annotations
 
 import logging
+import re
 import signal
 import threading
 import time
@@ -85,14 +86,19 @@ class Outcome:
         return self.error is None
 
 
-def describe(exc: BaseException) -> str:
+def describe(exc: BaseException, traceback_text: str = "") -> str:
     """One line on why a task failed: the package's own errors (``ValueError``, ``OSError``)
-    by their message, anything else (a crash) by its type, message and where it was raised."""
+    by their message, anything else (a crash) by its type, message and where it was raised
+    (from its traceback, or from ``traceback_text`` where it came without one, from a worker)."""
     if isinstance(exc, (ValueError, OSError)) and str(exc):
         return str(exc)
-    frames = traceback.extract_tb(exc.__traceback__)
-    where = f" (at {Path(frames[-1].filename).name}:{frames[-1].lineno} in {frames[-1].name})" if frames else ""
+    frames = [(f.filename, f.lineno, f.name) for f in traceback.extract_tb(exc.__traceback__)]
+    frames = frames or _FRAME.findall(traceback_text)
+    where = f" (at {Path(frames[-1][0]).name}:{frames[-1][1]} in {frames[-1][2]})" if frames else ""
     return f"{type(exc).__name__}: {exc}{where}"
+
+
+_FRAME = re.compile(r'File "([^"]+)", line (\d+), in (\S+)')  # a frame of a traceback as Python prints it
 
 
 def call(fn: Callable[..., dict], args: tuple) -> tuple[dict, float, float]:
@@ -242,7 +248,8 @@ class RayEngine:
             value, seconds, cpu = ray.get(ref)
         except ray.exceptions.RayTaskError as exc:  # the task raised: its own exception
             cause = exc.cause if isinstance(exc.cause, BaseException) else exc
-            return Outcome(task, None, describe(cause), time.perf_counter() - submitted)
+            why = describe(cause, str(exc))  # (its text holds the traceback in the worker)
+            return Outcome(task, None, why, time.perf_counter() - submitted)
         except ray.exceptions.RayError as exc:  # its worker or node died, every time it was tried
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             why = f"its worker died {self.retries + 1} times (Ray: {type(exc).__name__}: {first})"
