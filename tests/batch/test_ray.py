@@ -7,6 +7,7 @@ processes (seconds), so there are few of them.
 
 import json
 import os
+import signal
 import sys
 from functools import partial
 
@@ -32,19 +33,23 @@ def test_ray_started_here_writes_what_serial_track_writes(takes, serial, track_a
     err = capsys.readouterr().err
     assert "starting Ray on this machine ..." in err and ", 2 tasks at a time" in err and "(3 done, 0 failed)" in err
     assert not ray.is_initialized()  # shut down again
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # ray.init's handler is not left behind
 
 
 @pytest.fixture(scope="module")
 def cluster():
     """Two Ray nodes of one CPU each on this machine."""
+    sigterm = signal.getsignal(signal.SIGTERM)  # a head node started in this process takes SIGTERM over
     nodes = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False,
                                                           "object_store_memory": OBJECT_STORE})  # fmt: skip
     nodes.add_node(num_cpus=1, object_store_memory=OBJECT_STORE)
     nodes.wait_for_nodes()
+    signal.signal(signal.SIGTERM, sigterm)  # (the tests of handik.stop after these need the default)
     yield nodes
     if ray.is_initialized():
         ray.shutdown()
     nodes.shutdown()
+    signal.signal(signal.SIGTERM, sigterm)
 
 
 def die_once_half_way(source, folder, settings, log):
@@ -117,6 +122,7 @@ def test_the_commands_join_a_cluster(cluster, takes, serial, track_args, tmp_pat
     capsys.readouterr()
     assert main(["evaluate", *QUICK, "--seed", "0", "--json"]) == 0
     evaluated = json.loads(capsys.readouterr().out)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
     rows = json.loads((tmp_path / "sweep" / "sweep.json").read_text())["rows"]
     for row in rows[:2]:
         assert row["seed"] == 0
