@@ -4,9 +4,11 @@ being written, ignored ones left ignored."""
 import os
 import signal
 
+import click
 import pytest
 
-from handik.stop import Stopped, deferred, finishing, raise_held, stop_signals
+from handik.cli.main import COMMANDS, main
+from handik.stop import Stopped, deferred, finishing, one_of_many, raise_held, raised_signal, stop_signals
 
 
 def send(signum):
@@ -17,6 +19,42 @@ def send(signum):
 
 def _entered():
     pass
+
+
+def test_one_run_of_many_holds_signals_back_only_to_its_end():
+    with stop_signals():
+        with one_of_many():
+            finishing()  # the run's outputs are being finished
+        with pytest.raises(Stopped, match="SIGTERM"):  # the next run: at once again
+            send(signal.SIGTERM)
+    written = []
+    with stop_signals(), pytest.raises(Stopped, match="SIGHUP"):
+        with one_of_many():
+            finishing()
+            send(signal.SIGHUP)  # held back ...
+            written.append("summary")
+        written.append("next run")  # ... and raised when the run's block ends
+    assert written == ["summary"]
+
+
+@click.command()
+def swallowing() -> None:
+    """A command whose library turns a stop signal into its own KeyboardInterrupt (Ray's wait does)."""
+    try:
+        send(signal.SIGTERM)
+    except Stopped:
+        raise KeyboardInterrupt from None
+
+
+def test_a_signal_a_library_turned_into_its_own_ctrl_c_keeps_its_exit_status(monkeypatch, capsys):
+    with stop_signals():
+        with pytest.raises(Stopped):
+            send(signal.SIGHUP)
+        assert raised_signal() == signal.SIGHUP
+    assert raised_signal() is None
+    monkeypatch.setitem(COMMANDS, "swallowing", (__name__, "swallowing"))
+    assert main(["swallowing"]) == 143
+    assert capsys.readouterr().err.strip().endswith("handik: aborted (SIGTERM)")
 
 
 def test_sigterm_and_sighup_are_raised_like_ctrl_c():

@@ -109,6 +109,28 @@ def finishing() -> None:
     _State.finishing = True
 
 
+@contextmanager
+def one_of_many() -> Iterator[None]:
+    """One run of several in one command (a batch's recordings, one after another): a
+    :func:`finishing` inside the block holds stop signals back only until the block ends. Then
+    a signal that came meanwhile is raised (:class:`Stopped`, also over an error of the run:
+    the stop wins), and the next run starts with signals raised at once again."""
+    was = _State.finishing
+    try:
+        yield
+    finally:
+        _State.finishing = was
+        if not was and _State.depth == 0:
+            raise_held()
+
+
+def raised_signal() -> int | None:
+    """The stop signal raised as :class:`Stopped` in this :func:`stop_signals` block, if one was
+    (for a caller that got a plain ``KeyboardInterrupt``: a library such as Ray raises its own
+    when a signal interrupts its wait, and which signal it was is lost)."""
+    return _State.raised
+
+
 def raise_held() -> None:
     """Raise :class:`Stopped` for a signal held back, if one was (and none raised before)."""
     if _State.held is not None and _State.raised is None:

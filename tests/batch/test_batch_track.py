@@ -2,7 +2,9 @@
 
 import csv
 import json
+import os
 import shutil
+import signal
 import sys
 
 import pytest
@@ -10,6 +12,7 @@ import pytest
 from handik.batch.engine import LocalEngine
 from handik.batch.track import TrackSettings, find_recordings, plan_batch, track_batch, track_recording
 from handik.cli.main import main
+from handik.stop import Stopped, stop_signals
 
 NAMES = ["rec-a", "rec-b", "rec-c"]
 
@@ -126,6 +129,28 @@ def test_a_stopped_batch_keeps_what_finished_and_resumes(takes, serial, track_ar
     assert "1 complete before, skipped; 2 to track" in capsys.readouterr().err
     for name in NAMES:
         assert (out / name / "track.csv").read_bytes() == serial[name][0]
+
+
+def signal_half_way(source, folder, settings):
+    """A task that SIGTERM reaches in the middle of the second recording."""
+
+    def progress(done, total):
+        if "rec-b" in source and done == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    return track_recording(source, folder, settings, progress=progress)
+
+
+def test_a_stop_signal_in_a_later_recording_stops_the_batch(takes, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    settings = TrackSettings(method="full", points=64, reinitialise=False)
+    plan = plan_batch(find_recordings([takes]), out, settings, task=signal_half_way)
+    # (the first recording's run held signals back for its summary: only until its folder was whole)
+    with stop_signals(), pytest.raises(Stopped, match="SIGTERM"):
+        track_batch(plan, LocalEngine())
+    assert [r["status"] for r in rows(out)] == ["ok", "not run", "not run"]
+    assert sorted(p.name for p in out.iterdir()) == ["batch.json", "rec-a", "summary.csv", "summary.json"]
 
 
 def test_a_batch_of_other_settings_or_inputs_is_refused(takes, track_args, tmp_path, capsys):

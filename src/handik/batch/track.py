@@ -40,7 +40,7 @@ from handik.run.track import track_source, tracker_config
 from handik.sensor.frames import REALSENSE_SCHEME
 from handik.sensor.recording import INTRINSICS
 from handik.sensor.sources import REALSENSE_SUFFIXES, open_source
-from handik.stop import Stopped
+from handik.stop import Stopped, one_of_many
 from handik.synergy.pca import SynergyModel
 from handik.tracker import TrackerConfig
 
@@ -128,6 +128,13 @@ def track_recording(source: str, folder: str, settings: TrackSettings,
     dict
         The summary (``summary.json``): frames, fps, errors, ``seconds``.
     """
+    # track_source holds stop signals back once its last frame is done (finishing), for its summary:
+    # here only until this recording's folder is whole, so that a stop ends the batch there
+    with one_of_many():
+        return _track_recording(source, folder, settings, progress)
+
+
+def _track_recording(source: str, folder: str, settings: TrackSettings, progress) -> dict:
     started = time.perf_counter()
     model = HandModel.load_json(settings.hand_model) if settings.hand_model is not None else HandModel.default()
     synergy = SynergyModel.load(settings.synergy_model) if settings.synergy_model is not None else None

@@ -13,7 +13,7 @@ import sys
 import click
 
 from handik import __version__
-from handik.stop import Stopped, stop_signals
+from handik.stop import Stopped, raised_signal, stop_signals
 
 EXIT_BAD_INPUT = 2
 
@@ -73,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
             return exc.exit_code
         except click.exceptions.Abort as exc:  # click's form of a KeyboardInterrupt
             stopped = exc.__cause__ if isinstance(exc.__cause__, Stopped) else None
+            if stopped is None and raised_signal() is not None:  # a library raised its own KeyboardInterrupt
+                stopped = Stopped(raised_signal())
             named = f" ({stopped.name})" if stopped is not None and stopped.name != "SIGINT" else ""
             click.echo(f"handik: aborted{named}", err=True)
             return 130 if stopped is None else stopped.exit_status
