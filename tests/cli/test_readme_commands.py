@@ -83,6 +83,13 @@ RUNS = {
     ),
     "handik bench kernels [--json]": "bench kernels --json --k 64 --repeats 3",
     "handik fit-demo": "fit-demo --trials 2 --points 200",
+    "handik batch track INPUT... --out DIR [--ray local\\|auto\\|ADDRESS\\|off] [--workers N]": (
+        "batch track {rec} {tmp}/synth --out {tmp}/batch --ray off --max-frames 2 --points 64"
+    ),
+    "handik sweep --scenario benchmark,natural --seeds 0-7 --set damping=1e-6,1e-5,1e-4 --out DIR": (
+        "sweep --scenario fast --seeds 0 --set damping=1e-6,1e-5 --methods full --step 40 --points 64 --ray off "
+        "--out {tmp}/sweep"
+    ),
 }
 # the order they run in: what a run reads is written by an earlier one (m.npz, my-hand.json)
 ORDER = [
@@ -137,7 +144,8 @@ def test_every_readme_command_runs_on_a_tiny_recording(workspace, capsys):
         assert status == 0, f"{form}: {' '.join(args)}\n{printed.err[-2000:]}"
     for name in ("demo/report.md", "demo/hard_frame.png", "evaluate/report.md", "scene/labels", "synth/000005.png",
                  "segment", "results.csv", "s.json", "kp.csv", "motion.bvh", "overlay/000003.png", "video.gif",
-                 "my-hand.json", "calibrated.csv", "hand.json", "m.npz", "learned.npz"):  # fmt: skip
+                 "my-hand.json", "calibrated.csv", "hand.json", "m.npz", "learned.npz", "batch/summary.csv",
+                 "sweep/sweep.csv"):  # fmt: skip
         assert (out / name).exists(), name
     summary = json.loads((out / "s.json").read_text())
     assert summary["frames"] == 4 and summary["method"] == "adaptive-soft"

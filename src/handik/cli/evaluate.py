@@ -30,13 +30,12 @@ def run_evaluation(
     database's), write the report; returns the JSON dict."""
     import numpy as np
 
-    from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment
+    from handik.evaluate.experiments import prepare_recording, prepare_synthetic, run_experiment, scenario_truth
     from handik.evaluate.report import REPORT_FILES, results_json, summary_table, write_report
     from handik.hand.model import HandModel
     from handik.outputs import claim, output_folder
     from handik.sensor.camera import CameraIntrinsics
     from handik.synthetic.render import SensorNoise
-    from handik.synthetic.scenarios import scenario
     from handik.tracker import BACKENDS
 
     # refused before anything is written (handik.outputs); created and locked for the command
@@ -79,7 +78,7 @@ def run_evaluation(
                  "camera": f"{camera.width}x{camera.height}, fx {camera.fx:g}", "backend": backend}  # fmt: skip
     else:
         camera = CameraIntrinsics.default()
-        truth = scenario(scenario_name, model).theta[::step]
+        truth = scenario_truth(scenario_name, model, step)
         title = f"handik evaluation: {scenario_name}"
         noise = SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
         source_frames = np.arange(0, len(truth) * step, step)
