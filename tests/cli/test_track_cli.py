@@ -337,3 +337,39 @@ def test_overlay_pictures_one_png_per_frame(folder, tmp_path):
     for colour in (OUTLINE, POINTS):
         assert np.all(image == colour, axis=-1).sum() > 20, colour
     assert main(["track", str(folder), "--out", str(tmp_path / "p.csv"), *TRACK, "--overlay", str(folder / "x")]) == 2
+
+
+def test_the_frame_column_names_the_source_frame(folder, folder_csv, tmp_path):
+    """A folder whose PNGs are 0, 20, 40, ... (as the shared SR305 folders): every output's
+    ``frame`` is the file's number (the CSV, the keypoint CSV, the UDP messages, the overlay
+    names, a skipped frame's report), the tracking the same as with 0..N; an unreadable frame
+    keeps its number."""
+    import shutil
+    import socket
+
+    renamed = tmp_path / "renamed"
+    renamed.mkdir()
+    for name in ("intrinsics.json", "ground_truth.csv"):
+        shutil.copy(folder / name, renamed / name)
+    for i in range(FRAMES):
+        shutil.copy(folder / f"{i:06d}.png", renamed / f"{20 * i}.png")
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5.0)
+    out, kp, pictures = tmp_path / "r.csv", tmp_path / "k.csv", tmp_path / "overlays"
+    assert main(["track", str(renamed), "--out", str(out), *TRACK, "--keypoints", str(kp), "--overlay", str(pictures),
+                 "--stream", f"udp://127.0.0.1:{listener.getsockname()[1]}"]) == 0  # fmt: skip
+    messages = [json.loads(listener.recv(65536)) for _ in range(FRAMES)]
+    listener.close()
+    numbers = [20 * i for i in range(FRAMES)]
+    assert [int(row.split(",")[0]) for row in rows(out)] == numbers
+    assert [row.split(",", 1)[1] for row in rows(out)] == [row.split(",", 1)[1] for row in rows(folder_csv)]
+    assert [int(row.split(",")[0]) for row in rows(kp)] == numbers
+    assert [m["frame"] for m in messages] == numbers
+    assert sorted(p.name for p in pictures.iterdir()) == sorted(f"{n:06d}.png" for n in numbers)
+    (renamed / "40.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
+    summary = tmp_path / "s.json"
+    assert main(["track", str(renamed), "--out", str(out), *TRACK, "--summary", str(summary)]) == 0
+    assert [int(row.split(",")[0]) for row in rows(out)] == numbers
+    assert [row.split(",")[27] for row in rows(out)][2] == "skipped"
+    assert json.loads(summary.read_text())["skipped"][0]["frame"] == 40

@@ -2,7 +2,14 @@ import numpy as np
 import pytest
 
 from handik.sensor.camera import CameraIntrinsics
-from handik.sensor.recording import Recording, natural_key, read_depth_png, write_depth_png, write_recording
+from handik.sensor.recording import (
+    Recording,
+    file_numbers,
+    natural_key,
+    read_depth_png,
+    write_depth_png,
+    write_recording,
+)
 from handik.synthetic.render import SensorNoise
 from handik.synthetic.scenarios import scenario
 from handik.synthetic.synth import render_sequence, synthesize
@@ -25,6 +32,18 @@ def test_synth_round_trip(model, tmp_path):
 def test_natural_order():
     names = ["110.png", "30.png", "frame2.png", "frame10.png", "50.png"]
     assert sorted(names, key=natural_key) == ["30.png", "50.png", "110.png", "frame2.png", "frame10.png"]
+
+
+def test_file_numbers_name_the_frames_where_every_name_has_one():
+    from pathlib import Path
+
+    def numbers(*names):
+        return file_numbers([Path(n) for n in names])
+
+    assert numbers("0.png", "20.png", "120.png") == [0, 20, 120]
+    assert numbers("000007.png", "frame_0012.png", "cam2_0013.png") == [7, 12, 13]  # the last run of digits
+    assert numbers("0.png", "left.png") is None  # a name without a number: numbered by order
+    assert numbers("a_3.png", "b_3.png") is None  # two names, one number: numbered by order
 
 
 def test_bad_pngs_are_named(tmp_path):
@@ -55,5 +74,8 @@ def test_bad_folders_are_named(tmp_path):
 def test_reads_the_real_recordings(shared_data):
     rec = Recording(shared_data / "depth" / "sr305-open-hand")
     assert [p.name for p in rec.depth_files][:3] == ["30.png", "50.png", "70.png"]
+    assert rec.numbers == list(range(30, 171, 20))
+    spread = Recording(shared_data / "depth" / "sr305-spread-fingers")  # (it has no 120.png)
+    assert spread.numbers == [0, 20, 40, 60, 80, 100, 140, 160, 180, 200, 220]
     depth = rec.depth(0)
     assert depth.shape == (480, 640) and 0.3 < np.median(depth[depth > 0]) < 1.5

@@ -3,6 +3,9 @@
 - per-frame CSV: ``frame``, the 26 theta columns, ``status``, ``reason``,
   ``constraint_error_mm`` (flushed after every row);
 - the 21 keypoints per frame, and one JSON message per frame over UDP.
+
+``frame`` is the frame as its source names it (:attr:`handik.sensor.frames.Frame.source_frame`:
+``120`` for a recording folder's ``120.png``; 0, 1, 2, ... where the source has no numbers).
 """
 
 from __future__ import annotations

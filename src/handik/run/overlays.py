@@ -72,7 +72,7 @@ def tracked_overlay(
 
 
 class OverlaySink:
-    """One PNG per frame into ``folder`` (``{frame:06d}.png``, the source's frame index), see
+    """One PNG per frame into ``folder`` (``{frame:06d}.png``, the frame as the source names it), see
     :func:`tracked_overlay`; a skipped frame (its depth unreadable) has none. The hand model
     follows the tracker's (:meth:`bind`: a calibrated size)."""
 
@@ -88,8 +88,8 @@ class OverlaySink:
         if not frame.ok:
             return
         model = self._tracker.model if self._tracker is not None else self.model
-        image = tracked_overlay(frame.depth, self.camera, model, result, keypoints, frame.index)
-        image.save(self.folder / f"{frame.index:06d}.png")
+        image = tracked_overlay(frame.depth, self.camera, model, result, keypoints, frame.source_frame)
+        image.save(self.folder / f"{frame.source_frame:06d}.png")
 
     def close(self) -> None:
         pass

@@ -50,7 +50,7 @@ class KeypointCSVSink:
         self._writer = KeypointCSVWriter(path)
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
-        self._writer.write(frame.index, result.status, keypoints)
+        self._writer.write(frame.source_frame, result.status, keypoints)
 
     def close(self) -> None:
         self._writer.close()
@@ -64,7 +64,7 @@ class UDPSink:
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         theta = result.theta if result.has_hand else np.full_like(result.theta, np.nan)  # (sent as nulls)
-        self._stream.send(frame.index, result.status, theta, keypoints, result.constraint_error_mm)
+        self._stream.send(frame.source_frame, result.status, theta, keypoints, result.constraint_error_mm)
 
     def close(self) -> None:
         self._stream.close()
@@ -133,8 +133,8 @@ class ViewerSink:
         depth = frame.depth if frame.ok else None
         model = self._tracker.model if self._tracker is not None else self._model
         self._viewer.log_frame(
-            frame.index, depth_m=depth, camera=self._camera, points=result.points, model=model, theta=result.theta,
-            keypoints=keypoints, status=result.status, timestamp_s=frame.timestamp_s,
+            frame.source_frame, depth_m=depth, camera=self._camera, points=result.points, model=model,
+            theta=result.theta, keypoints=keypoints, status=result.status, timestamp_s=frame.timestamp_s,
             constraint_error_mm=result.constraint_error_mm,
         )  # fmt: skip
 

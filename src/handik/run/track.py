@@ -78,8 +78,9 @@ class TrackingRun:
 
     @property
     def skipped(self) -> list[tuple[int, str]]:
-        """``(frame, why)`` of the frames that could not be read."""
-        return [(r.frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
+        """``(frame, why)`` of the frames that could not be read (the frame as its source names
+        it, as in the CSV)."""
+        return [(r.source_frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
 
     def summary(self) -> dict:
         """Frames, fps, mean errors (joint errors too when the source has ground truth)."""
@@ -204,7 +205,8 @@ def track_source(
                         run.results.append(replace(result, points=None))
                         # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
                         shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)
-                        writer.write(frame.index, shown, result.status, result.reason, result.constraint_error_mm)
+                        error_mm = result.constraint_error_mm
+                        writer.write(frame.source_frame, shown, result.status, result.reason, error_mm)
                         if sinks:
                             finite = np.all(np.isfinite(shown))
                             kp = keypoints(tracker.model, shown) if finite else np.full((N_KEYPOINTS, 3), np.nan)

@@ -36,6 +36,10 @@ class Frame(NamedTuple):
     mask : ndarray of bool, shape (H, W), or None
         The hand's pixels, where the source provides them (a recording folder's ``mask/``);
         segmentation then looks only there.
+    number : int or None
+        The source's own number of the frame, where it numbers its frames: the number in a
+        recording folder's file name (``120.png``: 120), a RealSense frame counter. None: the
+        source has none (see :attr:`source_frame`).
     """
 
     index: int
@@ -43,10 +47,17 @@ class Frame(NamedTuple):
     colour: np.ndarray | None = None
     timestamp_s: float | None = None
     mask: np.ndarray | None = None
+    number: int | None = None
 
     @property
     def ok(self) -> bool:
         return not isinstance(self.depth, ValueError)
+
+    @property
+    def source_frame(self) -> int:
+        """The frame as its source names it (the ``frame`` column of every output): its
+        :attr:`number`, else its :attr:`index`."""
+        return self.index if self.number is None else self.number
 
 
 class FrameSource:

@@ -172,7 +172,8 @@ class RealSensePlayback(FrameSource):
             if closing.is_set():
                 return
             try:
-                item = (np.array(np.asanyarray(frame.get_data()), copy=True), frame.get_timestamp())
+                item = (np.array(np.asanyarray(frame.get_data()), copy=True), frame.get_timestamp(),
+                        int(frame.get_frame_number()))  # fmt: skip
             except Exception as exc:  # never raise into librealsense
                 item = ValueError(f"cannot read depth frame ({exc})")
             while not closing.is_set():  # a plain blocking put would hang close() while we are full
@@ -206,8 +207,9 @@ class RealSensePlayback(FrameSource):
                 if isinstance(item, ValueError):
                     yield Frame(index, ValueError(f"{where}: {item}"))
                 else:
-                    counts, timestamp_ms = item
-                    yield Frame(index, _counts_to_metres(counts, self.camera, where), None, timestamp_ms / 1000.0)
+                    counts, timestamp_ms, number = item
+                    depth = _counts_to_metres(counts, self.camera, where)
+                    yield Frame(index, depth, None, timestamp_ms / 1000.0, number=number)
                 index += 1
         finally:
             self.close()
@@ -320,7 +322,8 @@ class RealSenseCamera(FrameSource):
             depth = frames.get_depth_frame()
             where = f"{self.name} frame {index}"
             counts = np.array(np.asanyarray(depth.get_data()), copy=True)
-            yield Frame(index, _counts_to_metres(counts, self.camera, where), None, depth.get_timestamp() / 1000.0)
+            metres = _counts_to_metres(counts, self.camera, where)
+            yield Frame(index, metres, None, depth.get_timestamp() / 1000.0, number=int(depth.get_frame_number()))
             index += 1
 
     def close(self) -> None:

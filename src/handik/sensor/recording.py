@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 import struct
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,19 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 def natural_key(name: str) -> list:
     """Sort key that orders embedded numbers by value (``2.png`` before ``10.png``)."""
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
+
+
+def file_numbers(paths: Sequence[Path]) -> list[int] | None:
+    """The frame number each file's name gives (the last run of digits in its stem:
+    ``120.png`` 120, ``frame_0007.png`` 7), or None where a name has none or two names give
+    the same number (then the files are numbered by their order instead)."""
+    numbers = []
+    for path in paths:
+        digits = re.findall(r"\d+", path.stem)
+        if not digits:
+            return None
+        numbers.append(int(digits[-1]))
+    return numbers if len(set(numbers)) == len(numbers) else None
 
 
 def png_header(path: str | Path) -> tuple[int, int, int, int]:
@@ -116,6 +129,9 @@ class Recording:
     camera : CameraIntrinsics
     depth_files : list of Path
         Sorted depth PNGs.
+    numbers : list of int or None
+        Each depth PNG's frame number by its name (:func:`file_numbers`; None where the names
+        do not number the frames).
     ground_truth : ndarray, shape (n, 26), or None
     """
 
@@ -131,6 +147,7 @@ class Recording:
         if not self.depth_files:
             raise ValueError(f"{self.path}: no depth PNGs")
         _refuse_8_bit(self.depth_files[0])
+        self.numbers = file_numbers(self.depth_files)
         self.ground_truth = None
         gt = self.path / GROUND_TRUTH
         if gt.exists():

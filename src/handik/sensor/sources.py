@@ -40,7 +40,9 @@ REALSENSE_SUFFIXES = (".bag", ".db3")
 
 
 class FolderSource(FrameSource):
-    """A recording folder (:class:`handik.sensor.recording.Recording`), read frame by frame."""
+    """A recording folder (:class:`handik.sensor.recording.Recording`), read frame by frame;
+    each frame's ``number`` is the one in its file's name (``120.png``: 120) where the names
+    number the frames (:func:`handik.sensor.recording.file_numbers`)."""
 
     kind = "folder"
 
@@ -53,15 +55,17 @@ class FolderSource(FrameSource):
         self.ground_truth = self.recording.ground_truth
 
     def __iter__(self) -> Iterator[Frame]:
+        numbers = self.recording.numbers
         for i in range(len(self.recording)):
+            number = None if numbers is None else numbers[i]
             try:
                 depth = check_depth(self.recording.depth(i), self.camera, str(self.recording.depth_files[i]))
                 colour = self.recording.colour(i)
                 mask = self.recording.mask(i)
             except ValueError as exc:  # the file names itself in the message
-                yield Frame(i, exc)
+                yield Frame(i, exc, number=number)
                 continue
-            yield Frame(i, depth, colour, mask=mask)
+            yield Frame(i, depth, colour, mask=mask, number=number)
 
 
 # -- .npz depth stacks ------------------------------------------------------------------------

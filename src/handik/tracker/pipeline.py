@@ -169,7 +169,8 @@ class Tracker:
 
     def track(self, frames: Iterable, threads: int = 1) -> Iterator[FrameResult]:
         """Track a sequence and yield one :class:`FrameResult` per frame, in order, with its
-        ``frame`` index and the target ``points`` it fitted.
+        ``frame`` index, its ``source_frame`` (:attr:`Frame.source_frame`) and the target
+        ``points`` it fitted.
 
         Parameters
         ----------
@@ -188,24 +189,25 @@ class Tracker:
         items = (self._segmented(i, item) for i, item in enumerate(frames))
         prepared = items if threads == 1 else _pipelined(items)
         try:
-            for index, segmentation, ms, unreadable in prepared:
+            for (index, number), segmentation, ms, unreadable in prepared:
                 result = self.skip(unreadable) if segmentation is None else self.track_segmentation(segmentation, ms)
-                result.frame = index
+                result.frame, result.source_frame = index, number
                 if segmentation is not None and segmentation.found:
                     result.points = segmentation.points
                 yield result
         finally:  # an early stop (close, Ctrl-C) ends the second thread now, not when collected
             prepared.close()
 
-    def _segmented(self, index: int, item) -> tuple[int, Segmentation | None, float, str]:
-        """``(frame index, segmentation or None if unreadable, milliseconds, why unreadable)``."""
+    def _segmented(self, index: int, item) -> tuple[tuple[int, int], Segmentation | None, float, str]:
+        """``((frame index, source frame), segmentation or None if unreadable, milliseconds, why
+        unreadable)``."""
         if isinstance(item, Segmentation):
-            return index, item, 0.0, ""
+            return (index, index), item, 0.0, ""
         frame = item if isinstance(item, Frame) else Frame(index, item)
         if not frame.ok:
-            return frame.index, None, 0.0, str(frame.depth)
+            return (frame.index, frame.source_frame), None, 0.0, str(frame.depth)
         segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask)
-        return frame.index, segmentation, ms, ""
+        return (frame.index, frame.source_frame), segmentation, ms, ""
 
     # -- one frame ------------------------------------------------------------------------------
 

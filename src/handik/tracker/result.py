@@ -62,7 +62,12 @@ class FrameResult:
     adapted : bool
         Whether the refined posture entered the adaptive model's buffer.
     frame : int
-        The frame's index in its source (set by :meth:`Tracker.track`; -1 otherwise).
+        The frame's index in its source, 0, 1, 2, ... (set by :meth:`Tracker.track`; -1
+        otherwise).
+    source_frame : int
+        The frame as its source names it (:attr:`handik.sensor.frames.Frame.source_frame`: a
+        recording folder's file number; else the index; set by :meth:`Tracker.track`, -1
+        otherwise).
     points : ndarray, shape (k, 3), or None
         The target points fitted (camera frame, m; set by :meth:`Tracker.track`).
     """
@@ -77,6 +82,7 @@ class FrameResult:
     refined_theta: np.ndarray | None = None
     adapted: bool = False
     frame: int = -1
+    source_frame: int = -1
     points: np.ndarray | None = field(default=None, repr=False)
     check: FitCheck | None = None
 
