@@ -40,7 +40,7 @@ def test_every_method_tracks_a_slow_motion(model, sequence, method):
     best = joint_angle_error_deg(tracker.subspace().project(truth[:10]), truth[:10]) if method != "full" else 0.0
     assert error[:10].mean() < np.mean(best) + 1.5, (error[:10], best)
     assert np.mean([r.constraint_error_mm for r in results]) < 3.0
-    assert set(results[-1].timings_ms) == {"segment", "track", "refine", "adapt", "monitor", "recover"}
+    assert set(results[-1].timings_ms) == {"segment", "track", "refine", "adapt", "monitor", "recover", "visibility"}
     assert all(r.check.passed for r in results)
 
 

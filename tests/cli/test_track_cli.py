@@ -205,7 +205,7 @@ def test_outputs_follow_the_tracked_hand_size(folder, tmp_path, model):
                  "--bvh", str(motion)]) == 0  # fmt: skip
     big = model.with_scale(1.2)
     theta = np.array([[float(v) for v in row.split(",")[1:27]] for row in rows(out)])
-    points = np.array([[float(v) for v in row.split(",")[2:]] for row in rows(kp)])
+    points = np.array([[float(v) for v in row.split(",")[2:65]] for row in rows(kp)])
     np.testing.assert_allclose(points[0].reshape(21, 3), keypoints(big, theta[0]), atol=1e-6)
     parsed = bvh.Bvh(motion.read_text())
     offsets = np.array([parsed.joint_offset(n) for n in parsed.get_joints_names()[1:]]) / 100.0
@@ -269,8 +269,10 @@ def test_frames_without_a_hand_are_empty_rows_and_the_bvh_holds_the_pose(folder,
     assert [c[27] for c in cells] == ["ok", "ok", "no-hand", "reinitialised", "ok"]
     assert cells[2][1:27] == [""] * 26 and all(v != "" for c in cells[:2] + cells[3:] for v in c[1:27])
     keypoint_cells = [row.split(",") for row in rows(kp)]
-    assert keypoint_cells[2][1] == "no-hand" and keypoint_cells[2][2:] == [""] * 63
+    assert keypoint_cells[2][1] == "no-hand" and keypoint_cells[2][2:] == [""] * (63 + 1 + 42)  # (hand, flags)
+    assert cells[2][29:] == [""] * (1 + 1 + 18)  # (error, hand, the part columns)
     assert messages[2]["status"] == "no-hand" and messages[2]["theta"] == [None] * 26
+    assert messages[2]["hand"] == "" and messages[2]["parts"] is None and messages[2]["keypoints_visible"] is None
     assert all(p == [None] * 3 for p in messages[2]["keypoints"])
     assert all(v is not None for v in messages[1]["theta"])
     parsed = bvh.Bvh(motion.read_text())

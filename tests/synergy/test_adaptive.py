@@ -97,6 +97,27 @@ def test_fit_equals_chain_of_partial_fit_and_batch_pca(anchor, mu, backend):
     np.testing.assert_allclose(fitted.mean_, fitted.buffer_.mean(axis=0), atol=1e-14)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_deep_copy_learns_on_as_the_original_and_apart_from_it(anchor, mu, backend):
+    """``copy.deepcopy`` (how a handedness check's second tracker starts from what was learned):
+    the copy fed the same samples as the original ends bit for bit where it does, and learning
+    in one leaves the other as it was."""
+    import copy
+
+    postures, _, _ = _postures(anchor, mu, 160, seed=4)
+    original = _model(anchor, mu, buffer_size=60, backend=backend).fit(postures[:100])
+    copied = copy.deepcopy(original)
+    np.testing.assert_array_equal(copied.components_, original.components_)
+    before = original.components_
+    copied.partial_fit(postures[100:130])
+    np.testing.assert_array_equal(original.components_, before)
+    assert copied.n_samples_seen_ == 130 and original.n_samples_seen_ == 100
+    original.partial_fit(postures[100:130])
+    np.testing.assert_array_equal(copied.components_, original.components_)
+    np.testing.assert_array_equal(copied.buffer_, original.buffer_)
+    assert not np.array_equal(copied.components_, before)  # (it did learn)
+
+
 def test_planted_direction_is_learned(anchor, mu):
     postures, _, directions = _postures(anchor, mu, 400, sigmas=(0.5,), noise=0.02, seed=4)
     model = _model(anchor, mu).fit(postures)

@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from handik.tracker import METHODS
+from handik.tracker.handedness import HAND_CHOICES
 
 
 class FpsLine:
@@ -84,9 +85,14 @@ class FpsLine:
 @click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
                    "default posture database's.")  # fmt: skip
+@click.option("--hand", type=click.Choice(HAND_CHOICES),
+              help="The hand tracked: right, left (the hand model mirrored), or auto: the one the fit monitor "
+                   "prefers, checked on the first frames and again when the hand comes back or is found again "
+                   "[default: the hand model's, right for the default hand]. A fixed hand the check is against "
+                   "is suspect, never ok.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
-          reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model) -> None:  # fmt: skip
+          reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model, hand) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -109,6 +115,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
     from handik.tracker import TrackerConfig
     from handik.tracker.monitor import MonitorConfig
 
+    if hand == "auto" and not monitor:
+        raise click.UsageError("--hand auto picks the hand by the fit monitor; it cannot run with --no-monitor")
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
                output_folder("--overlay", overlay)]  # fmt: skip
@@ -127,7 +135,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
     config = TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
                            reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
                            reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
-                           search_every=search_every, segment=SegmentConfig(working_width=working_width))  # fmt: skip
+                           search_every=search_every, segment=SegmentConfig(working_width=working_width),
+                           hand=hand)  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:
@@ -176,7 +185,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     info["seconds"] = time.perf_counter() - started
     if summary is not None:
         write_json_atomic(summary, info)
-    line = f"tracked {info['frames']} frames at {info['fps']:.0f} fps"
+    line = f"tracked {info['frames']} frames of a {info['hand']} hand at {info['fps']:.0f} fps"
     if info["constraint_error_mm"] is not None:
         line += f", mean constraint error {info['constraint_error_mm']:.2f} mm"
     if "joint_error_deg" in info:
@@ -186,6 +195,11 @@ def track(source, method, out, summary, components, correctives, points, init, g
     click.echo(line)
     for frame, why in result.skipped:
         click.echo(f"skipped frame {frame}: {why}", err=True)
+    if result.other_hand:
+        suspect = sum(1 for r in result.results if "hand fits better" in r.reason)
+        click.echo(f"note: a {result.other_hand} hand fits better than the {info['hand']} hand tracked "
+                   f"(votes {info['hand_votes']}); {suspect} frames suspect for it; track with --hand "
+                   f"{result.other_hand} or --hand auto", err=True)  # fmt: skip
     if result.not_calibrated:
         click.echo(f"note: {result.not_calibrated}; tracked at scale {info['hand_scale']:g}", err=True)
     click.echo(f"per-frame results in {out}" + (f", summary in {summary}" if summary else ""))

@@ -13,10 +13,11 @@ from handik.hand.layout import FINGERS, JOINT_NAMES, N_KEYPOINTS
 from handik.hand.model import HandModel
 
 
-def keypoints(model: HandModel, theta: np.ndarray) -> np.ndarray:
-    """Keypoints of :data:`KEYPOINT_NAMES`; ``theta`` (..., 26) -> (..., 21, 3)."""
+def keypoints(model: HandModel, theta: np.ndarray, frames: np.ndarray | None = None) -> np.ndarray:
+    """Keypoints of :data:`KEYPOINT_NAMES`; ``theta`` (..., 26) -> (..., 21, 3) (``frames``
+    (..., 16, 4, 4): its :func:`forward_kinematics`, where already computed)."""
     theta = np.asarray(theta, dtype=np.float64)
-    frames = forward_kinematics(model, theta)
+    frames = forward_kinematics(model, theta) if frames is None else frames
     starts, ends, radii = capsules(model, theta, frames)
     out = np.empty(theta.shape[:-1] + (N_KEYPOINTS, 3))
     out[..., 0, :] = frames[..., 0, :3, 3]

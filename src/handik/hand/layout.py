@@ -16,6 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "pinky")
+# The parts of the hand the outputs report on one by one (what the camera saw of each, whether
+# the fit monitor trusts it; handik.tracker.visibility): the palm and the five digits.
+PARTS: tuple[str, ...] = ("palm", *FINGERS)
 
 POSE_NAMES: tuple[str, ...] = ("tx", "ty", "tz", "rx", "ry", "rz")
 

@@ -50,7 +50,8 @@ class KeypointCSVSink:
         self._writer = KeypointCSVWriter(path)
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
-        self._writer.write(frame.source_frame, result.status, keypoints)
+        hand = result.hand if result.has_hand else ""
+        self._writer.write(frame.source_frame, result.status, keypoints, hand, result.visibility)
 
     def close(self) -> None:
         self._writer.close()
@@ -64,7 +65,9 @@ class UDPSink:
 
     def write(self, frame: Frame, result: FrameResult, keypoints: np.ndarray) -> None:
         theta = result.theta if result.has_hand else np.full_like(result.theta, np.nan)  # (sent as nulls)
-        self._stream.send(frame.source_frame, result.status, theta, keypoints, result.constraint_error_mm)
+        hand = result.hand if result.has_hand else ""
+        self._stream.send(frame.source_frame, result.status, theta, keypoints, result.constraint_error_mm, hand,
+                          result.visibility)  # fmt: skip
 
     def close(self) -> None:
         self._stream.close()

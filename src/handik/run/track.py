@@ -77,13 +77,24 @@ class TrackingRun:
                 f"{self.config.calibrate_frames} frames with a hand it needs were tracked")  # fmt: skip
 
     @property
+    def other_hand(self) -> str:
+        """The hand the handedness check prefers where it is not the one tracked (a fixed hand
+        the evidence is against: its frames are ``suspect``), else ``""``."""
+        evidence = None if self.tracker is None else self.tracker.hand_evidence
+        leader = None if evidence is None else evidence.leader()
+        return leader if leader is not None and leader != self.tracker.model.handedness else ""
+
+    @property
     def skipped(self) -> list[tuple[int, str]]:
         """``(frame, why)`` of the frames that could not be read (the frame as its source names
         it, as in the CSV)."""
         return [(r.source_frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
 
     def summary(self) -> dict:
-        """Frames, fps, mean errors (joint errors too when the source has ground truth)."""
+        """Frames, fps, mean errors (joint errors too when the source has ground truth), which
+        hand: ``hand`` (the one tracked at the end), ``frames_by_hand``, ``hand_votes`` (the
+        handedness check's, :mod:`handik.tracker.handedness`) and ``other_hand_fits_better``
+        where the check is against the hand tracked."""
         ok = [i for i, r in enumerate(self.results) if r.has_hand]
         statuses = [r.status.value for r in self.results]
         info = {
@@ -96,7 +107,14 @@ class TrackingRun:
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
+        hands = [r.hand for r in self.results if r.has_hand]
+        info["frames_by_hand"] = {h: hands.count(h) for h in sorted(set(hands))}
         if self.tracker is not None:
+            info["hand"] = self.tracker.model.handedness  # at the end (auto: the hand chosen)
+            if self.tracker.hand_evidence is not None:
+                info["hand_votes"] = dict(self.tracker.hand_evidence.votes)
+            if self.other_hand:
+                info["other_hand_fits_better"] = self.other_hand
             info["hand_scale"] = self.tracker.model.scale  # after calibration, the calibrated one
             if self.tracker.calibration is not None:
                 info["calibrated_scale"] = self.tracker.calibration.scale
@@ -206,7 +224,9 @@ def track_source(
                         # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
                         shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)
                         error_mm = result.constraint_error_mm
-                        writer.write(frame.source_frame, shown, result.status, result.reason, error_mm)
+                        hand = result.hand if result.has_hand else ""
+                        writer.write(frame.source_frame, shown, result.status, result.reason, error_mm, hand,
+                                     result.visibility)  # fmt: skip
                         if sinks:
                             finite = np.all(np.isfinite(shown))
                             kp = keypoints(tracker.model, shown) if finite else np.full((N_KEYPOINTS, 3), np.nan)

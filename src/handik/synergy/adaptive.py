@@ -23,6 +23,8 @@ eigenvalues and ``mean_`` the residuals' mean; the anchor is the
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from handik.hand.layout import N_PARAMS, N_POSTURE, subspace_basis
@@ -73,6 +75,16 @@ class CorrectiveBasis:
         self._S, self._mean, self._K, P, self._W, self._ritz, self.C = eigen.state_views(self._state, self._ints)[:7]
         P[:] = self.anchor
         self._ring = self._ints[eigen.HEAD : eigen.ACTIVE]  # head (next write = oldest when full), count, seeded
+
+    def __deepcopy__(self, memo) -> CorrectiveBasis:
+        """An independent copy: its own state array with the views into it made anew (a plain
+        deep copy would copy each view into an array of its own, cut off from the state the
+        kernels update)."""
+        new = copy.copy(self)
+        new.anchor, new._ints, new._state = self.anchor.copy(), self._ints.copy(), self._state.copy()
+        new._S, new._mean, new._K, _, new._W, new._ritz, new.C = eigen.state_views(new._state, new._ints)[:7]
+        new._ring = new._ints[eigen.HEAD : eigen.ACTIVE]
+        return new
 
     @property
     def count(self) -> int:

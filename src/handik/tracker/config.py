@@ -13,6 +13,7 @@ from handik.preprocess.segment import SegmentConfig
 from handik.solve.calibrate import ScaleConfig
 from handik.solve.ik import IKConfig
 from handik.solve.initialise import SearchConfig
+from handik.tracker.handedness import HAND_CHOICES
 from handik.tracker.monitor import MonitorConfig
 
 METHODS = ("full", "pca", "pca-refine", "adaptive", "adaptive-soft")
@@ -102,6 +103,22 @@ class TrackerConfig:
         :mod:`handik.solve.silhouette`; against the data term's one). 0: the paper's energy.
     segment : SegmentConfig
         Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
+    visibility : bool
+        Give every frame with a hand and an image its :class:`handik.tracker.visibility.Visibility`
+        (per part of the hand: the share of the points it explains, how much of it the camera
+        sees, whether the monitor trusts it; per keypoint: visible and trusted).
+    hand : str or None
+        Which hand is tracked: ``"right"`` or ``"left"`` (a model of the other hand is
+        mirrored), ``"auto"`` (the hand the fit monitor prefers; :mod:`handik.tracker.handedness`),
+        or None: the model's own.
+    hand_evidence_frames, hand_window_frames, hand_margin : int, int, float
+        The handedness check (:mod:`handik.tracker.handedness`, with the monitor): on the first
+        frames with a hand, and from every frame re-acquired or re-initialised by the search
+        on, the frame is also fitted with the other hand until ``hand_evidence_frames`` frames
+        where a fit passed the monitor (at most ``hand_window_frames`` frames); the hand whose
+        mean monitor score is lower by ``hand_margin`` wins. ``auto`` tracks with the winner; a
+        fixed hand that loses is ``suspect`` (a wrong-handed fit is never ``ok``) until a later
+        check says otherwise. ``hand_evidence_frames`` 0: no check (``auto`` needs it).
     """
 
     method: str = "adaptive-soft"
@@ -138,10 +155,25 @@ class TrackerConfig:
     silhouette_weight: float = 0.0
     soft_prior_weight: float = 3e-5
     segment: SegmentConfig = field(default_factory=SegmentConfig)
+    visibility: bool = True
+    hand: str | None = None
+    hand_evidence_frames: int = 3
+    hand_window_frames: int = 30
+    hand_margin: float = 0.01
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.hand is not None and self.hand not in HAND_CHOICES:
+            raise ValueError(f"hand must be one of {', '.join(HAND_CHOICES)} or None, got {self.hand!r}")
+        if self.hand_evidence_frames < 0 or self.hand_window_frames < self.hand_evidence_frames:
+            raise ValueError(f"hand_evidence_frames must be 0 (no check) or more and hand_window_frames at least as "
+                             f"many, got {self.hand_evidence_frames} and {self.hand_window_frames}")  # fmt: skip
+        if not (np.isfinite(self.hand_margin) and 0 <= self.hand_margin < 1):
+            raise ValueError(f"hand_margin must be in [0, 1), got {self.hand_margin}")
+        if self.hand == "auto" and (self.monitor is None or not self.hand_evidence_frames):
+            raise ValueError("hand='auto' picks the hand by the fit monitor: it needs the monitor and "
+                             "hand_evidence_frames > 0")  # fmt: skip
         lowest = 0 if self.method in ADAPTIVE_METHODS else 1  # an empty anchor: learning from scratch (section 5.3)
         if not lowest <= self.n_components <= N_POSTURE:
             raise ValueError(f"n_components must be in {lowest}..{N_POSTURE}, got {self.n_components}")

@@ -30,6 +30,7 @@ the first frames (:mod:`handik.solve.calibrate`).
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
@@ -52,8 +53,10 @@ from handik.synergy.adaptive import AdaptiveSynergy
 from handik.synergy.pca import SynergyModel
 from handik.tracker.backend import FAST, Backend
 from handik.tracker.config import ADAPTIVE_METHODS, FULL_SPACE_METHODS, TrackerConfig
+from handik.tracker.handedness import HANDS, HandEvidence
 from handik.tracker.monitor import FitCheck, FitMonitor
 from handik.tracker.result import FrameResult, Status
+from handik.tracker.visibility import visibility
 
 
 class Tracker:
@@ -90,6 +93,8 @@ class Tracker:
         self.camera = check_instance(camera, CameraIntrinsics, "camera")
         check_instance(synergy, SynergyModel, "synergy", optional=True)
         self.backend = backend
+        if cfg.hand in HANDS and model.handedness != cfg.hand:
+            model = model.mirrored()
         self.set_model(model if cfg.hand_scale is None else model.with_scale(cfg.hand_scale))
         self._segment_config = replace(cfg.segment, n_points=cfg.n_points, normals=cfg.use_normals)
         self._subspace_key = None
@@ -117,6 +122,14 @@ class Tracker:
         self.calibration: ScaleCalibration | None = None
         self._calibration_frames: list[tuple] = []  # (points, normals, theta, segmentation) so far
         self._calibration_start: np.ndarray | None = None
+        # the handedness check (handik.tracker.handedness): its votes, and the other hand's
+        # tracker while a window is open
+        self.hand_evidence = None
+        if cfg.hand_evidence_frames and cfg.monitor is not None:
+            self.hand_evidence = HandEvidence(cfg.hand_evidence_frames, cfg.hand_window_frames, cfg.hand_margin)
+        self._other: Tracker | None = None
+        self._hand_unchecked = True  # the first frame with a hand opens a window
+        self._visibility_monitor: FitMonitor | None = None  # (the monitor's grid, also without the monitor)
 
     def set_model(self, model: HandModel) -> None:
         """Track with ``model`` from the next frame on (for example another scale): the solvers
@@ -238,11 +251,13 @@ class Tracker:
         """Record a frame without a hand (status ``no-hand``; the estimate is kept). The next
         frame with a hand is fitted by the search (see ``TrackerConfig.reacquire``)."""
         self.frames_without_hand += 1
-        return FrameResult(self._estimate(), Status.NO_HAND, reason)
+        if self._other is not None:  # (it searches when the hand is back, as this one does)
+            self._other.no_hand(reason)
+        return FrameResult(self._estimate(), Status.NO_HAND, reason, hand=self.model.handedness)
 
     def skip(self, reason: str) -> FrameResult:
         """Record a frame that could not be read (status ``skipped``): nothing changes."""
-        return FrameResult(self._estimate(), Status.SKIPPED, reason)
+        return FrameResult(self._estimate(), Status.SKIPPED, reason, hand=self.model.handedness)
 
     def _estimate(self) -> np.ndarray:
         return self.theta.copy() if self.theta is not None else np.full(N_PARAMS, np.nan)
@@ -252,9 +267,87 @@ class Tracker:
     ) -> FrameResult:
         """Track from already segmented target points (k, 3) with optional normals (k, 3); the
         fit monitor judges the fit where the ``segmentation`` they came from (its depth image
-        and hand mask) is given."""
+        and hand mask) is given, and then the handedness check runs
+        (``TrackerConfig.hand_evidence_frames``)."""
         points = check_points(points)
         normals = check_normals(normals, len(points))
+        returning = self.theta is not None and self.frames_without_hand > 0
+        result = self._track_hand(points, normals, segmentation)
+        if result.check is not None and self.hand_evidence is not None:
+            result = self._check_hand(result, points, normals, segmentation, returning)
+        result.hand = self.model.handedness
+        if self.config.visibility and segmentation is not None and segmentation.depth_m is not None:
+            t0 = time.perf_counter()
+            if self._visibility_monitor is None:
+                self._visibility_monitor = self.monitor or FitMonitor(self.camera)
+            result.visibility = visibility(self._visibility_monitor, self.model, result.theta, segmentation.depth_m,
+                                           segmentation.mask, points, self.config.unexplained_distance_m)  # fmt: skip
+            result.timings_ms["visibility"] = (time.perf_counter() - t0) * 1e3
+        return result
+
+    def _check_hand(self, result: FrameResult, points, normals, segmentation, returning: bool) -> FrameResult:
+        """The handedness check of a judged frame (:mod:`handik.tracker.handedness`): a window
+        opens on the first frame with a hand, on one back after frames without a hand (the votes
+        start again) and on a re-initialised one; during it the other hand's tracker fits the
+        frame too, and with ``auto`` the hand with more votes reports it. A fixed hand with
+        fewer votes is ``suspect``."""
+        cfg, evidence = self.config, self.hand_evidence
+        if returning:
+            evidence.reset()
+        # a re-initialised frame re-checks at most once per window length (where tracking is hard
+        # the search runs on many frames; the check would double their cost)
+        recheck = result.status == Status.REINITIALISED and evidence.since_window >= cfg.hand_window_frames
+        if returning or (not evidence.open and (self._hand_unchecked or recheck)):
+            self._hand_unchecked = False
+            evidence.open_window()
+            self._other = self._other or self._other_hand_tracker()
+        if self._other is not None:
+            t0 = time.perf_counter()
+            other = self._other.track_points(points, normals, segmentation)
+            evidence.add({self.model.handedness: result.check, self._other.model.handedness: other.check})
+            if cfg.hand == "auto" and evidence.leader() == self._other.model.handedness:
+                self._swap_hands()
+                result, other = other, result
+            result.timings_ms["hand"] = (time.perf_counter() - t0) * 1e3
+            if not evidence.open:
+                self._other = None
+        else:
+            evidence.tick()
+        leader = evidence.leader()
+        if leader is not None and leader != self.model.handedness:
+            why = f"a {leader} hand fits better ({evidence.describe(leader)}; hand {leader} or auto)"
+            result.status = Status.SUSPECT
+            result.reason = why if not result.reason else f"{result.reason}; {why}"
+        return result
+
+    def _other_hand_tracker(self) -> Tracker:
+        """A tracker of the mirrored hand (its current size) for a handedness window: the same
+        settings without a check of its own, the adaptive model learned so far, the hand-size
+        calibration as far as it got (one still to come is done by it too)."""
+        cfg = replace(self.config, hand=None, hand_scale=None, hand_evidence_frames=0, visibility=False)
+        other = Tracker(self.model.mirrored(), self.camera, self._synergy, cfg, backend=self.backend)
+        if self.adaptive is not None:
+            other.adaptive = copy.deepcopy(self.adaptive)
+        other.calibration = self.calibration
+        # (theta stays None: it fits its first frame by the search, which also starts from this
+        # hand's last good posture)
+        other.last_good_theta = None if self.last_good_theta is None else self.last_good_theta.copy()
+        return other
+
+    def _swap_hands(self) -> None:
+        """Track on with the other hand's tracker's state (its model, solvers, estimate, adaptive
+        model, calibration) and leave this one's in it: the hand tracked so far is now the one
+        checked. The settings and the check's own state stay where they are."""
+        other = self._other
+        mine = {k: v for k, v in vars(self).items() if k not in _HAND_CHECK_STATE}
+        theirs = {k: v for k, v in vars(other).items() if k not in _HAND_CHECK_STATE}
+        vars(self).update(theirs)
+        vars(other).update(mine)
+
+    def _track_hand(
+        self, points: np.ndarray, normals: np.ndarray | None, segmentation: Segmentation | None
+    ) -> FrameResult:
+        """:meth:`track_points` with this tracker's hand, without the handedness check."""
         cfg = self.config
         calibrating = self.calibrating
         if calibrating and not self._calibration_frames:
@@ -528,6 +621,10 @@ class _Hypothesis:
         """This fit with its refinement reported (not yet judged: ``check`` None)."""
         return _Hypothesis(self.refined, self.refined, self.refined_error_m, self.refined_error_m, self.iterations,
                            None, 0.0)  # fmt: skip
+
+
+# what a handedness swap leaves in place (Tracker._swap_hands): the settings and the check's state
+_HAND_CHECK_STATE = ("config", "hand_evidence", "_other", "_hand_unchecked", "_visibility_monitor")
 
 
 def _no_directions(synergy: SynergyModel) -> SynergyModel:

@@ -8,6 +8,7 @@ from enum import Enum
 import numpy as np
 
 from handik.tracker.monitor import FitCheck
+from handik.tracker.visibility import Visibility
 
 
 class Status(str, Enum):
@@ -70,6 +71,13 @@ class FrameResult:
         otherwise).
     points : ndarray, shape (k, 3), or None
         The target points fitted (camera frame, m; set by :meth:`Tracker.track`).
+    hand : str
+        ``"right"`` or ``"left"``: the hand model the frame was tracked with (``""`` where
+        not set by the tracker).
+    visibility : Visibility or None
+        Per part of the hand and per keypoint, what the camera saw of the fit and whether the
+        monitor trusts it (:mod:`handik.tracker.visibility`; None without a hand or an image,
+        or with ``TrackerConfig.visibility`` off).
     """
 
     theta: np.ndarray
@@ -85,6 +93,8 @@ class FrameResult:
     source_frame: int = -1
     points: np.ndarray | None = field(default=None, repr=False)
     check: FitCheck | None = None
+    hand: str = ""
+    visibility: Visibility | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self.status = Status(self.status)  # also from its string, "ok"

@@ -1,0 +1,224 @@
+"""How much of each part of the hand a frame saw, and whether the fit monitor trusts it.
+
+Per *part* of the hand, :data:`handik.hand.layout.PARTS` (the palm and the five digits, not the 16 segments: a
+user asks whether the index finger was seen, and a phalanx gets a handful of a frame's 256
+points, too few for a share that means anything):
+
+- ``points``: the share of the frame's target points the part explains (the nearest capsule
+  of the fitted model is one of the part's, within ``explained_m``); the shares of a frame add
+  up to at most 1 (the forearm stub and unexplained points take the rest);
+- ``visible``: the share of the part's own silhouette (the part ray-cast alone) that the
+  camera sees of the fitted hand (the nearest surface along the ray is the part's): low for a
+  finger curled behind the palm or hidden by another;
+- ``confirmed``: the share of the part's visible cells where the depth image agrees with the
+  model (the monitor's free-space test: the camera did not see through it), on the core of
+  the visible cells where it has one (the monitor's one-cell shrink, as its edge meets free
+  space in a right fit of a hand of another size); NaN where the part is not visible;
+- ``trusted``: visible (at least :data:`MIN_VISIBLE`) and confirmed (at least ``1 -
+  max_free_space``, the monitor's threshold for the whole hand).
+
+Per keypoint (:data:`handik.hand.layout.KEYPOINT_NAMES`): ``visible`` where the fitted model's
+nearest surface at the keypoint's grid cell is no more than its part's largest radius (the
+palm's with the forearm stub's; + :data:`KEYPOINT_SLACK_M`) in front of it (nothing else of the hand hides it), and
+``trusted`` where it is visible and its part is trusted.
+
+Everything is counted on the fit monitor's grid (:class:`handik.tracker.monitor.FitMonitor`).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from handik.geometry.capsules import closest_points_blocked
+from handik.hand.keypoints import keypoints as hand_keypoints
+from handik.hand.kinematics import capsules, forward_kinematics
+from handik.hand.layout import FINGERS, KEYPOINT_NAMES, PARTS
+from handik.hand.model import HandModel
+from handik.synthetic.render import _pixel_hit, capsule_boxes
+from handik.tracker.monitor import UNJUDGED_SEGMENTS, FitMonitor
+
+# a part less visible than this is not trusted: its distal joints were not seen (a curled finger
+# seen from the back of the hand shows 23-24% of itself, its knuckle)
+MIN_VISIBLE = 0.3
+KEYPOINT_SLACK_M = 0.005
+
+
+@dataclass(frozen=True)
+class Visibility:
+    """Per part (:data:`PARTS`) and per keypoint, see the module docstring.
+
+    Attributes
+    ----------
+    points, visible, confirmed : ndarray, shape (6,)
+        Shares 0-1 (``confirmed`` NaN where the part is not visible).
+    trusted : ndarray of bool, shape (6,)
+    keypoints_visible, keypoints_trusted : ndarray of bool, shape (21,)
+    """
+
+    points: np.ndarray
+    visible: np.ndarray
+    confirmed: np.ndarray
+    trusted: np.ndarray
+    keypoints_visible: np.ndarray
+    keypoints_trusted: np.ndarray
+
+    @classmethod
+    def none(cls) -> Visibility:
+        """A frame without a fit: nothing seen, nothing trusted."""
+        n, k = len(PARTS), len(KEYPOINT_NAMES)
+        return cls(np.zeros(n), np.zeros(n), np.full(n, np.nan), np.zeros(n, bool), np.zeros(k, bool),
+                   np.zeros(k, bool))  # fmt: skip
+
+    def as_dict(self) -> dict:
+        """``{part: {"points", "visible", "trusted"}}`` (JSON-ready; the UDP message's)."""
+        return {p: {"points": float(self.points[i]), "visible": float(self.visible[i]),
+                    "trusted": bool(self.trusted[i])} for i, p in enumerate(PARTS)}  # fmt: skip
+
+
+@functools.cache
+def segment_parts(segment_names: tuple[str, ...], segment_joints: tuple[int, ...], joint_names: tuple[str, ...]):
+    """(S,) int64: the part (index into :data:`PARTS`) of each capsule, -1 for the unjudged ones
+    (the forearm stub): a digit's capsules hang on its joints, the palm's on the wrist."""
+    out = np.empty(len(segment_names), dtype=np.int64)
+    for s, (name, joint) in enumerate(zip(segment_names, segment_joints, strict=True)):
+        digit = joint_names[joint].split("_")[0]
+        out[s] = -1 if name in UNJUDGED_SEGMENTS else PARTS.index(digit) if digit in FINGERS else 0
+    return out
+
+
+def _parts_of(model: HandModel) -> np.ndarray:
+    return segment_parts(model.segment_names, tuple(int(j) for j in model.segment_joints), model.joint_names)
+
+
+def keypoint_parts() -> np.ndarray:
+    """(21,) int64: the part of each keypoint (the wrist's is the palm)."""
+    return np.array([PARTS.index(n.split("_")[0]) if n != "wrist" else 0 for n in KEYPOINT_NAMES], dtype=np.int64)
+
+
+KEYPOINT_PARTS = keypoint_parts()
+
+
+def visibility(
+    monitor: FitMonitor,
+    model: HandModel,
+    theta: np.ndarray,
+    depth_m: np.ndarray,
+    hand_mask: np.ndarray,
+    points: np.ndarray,
+    explained_m: float,
+) -> Visibility:
+    """The :class:`Visibility` of the fit ``theta`` (26,) of ``model`` to a frame: its metric
+    ``depth_m`` (H, W), its hand pixels ``hand_mask`` (H, W) bool (the segmentation's) and its
+    target points (k, 3) (m); a point within ``explained_m`` (m) of the model is explained."""
+    parts = _parts_of(model)
+    theta = np.asarray(theta, dtype=np.float64)
+    frames = forward_kinematics(model, theta)
+    starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in capsules(model, theta, frames))
+    n = len(PARTS)
+    share = np.zeros(n)
+    if len(points):
+        k = len(points)
+        segment, distance, surface = np.empty(k, dtype=np.int64), np.empty(k), np.empty((k, 3))
+        # one thread, no parallel launch: this runs beside the segmentation of the next frame
+        closest_points_blocked(np.ascontiguousarray(points, dtype=np.float64), starts, ends, radii, segment, surface,
+                               distance, surface.copy(), surface, -2.0, 1)  # fmt: skip
+        near = (np.abs(distance) <= explained_m) & (parts[segment] >= 0)
+        share = np.bincount(parts[segment[near]], minlength=n)[:n] / len(points)
+    g, cfg = monitor.grid, monitor.config
+    boxes = capsule_boxes(g, starts, ends, radii)
+    rendered, nearest = monitor._depth, monitor._segment  # (rendered into the monitor's grid)
+    counts = np.zeros((4, n), dtype=np.int64)
+    _part_counts(starts, ends, radii, boxes, g.fx, g.fy, g.cx, g.cy, parts, rendered, nearest,
+                 monitor.on_grid(depth_m), monitor.on_grid(hand_mask), cfg.free_space_m, cfg.behind_hand,
+                 np.zeros(monitor._depth.shape, dtype=np.int64), counts)  # fmt: skip
+    alone, seen, core, confirmed_core = counts
+    visible = np.divide(seen, alone, out=np.zeros(n), where=alone > 0).clip(0.0, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        confirmed = np.where(core > 0, confirmed_core / core, np.nan)
+    confirmed = np.where(seen > 0, confirmed, np.nan)
+    trusted = (visible >= MIN_VISIBLE) & (np.nan_to_num(confirmed) >= 1.0 - cfg.max_free_space)
+    kp_visible = _keypoints_visible(monitor, hand_keypoints(model, theta, frames), parts, radii)
+    return Visibility(share, visible, confirmed, trusted, kp_visible, kp_visible & trusted[KEYPOINT_PARTS])
+
+
+def _keypoints_visible(monitor: FitMonitor, kp: np.ndarray, parts: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(21,) bool: at each keypoint's grid cell the rendered model (``monitor._depth``) is no
+    more than its part's largest radius + :data:`KEYPOINT_SLACK_M` in front of it; a keypoint
+    outside the image (or behind the camera) is not visible."""
+    reach = np.zeros(len(PARTS))
+    np.maximum.at(reach, np.maximum(parts, 0), radii)  # (the unjudged forearm stub hangs on the wrist: the palm's)
+    rendered = monitor._depth
+    h, w = rendered.shape
+    with np.errstate(invalid="ignore", divide="ignore"):
+        uv = np.rint(monitor.grid.project(kp))
+    inside = np.all(np.isfinite(uv), axis=1) & (kp[:, 2] > 0)
+    inside &= (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+    u, v = np.where(inside, uv[:, 0], 0).astype(np.int64), np.where(inside, uv[:, 1], 0).astype(np.int64)
+    front = rendered[v, u]
+    return inside & ((front == 0.0) | (front >= kp[:, 2] - reach[KEYPOINT_PARTS] - KEYPOINT_SLACK_M))
+
+
+@numba.njit(cache=True, nogil=True)
+def _part_counts(starts, ends, radii, boxes, fx, fy, cx, cy, parts, rendered, segments, observed, hand,
+                 free_space_m, behind_hand, bits, counts):  # fmt: skip
+    """Render the capsules into ``rendered`` (h, w) (m, 0 = none) and ``segments`` (h, w)
+    (the nearest capsule, -1 = none), as :func:`handik.synthetic.render.render_depth_into`
+    does, and count per part on the grid: ``counts[0]`` the cells its capsules cover alone
+    (each cell once), ``counts[1]`` the cells where it is the nearest surface, ``counts[2]``
+    those of them in the core (all 8 neighbours its too; where a part has no core, all of them
+    count), ``counts[3]`` the core cells the depth image confirms (the monitor's free-space
+    test passed). ``bits`` (h, w) int64 zeros: scratch."""
+    h, w = rendered.shape
+    rendered[:] = 0.0
+    segments[:] = -1
+    for s in range(starts.shape[0]):
+        p = parts[s]
+        ax, ay, az = starts[s, 0], starts[s, 1], starts[s, 2]
+        bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
+        for v in range(max(boxes[s, 2], 0), min(boxes[s, 3], h - 1) + 1):
+            for u in range(max(boxes[s, 0], 0), min(boxes[s, 1], w - 1) + 1):
+                t, _, _, dz = _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, radii[s])
+                if t <= 0.0:
+                    continue
+                z = t * dz
+                if rendered[v, u] == 0.0 or z < rendered[v, u]:
+                    rendered[v, u] = z
+                    segments[v, u] = s
+                if p >= 0 and not (bits[v, u] >> p) & 1:
+                    bits[v, u] |= 1 << p
+                    counts[0, p] += 1
+    n = counts.shape[1]
+    core_all = np.zeros(n, dtype=np.int64)
+    core_ok = np.zeros(n, dtype=np.int64)
+    edge_all = np.zeros(n, dtype=np.int64)
+    edge_ok = np.zeros(n, dtype=np.int64)
+    for v in range(h):
+        for u in range(w):
+            s = segments[v, u]
+            if s < 0 or parts[s] < 0:
+                continue
+            p = parts[s]
+            counts[1, p] += 1
+            z = rendered[v, u]
+            seen = observed[v, u]
+            through = seen <= 0.0 or seen > z + free_space_m or (behind_hand and hand[v, u] and seen < z - free_space_m)
+            inner = True
+            for a in range(v - 1, v + 2):
+                for b in range(u - 1, u + 2):
+                    if 0 <= a < h and 0 <= b < w and (segments[a, b] < 0 or parts[segments[a, b]] != p):
+                        inner = False
+            if inner:
+                core_all[p] += 1
+                core_ok[p] += not through
+            else:
+                edge_all[p] += 1
+                edge_ok[p] += not through
+    for p in range(n):
+        if core_all[p] > 0:
+            counts[2, p], counts[3, p] = core_all[p], core_ok[p]
+        else:
+            counts[2, p], counts[3, p] = edge_all[p], edge_ok[p]
