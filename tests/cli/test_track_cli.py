@@ -375,3 +375,81 @@ def test_the_frame_column_names_the_source_frame(folder, folder_csv, tmp_path):
     assert [int(row.split(",")[0]) for row in rows(out)] == numbers
     assert [row.split(",")[27] for row in rows(out)][2] == "skipped"
     assert json.loads(summary.read_text())["skipped"][0]["frame"] == 40
+
+
+@pytest.fixture(scope="module")
+def left_folder(tmp_path_factory, model):
+    """A left hand rendered by ``handik synth --left`` (8 frames of the single-finger scenario)."""
+    from handik.io.pose_csv import write_pose_csv
+
+    base = tmp_path_factory.mktemp("left")
+    write_pose_csv(base / "poses.csv", scenario("single-finger", model).theta[:8])
+    assert main(["synth", str(base / "poses.csv"), "--left", "--out", str(base / "rec"), "--seed", "1"]) == 0
+    return base / "rec"
+
+
+def test_hand_right_on_a_left_hand_is_never_ok_and_auto_tracks_it_left(left_folder, tmp_path, capsys):
+    """A left hand (synth --left) tracked with --hand right: no frame ok, the summary and a note
+    say that a left hand fits better; --hand auto tracks every frame as a left hand, most of
+    them ok, the hand column and the summary say so; --hand auto needs the monitor."""
+    import csv
+
+    from handik.io.pose_csv import read_pose_csv
+
+    out, summary = tmp_path / "right.csv", tmp_path / "right.json"
+    assert main(["track", str(left_folder), "--out", str(out), "--summary", str(summary), "--hand", "right"]) == 0
+    records = list(csv.DictReader(out.open()))
+    assert [r["hand"] for r in records] == ["right"] * 8 and "ok" not in {r["status"] for r in records}
+    info = json.loads(summary.read_text())
+    assert info["hand"] == "right" and info["other_hand_fits_better"] == "left"
+    assert "note: a left hand fits better than the right hand tracked" in capsys.readouterr().err
+    out, summary = tmp_path / "auto.csv", tmp_path / "auto.json"
+    assert main(["track", str(left_folder), "--out", str(out), "--summary", str(summary), "--hand", "auto"]) == 0
+    records = list(csv.DictReader(out.open()))
+    assert [r["hand"] for r in records] == ["left"] * 8
+    assert sum(r["status"] == "ok" for r in records) >= 5, [r["status"] for r in records]
+    info = json.loads(summary.read_text())
+    assert info["hand"] == "left" and info["frames_by_hand"] == {"left": 8} and "other_hand_fits_better" not in info
+    assert info["joint_error_deg"] < 10  # (against the left hand's own ground truth)
+    assert "frames of a left hand" in capsys.readouterr().out
+    np.testing.assert_array_equal(read_pose_csv(out).frames, np.arange(8))  # the readers take the new CSV
+    assert main(["track", str(left_folder), "--out", str(tmp_path / "x.csv"), "--hand", "auto", "--no-monitor"]) == 2
+    assert "--hand auto picks the hand by the fit monitor" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_every_output_says_what_each_part_of_the_hand_explains(folder, tmp_path):
+    """The part columns of the CSV (shares 0-1 adding up to at most 1, visible 0-1, trusted 0/1),
+    the keypoint CSV's visible/trusted flags (a trusted keypoint is visible) and the UDP
+    message's ``parts``, frame for frame the same."""
+    import csv
+    import socket
+
+    from handik.hand.layout import KEYPOINT_NAMES, PARTS
+    from handik.io.results import FRAME_COLUMNS, KEYPOINT_COLUMNS
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5.0)
+    out, kp = tmp_path / "r.csv", tmp_path / "k.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--keypoints", str(kp),
+                 "--stream", f"udp://127.0.0.1:{listener.getsockname()[1]}"]) == 0  # fmt: skip
+    messages = [json.loads(listener.recv(65536)) for _ in range(FRAMES)]
+    listener.close()
+    assert out.read_text().splitlines()[0] == ",".join(FRAME_COLUMNS)
+    assert kp.read_text().splitlines()[0] == ",".join(KEYPOINT_COLUMNS)
+    for row, message in zip(csv.DictReader(out.open()), messages, strict=True):
+        shares = np.array([float(row[f"{p}_points"]) for p in PARTS])
+        visible = np.array([float(row[f"{p}_visible"]) for p in PARTS])
+        assert np.all((shares >= 0) & (shares <= 1)) and shares.sum() <= 1.0 + 1e-9
+        assert np.all((visible >= 0) & (visible <= 1)) and {row[f"{p}_trusted"] for p in PARTS} <= {"0", "1"}
+        assert row["status"] != "ok" or visible.min() > 0.5  # the fast scenario's first frames: an open hand
+        assert message["hand"] == row["hand"] == "right"
+        for p in PARTS:
+            assert f"{message['parts'][p]['points']:.3f}" == row[f"{p}_points"]  # (the CSV: 3 decimals)
+            assert message["parts"][p]["trusted"] == (row[f"{p}_trusted"] == "1")
+    for row, message in zip(csv.DictReader(kp.open()), messages, strict=True):
+        visible = [row[f"{n}_visible"] == "1" for n in KEYPOINT_NAMES]
+        trusted = [row[f"{n}_trusted"] == "1" for n in KEYPOINT_NAMES]
+        assert all(v or not t for v, t in zip(visible, trusted, strict=True))
+        assert message["keypoints_visible"] == visible and message["keypoints_trusted"] == trusted

@@ -24,6 +24,9 @@ import click
 @click.option("--axial-sigma-m-at-1m", default=0.0015, show_default=True, help="Depth noise at 1 m (grows with z^2).")
 @click.option("--dropout", default=0.01, show_default=True, help="Probability of a missing pixel on the hand.")
 @click.option("--hand-scale", default=1.0, show_default=True, help="Size of the rendered hand (1 = default adult).")
+@click.option("--left", is_flag=True,
+              help="Render a left hand (the default hand mirrored; the ground truth is its theta, as for "
+                   "handik track --hand left).")  # fmt: skip
 @click.option("--seed", default=0, show_default=True, help="Noise seed.")
 @click.option("--overwrite", is_flag=True,
               help="Replace an existing recording folder at --out (the new one is written beside it and takes its "
@@ -33,7 +36,7 @@ import click
                    "not), for the skin test.")  # fmt: skip
 @click.pass_context
 def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy, depth_unit_m, noise,
-          axial_sigma_m_at_1m, dropout, hand_scale, seed, overwrite, colour) -> None:  # fmt: skip
+          axial_sigma_m_at_1m, dropout, hand_scale, left, seed, overwrite, colour) -> None:  # fmt: skip
     """Render POSTURES.csv (columns frame, tx..rz, 20 angles) or --scenario NAME into --out.
 
     The scenes (scene-*, grasp-*, no-hand-*) are real-like: the hand with an arm, a body, a table, a held
@@ -56,7 +59,7 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
         raise click.UsageError("give either POSTURES.csv or --scenario NAME")
     _claim_recording(ctx, out, postures, overwrite)
     if scenario in SCENE_DESCRIPTIONS:
-        _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour)
+        _synth_scene(ctx, scenario, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour, left)
         return
     if colour:
         raise click.UsageError("--colour is for the scenes (scene-*, grasp-*, no-hand-*)")
@@ -71,7 +74,7 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
     from handik.synthetic.scenarios import scenario as make_scenario
     from handik.synthetic.synth import synthesize
 
-    model = HandModel.default(scale=hand_scale)
+    model = HandModel.default("left" if left else "right", scale=hand_scale)
     theta = make_scenario(scenario, model).theta if scenario else read_theta_csv(postures)[1]
     base = CameraIntrinsics.default(width, height)
     fx = base.fx if fx is None else fx
@@ -85,9 +88,11 @@ def synth(ctx, postures, out, scenario, list_only, width, height, fx, fy, cx, cy
     with click.progressbar(length=len(theta), label="rendering") as bar, staged_folder(out) as staging:
         result = synthesize(theta, staging, camera, model, sensor, seed, progress=bar.update)
     empty = int((result.hand_pixels == 0).sum())
+    which = ", a left hand" if left else ""
+    missing = f", {empty} frames without the hand in view" if empty else ""
     click.echo(
-        f"wrote {result.frames} frames ({width}x{height}) to {out}: median {int(np.median(result.hand_pixels))} hand "
-        f"pixels per frame{f', {empty} frames without the hand in view' if empty else ''}"
+        f"wrote {result.frames} frames ({width}x{height}{which}) to {out}: median "
+        f"{int(np.median(result.hand_pixels))} hand pixels per frame{missing}"
     )
 
 
@@ -107,7 +112,8 @@ def _claim_recording(ctx, out, postures, overwrite) -> None:
 _CAMERA_OPTIONS = ("width", "height", "fx", "fy", "cx", "cy", "depth_unit_m")
 
 
-def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour=False) -> None:
+def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale, seed, colour=False,
+                 left=False) -> None:  # fmt: skip
     import numpy as np
 
     from handik.hand.model import HandModel
@@ -120,7 +126,7 @@ def _synth_scene(ctx, name, out, noise, axial_sigma_m_at_1m, dropout, hand_scale
     if given:
         names = ", ".join("--" + o.replace("_", "-") for o in given)
         raise click.UsageError(f"scene {name} has its own camera; {names} cannot be set for it")
-    model = HandModel.default(scale=hand_scale)
+    model = HandModel.default("left" if left else "right", scale=hand_scale)
     chosen = scene(name, model)
     sensor = (
         SensorNoise.none() if noise == "none" else SensorNoise(axial_sigma_m_at_1m=axial_sigma_m_at_1m, dropout=dropout)
