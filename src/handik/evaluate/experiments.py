@@ -23,18 +23,21 @@ from handik.tracker import FAST, Backend, FrameResult, Tracker, TrackerConfig
 
 # The paper's comparison (section 6.1 and 6.2): label -> tracker settings. The fit monitor is
 # off: its recovery reports a full-DoF pose where a subspace estimate fails it, and the
-# comparison is of the paper's methods as they are.
+# comparison is of the paper's methods as they are. The per-part visibility is off too: an
+# output the comparison does not use.
 PAPER_METHODS: dict[str, TrackerConfig] = {
-    "full": TrackerConfig(method="full", monitor=None),
-    "pca-6": TrackerConfig(method="pca", n_components=6, monitor=None),
-    "pca-refine": TrackerConfig(method="pca-refine", n_components=6, monitor=None),
-    "adaptive-3+3": TrackerConfig(method="adaptive", n_components=3, n_correctives=3, monitor=None),
-    "adaptive-3+6": TrackerConfig(method="adaptive", n_components=3, n_correctives=6, monitor=None),
+    "full": TrackerConfig(method="full", monitor=None, visibility=False),
+    "pca-6": TrackerConfig(method="pca", n_components=6, monitor=None, visibility=False),
+    "pca-refine": TrackerConfig(method="pca-refine", n_components=6, monitor=None, visibility=False),
+    "adaptive-3+3": TrackerConfig(method="adaptive", n_components=3, n_correctives=3, monitor=None, visibility=False),
+    "adaptive-3+6": TrackerConfig(method="adaptive", n_components=3, n_correctives=6, monitor=None, visibility=False),
 }
 # ... and beyond it: full-DoF IK with a soft prior on the adaptive subspace (issue 16)
 COMPARED_METHODS: dict[str, TrackerConfig] = {
     **PAPER_METHODS,
-    "adaptive-soft-3+3": TrackerConfig(method="adaptive-soft", n_components=3, n_correctives=3, monitor=None),
+    "adaptive-soft-3+3": TrackerConfig(
+        method="adaptive-soft", n_components=3, n_correctives=3, monitor=None, visibility=False
+    ),
 }
 
 

@@ -3,8 +3,8 @@
 Each picture is the depth image in grey (near is light), the frame's target points in yellow,
 the fitted hand's silhouette outlined in green (the capsule model rendered at the estimate by
 the ray caster), its skeleton in cyan (the 21 keypoints, wrist to fingertips), and a line of
-text: the source frame, the status with its reason, the mean data distance. A frame without a
-hand shows the depth and its status only.
+text: the source frame, the status with its reason, the hand (right or left), the mean data
+distance. A frame without a hand shows the depth and its status only.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def tracked_overlay(
             draw.line([tuple(uv[a]), tuple(uv[b])], fill=SKELETON, width=1)
     text = f"frame {frame_index}  {result.status.value}"
     if result.has_hand:
-        text += f"  {result.constraint_error_mm:.1f} mm"
+        text += f"  {result.hand + ' hand  ' if result.hand else ''}{result.constraint_error_mm:.1f} mm"
     if result.reason:
         text += f"  ({result.reason[:60]})"
     draw.text((3, 2), text, fill=TEXT)

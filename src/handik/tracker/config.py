@@ -112,13 +112,15 @@ class TrackerConfig:
         mirrored), ``"auto"`` (the hand the fit monitor prefers; :mod:`handik.tracker.handedness`),
         or None: the model's own.
     hand_evidence_frames, hand_window_frames, hand_margin : int, int, float
-        The handedness check (:mod:`handik.tracker.handedness`, with the monitor): on the first
-        frames with a hand, and from every frame re-acquired or re-initialised by the search
-        on, the frame is also fitted with the other hand until ``hand_evidence_frames`` frames
-        where a fit passed the monitor (at most ``hand_window_frames`` frames); the hand whose
-        mean monitor score is lower by ``hand_margin`` wins. ``auto`` tracks with the winner; a
-        fixed hand that loses is ``suspect`` (a wrong-handed fit is never ``ok``) until a later
-        check says otherwise. ``hand_evidence_frames`` 0: no check (``auto`` needs it).
+        The handedness check (:mod:`handik.tracker.handedness`, with the monitor): from the
+        first frame with a hand on, from every frame back after frames without one, and (while
+        the check is undecided, at most every ``hand_window_frames`` frames) from a frame the
+        search re-initialised, the frames are also fitted with the other hand until
+        ``hand_evidence_frames`` frames where a fit passed the monitor (at most
+        ``hand_window_frames`` frames); on each of those the hand whose monitor score is lower
+        by more than ``hand_margin`` gets a vote. ``auto`` tracks with the hand with more votes;
+        a fixed hand with fewer is ``suspect`` (a wrong-handed fit is never ``ok``) until the
+        hand leaves the view. ``hand_evidence_frames`` 0: no check (``auto`` needs it).
     """
 
     method: str = "adaptive-soft"

@@ -11,9 +11,10 @@ So over a *window* of frames the tracker fits each frame with both hands (the ot
 second tracker, from scratch) and, on every frame where at least one of the two fits passed the
 monitor (a frame where both fail says little: the hand is not found), gives a vote to the hand
 whose score is lower by more than ``margin``. A window closes after ``evidence_frames`` such
-frames, or after ``max_frames`` frames. The votes add up over the windows until the hand leaves
-the view (frames without a hand: another hand may come back), and the hand with more votes is
-the hand in view (none on a tie). Votes, not mean scores: a window where one hand's search
+frames, or after ``max_frames`` frames. The hand with more votes is the hand in view (none on a
+tie). Votes decided stand until the hand leaves the view (frames without a hand: another hand
+may come back, and the votes start again with a new window); undecided ones get a new window
+where the search finds the hand again. Votes, not mean scores: a frame where one hand's search
 from scratch fails (a score of 0.6 against 0.1) must not outweigh three where it won by 0.1.
 How often that picks the right hand: ``docs/recovery.md``.
 """

@@ -26,6 +26,13 @@ without their image) ``reinitialise`` judges fits by their data distance alone (
 ``lost``). Tracked frames, and with the monitor re-acquired ones it passed, teach the adaptive
 model. Hand size: ``hand_scale`` sets the model's global scale, ``calibrate_frames`` fits it to
 the first frames (:mod:`handik.solve.calibrate`).
+
+Which hand (``TrackerConfig.hand``, :mod:`handik.tracker.handedness`): with the monitor, a
+second tracker of the mirrored hand fits the first frames with a hand, and again a window of
+frames from one back after frames without a hand or found again by the search; the monitor's
+votes pick the hand (``auto`` tracks on with it; a fixed hand that loses is ``suspect``). Every
+result says its ``hand`` and, with an image, its ``visibility``
+(:mod:`handik.tracker.visibility`).
 """
 
 from __future__ import annotations
@@ -75,6 +82,15 @@ class Tracker:
         Pose of the first frame (else it is found automatically).
     backend : Backend
         :data:`FAST` (compiled kernels) or :data:`REFERENCE` (plain NumPy/SciPy).
+
+    Attributes
+    ----------
+    model : HandModel
+        The hand tracked now (its size after a calibration; with ``hand="auto"`` the hand the
+        handedness check chose; with ``hand="right"`` or ``"left"`` the model given, mirrored
+        where it is of the other hand).
+    hand_evidence : HandEvidence or None
+        The handedness check's votes (None without the check).
     """
 
     def __init__(
@@ -288,15 +304,20 @@ class Tracker:
     def _check_hand(self, result: FrameResult, points, normals, segmentation, returning: bool) -> FrameResult:
         """The handedness check of a judged frame (:mod:`handik.tracker.handedness`): a window
         opens on the first frame with a hand, on one back after frames without a hand (the votes
-        start again) and on a re-initialised one; during it the other hand's tracker fits the
-        frame too, and with ``auto`` the hand with more votes reports it. A fixed hand with
-        fewer votes is ``suspect``."""
+        start again) and, while the votes are undecided, on a re-initialised one; during it the
+        other hand's tracker fits the frame too, and with ``auto`` the hand with more votes
+        reports it. A fixed hand with fewer votes is ``suspect``."""
         cfg, evidence = self.config, self.hand_evidence
         if returning:
             evidence.reset()
-        # a re-initialised frame re-checks at most once per window length (where tracking is hard
-        # the search runs on many frames; the check would double their cost)
-        recheck = result.status == Status.REINITIALISED and evidence.since_window >= cfg.hand_window_frames
+        # while the votes are undecided, a re-initialised frame checks again, at most once per
+        # window length (where tracking is hard the search runs on many frames; the check would
+        # double their cost). Decided votes stand until the hand leaves the view: a window opened
+        # where this hand's tracker has just found the hand again by its search is no fair test
+        # (the other's search from scratch fails where this one, starting also from its last
+        # pose, finds a fit that passes), and a hand does not change while it stays in view.
+        recheck = (result.status == Status.REINITIALISED and evidence.since_window >= cfg.hand_window_frames
+                   and evidence.leader() is None)  # fmt: skip
         if returning or (not evidence.open and (self._hand_unchecked or recheck)):
             self._hand_unchecked = False
             evidence.open_window()
