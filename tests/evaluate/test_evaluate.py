@@ -160,10 +160,11 @@ def test_track_writes_keypoints_and_streams_udp(model, tmp_path, capsys):
 
     _, theta = read_theta_csv(out)
     rows = [line.split(",") for line in kp.read_text().splitlines()]
-    assert rows[0][:5] == ["frame", "status", "wrist_x", "wrist_y", "wrist_z"] and len(rows[0]) == 2 + 63
+    # (then the hand and each keypoint's visible and trusted flags)
+    assert rows[0][:5] == ["frame", "status", "wrist_x", "wrist_y", "wrist_z"] and len(rows[0]) == 2 + 63 + 1 + 42
     for i, row in enumerate(rows[1:]):
         expected = keypoints(model, theta[i])
-        np.testing.assert_allclose(np.array(row[2:], dtype=float).reshape(21, 3), expected, atol=1e-6)
+        np.testing.assert_allclose(np.array(row[2:65], dtype=float).reshape(21, 3), expected, atol=1e-6)
         np.testing.assert_allclose(np.array(messages[i]["keypoints"]), expected, atol=1e-12)
         np.testing.assert_allclose(messages[i]["theta"], theta[i], atol=1e-12)
 
