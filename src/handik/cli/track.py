@@ -185,7 +185,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     info["seconds"] = time.perf_counter() - started
     if summary is not None:
         write_json_atomic(summary, info)
-    line = f"tracked {info['frames']} frames of a {info['hand']} hand at {info['fps']:.0f} fps"
+    hands = info["frames_by_hand"]  # (--hand auto may have tracked a hand of each side)
+    which = ", ".join(f"{n} of a {h} hand" for h, n in hands.items())
+    which = f"of a {info['hand']} hand" if len(hands) <= 1 else f"({which})"
+    line = f"tracked {info['frames']} frames {which} at {info['fps']:.0f} fps"
     if info["constraint_error_mm"] is not None:
         line += f", mean constraint error {info['constraint_error_mm']:.2f} mm"
     if "joint_error_deg" in info:
