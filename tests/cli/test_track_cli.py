@@ -390,8 +390,9 @@ def left_folder(tmp_path_factory, model):
 
 def test_hand_right_on_a_left_hand_is_never_ok_and_auto_tracks_it_left(left_folder, tmp_path, capsys):
     """A left hand (synth --left) tracked with --hand right: no frame ok, the summary and a note
-    say that a left hand fits better; --hand auto tracks every frame as a left hand, most of
-    them ok, the hand column and the summary say so; --hand auto needs the monitor."""
+    say that a left hand fits better; --hand auto (the default) tracks every frame as a left
+    hand, most of them ok, the hand column and the summary say so; --hand auto needs the
+    monitor."""
     import csv
 
     from handik.io.pose_csv import read_pose_csv
@@ -413,6 +414,8 @@ def test_hand_right_on_a_left_hand_is_never_ok_and_auto_tracks_it_left(left_fold
     assert info["joint_error_deg"] < 10  # (against the left hand's own ground truth)
     assert "frames of a left hand" in capsys.readouterr().out
     np.testing.assert_array_equal(read_pose_csv(out).frames, np.arange(8))  # the readers take the new CSV
+    assert main(["track", str(left_folder), "--out", str(tmp_path / "default.csv")]) == 0  # auto by default
+    assert rows(tmp_path / "default.csv") == rows(out)
     assert main(["track", str(left_folder), "--out", str(tmp_path / "x.csv"), "--hand", "auto", "--no-monitor"]) == 2
     assert "--hand auto picks the hand by the fit monitor" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()

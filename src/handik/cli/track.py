@@ -87,9 +87,9 @@ class FpsLine:
                    "default posture database's.")  # fmt: skip
 @click.option("--hand", type=click.Choice(HAND_CHOICES),
               help="The hand tracked: right, left (the hand model mirrored), or auto: the one the fit monitor "
-                   "prefers, checked on the first frames and again when the hand comes back or is found again "
-                   "[default: the hand model's, right for the default hand]. A fixed hand the check is against "
-                   "is suspect, never ok.")  # fmt: skip
+                   "prefers, checked on the first frames with a hand and again when it comes back [default: auto; "
+                   "with --no-monitor the hand model's, right for the default hand]. A fixed hand the check is "
+                   "against is suspect, never ok.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, synergy_model, hand) -> None:  # fmt: skip
@@ -117,6 +117,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
 
     if hand == "auto" and not monitor:
         raise click.UsageError("--hand auto picks the hand by the fit monitor; it cannot run with --no-monitor")
+    if hand is None and monitor:  # (measured no worse than the right hand on right hands: docs/recovery.md)
+        hand = "auto"
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
                output_folder("--overlay", overlay)]  # fmt: skip
