@@ -336,7 +336,7 @@ class Tracker:
             evidence.tick()
         leader = evidence.leader()
         if leader is not None and leader != self.model.handedness:
-            why = f"a {leader} hand fits better ({evidence.describe(leader)}; hand {leader} or auto)"
+            why = f"a {leader} hand fits better ({evidence.describe(leader)}): track it as a {leader} hand"
             result.status = Status.SUSPECT
             result.reason = why if not result.reason else f"{result.reason}; {why}"
         return result
