@@ -54,7 +54,9 @@ RUNS = {
         "evaluate {rec} --ground-truth {rec}/ground_truth.csv --points 64"
     ),
     "handik synth --scenario NAME --out DIR": "synth --scenario scene-body --out {tmp}/scene",
-    "handik synth POSTURES.csv --out DIR [--overwrite]": "synth {rec}/ground_truth.csv --out {tmp}/synth --overwrite",
+    "handik synth POSTURES.csv --out DIR [--overwrite] [--left]": (
+        "synth {rec}/ground_truth.csv --out {tmp}/synth --overwrite --left"
+    ),
     "handik segment RECORDING --out DIR": "segment {rec} --out {tmp}/segment",
     "handik track SOURCE --method adaptive-soft --out results.csv --summary s.json": (
         "track {rec} --method adaptive-soft --out {tmp}/results.csv --summary {tmp}/s.json --keypoints "

@@ -210,7 +210,7 @@ def test_outputs_follow_the_tracked_hand_size(folder, tmp_path, model):
                  "--bvh", str(motion)]) == 0  # fmt: skip
     big = model.with_scale(1.2)
     theta = np.array([[float(v) for v in row.split(",")[1:27]] for row in rows(out)])
-    points = np.array([[float(v) for v in row.split(",")[2:]] for row in rows(kp)])
+    points = np.array([[float(v) for v in row.split(",")[2:65]] for row in rows(kp)])
     np.testing.assert_allclose(points[0].reshape(21, 3), keypoints(big, theta[0]), atol=1e-6)
     parsed = bvh.Bvh(motion.read_text())
     offsets = np.array([parsed.joint_offset(n) for n in parsed.get_joints_names()[1:]]) / 100.0
@@ -274,8 +274,10 @@ def test_frames_without_a_hand_are_empty_rows_and_the_bvh_holds_the_pose(folder,
     assert [c[27] for c in cells] == ["ok", "ok", "no-hand", "reinitialised", "ok"]
     assert cells[2][1:27] == [""] * 26 and all(v != "" for c in cells[:2] + cells[3:] for v in c[1:27])
     keypoint_cells = [row.split(",") for row in rows(kp)]
-    assert keypoint_cells[2][1] == "no-hand" and keypoint_cells[2][2:] == [""] * 63
+    assert keypoint_cells[2][1] == "no-hand" and keypoint_cells[2][2:] == [""] * (63 + 1 + 42)  # (hand, flags)
+    assert cells[2][29:] == [""] * (1 + 1 + 18)  # (error, hand, the part columns)
     assert messages[2]["status"] == "no-hand" and messages[2]["theta"] == [None] * 26
+    assert messages[2]["hand"] == "" and messages[2]["parts"] is None and messages[2]["keypoints_visible"] is None
     assert all(p == [None] * 3 for p in messages[2]["keypoints"])
     assert all(v is not None for v in messages[1]["theta"])
     parsed = bvh.Bvh(motion.read_text())
@@ -482,7 +484,7 @@ def test_a_first_run_compiles_before_tracking_and_fps_is_warm(folder, tmp_path, 
     assert printed.err.startswith("compiling kernels, first run only") and "compiled the kernels in 12 s" in printed.err
     assert printed.out.startswith("tracking\n")  # the bar (its label alone where stdout is no terminal) after it
     info = json.loads(summary.read_text())
-    assert f"tracked {FRAMES} frames, {info['fps_warm']:.0f} fps warm (" in printed.out
+    assert f"tracked {FRAMES} frames of a right hand, {info['fps_warm']:.0f} fps warm (" in printed.out
     assert info["first_frame_ms"] > 0 and info["fps_warm"] > 0
 
 
@@ -501,3 +503,120 @@ def test_warm_fps_leaves_the_first_frame_out(folder, model):
     summary = run.summary()
     assert summary["fps"] == pytest.approx(10 / 0.545) and summary["fps_warm"] == pytest.approx(200.0)
     assert np.isnan(TrackingRun(open_source(folder), model, TrackerConfig(), [result(5.0)]).fps_warm)
+
+
+def test_the_frame_column_names_the_source_frame(folder, folder_csv, tmp_path):
+    """A folder whose PNGs are 0, 20, 40, ... (as the shared SR305 folders): every output's
+    ``frame`` is the file's number (the CSV, the keypoint CSV, the UDP messages, the overlay
+    names, a skipped frame's report), the tracking the same as with 0..N; an unreadable frame
+    keeps its number."""
+    import shutil
+    import socket
+
+    renamed = tmp_path / "renamed"
+    renamed.mkdir()
+    for name in ("intrinsics.json", "ground_truth.csv"):
+        shutil.copy(folder / name, renamed / name)
+    for i in range(FRAMES):
+        shutil.copy(folder / f"{i:06d}.png", renamed / f"{20 * i}.png")
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5.0)
+    out, kp, pictures = tmp_path / "r.csv", tmp_path / "k.csv", tmp_path / "overlays"
+    assert main(["track", str(renamed), "--out", str(out), *TRACK, "--keypoints", str(kp), "--overlay", str(pictures),
+                 "--stream", f"udp://127.0.0.1:{listener.getsockname()[1]}"]) == 0  # fmt: skip
+    messages = [json.loads(listener.recv(65536)) for _ in range(FRAMES)]
+    listener.close()
+    numbers = [20 * i for i in range(FRAMES)]
+    assert [int(row.split(",")[0]) for row in rows(out)] == numbers
+    assert [row.split(",", 1)[1] for row in rows(out)] == [row.split(",", 1)[1] for row in rows(folder_csv)]
+    assert [int(row.split(",")[0]) for row in rows(kp)] == numbers
+    assert [m["frame"] for m in messages] == numbers
+    assert sorted(p.name for p in pictures.iterdir()) == sorted(f"{n:06d}.png" for n in numbers)
+    (renamed / "40.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
+    summary = tmp_path / "s.json"
+    assert main(["track", str(renamed), "--out", str(out), *TRACK, "--summary", str(summary)]) == 0
+    assert [int(row.split(",")[0]) for row in rows(out)] == numbers
+    assert [row.split(",")[27] for row in rows(out)][2] == "skipped"
+    assert json.loads(summary.read_text())["skipped"][0]["frame"] == 40
+
+
+@pytest.fixture(scope="module")
+def left_folder(tmp_path_factory, model):
+    """A left hand rendered by ``handik synth --left`` (8 frames of the single-finger scenario)."""
+    from handik.io.pose_csv import write_pose_csv
+
+    base = tmp_path_factory.mktemp("left")
+    write_pose_csv(base / "poses.csv", scenario("single-finger", model).theta[:8])
+    assert main(["synth", str(base / "poses.csv"), "--left", "--out", str(base / "rec"), "--seed", "1"]) == 0
+    return base / "rec"
+
+
+def test_hand_right_on_a_left_hand_is_never_ok_and_auto_tracks_it_left(left_folder, tmp_path, capsys):
+    """A left hand (synth --left) tracked with --hand right: no frame ok, the summary and a note
+    say that a left hand fits better; --hand auto (the default) tracks every frame as a left
+    hand, most of them ok, the hand column and the summary say so; --hand auto needs the
+    monitor."""
+    import csv
+
+    from handik.io.pose_csv import read_pose_csv
+
+    out, summary = tmp_path / "right.csv", tmp_path / "right.json"
+    assert main(["track", str(left_folder), "--out", str(out), "--summary", str(summary), "--hand", "right"]) == 0
+    records = list(csv.DictReader(out.open()))
+    assert [r["hand"] for r in records] == ["right"] * 8 and "ok" not in {r["status"] for r in records}
+    info = json.loads(summary.read_text())
+    assert info["hand"] == "right" and info["other_hand_fits_better"] == "left"
+    assert "note: a left hand fits better than the right hand tracked" in capsys.readouterr().err
+    out, summary = tmp_path / "auto.csv", tmp_path / "auto.json"
+    assert main(["track", str(left_folder), "--out", str(out), "--summary", str(summary), "--hand", "auto"]) == 0
+    records = list(csv.DictReader(out.open()))
+    assert [r["hand"] for r in records] == ["left"] * 8
+    assert sum(r["status"] == "ok" for r in records) >= 5, [r["status"] for r in records]
+    info = json.loads(summary.read_text())
+    assert info["hand"] == "left" and info["frames_by_hand"] == {"left": 8} and "other_hand_fits_better" not in info
+    assert info["joint_error_deg"] < 10  # (against the left hand's own ground truth)
+    assert "frames of a left hand" in capsys.readouterr().out
+    np.testing.assert_array_equal(read_pose_csv(out).frames, np.arange(8))  # the readers take the new CSV
+    assert main(["track", str(left_folder), "--out", str(tmp_path / "default.csv")]) == 0  # auto by default
+    assert rows(tmp_path / "default.csv") == rows(out)
+    assert main(["track", str(left_folder), "--out", str(tmp_path / "x.csv"), "--hand", "auto", "--no-monitor"]) == 2
+    assert "--hand auto picks the hand by the fit monitor" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_every_output_says_what_each_part_of_the_hand_explains(folder, tmp_path):
+    """The part columns of the CSV (shares 0-1 adding up to at most 1, visible 0-1, trusted 0/1),
+    the keypoint CSV's visible/trusted flags (a trusted keypoint is visible) and the UDP
+    message's ``parts``, frame for frame the same."""
+    import csv
+    import socket
+
+    from handik.hand.layout import KEYPOINT_NAMES, PARTS
+    from handik.io.results import FRAME_COLUMNS, KEYPOINT_COLUMNS
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5.0)
+    out, kp = tmp_path / "r.csv", tmp_path / "k.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--keypoints", str(kp),
+                 "--stream", f"udp://127.0.0.1:{listener.getsockname()[1]}"]) == 0  # fmt: skip
+    messages = [json.loads(listener.recv(65536)) for _ in range(FRAMES)]
+    listener.close()
+    assert out.read_text().splitlines()[0] == ",".join(FRAME_COLUMNS)
+    assert kp.read_text().splitlines()[0] == ",".join(KEYPOINT_COLUMNS)
+    for row, message in zip(csv.DictReader(out.open()), messages, strict=True):
+        shares = np.array([float(row[f"{p}_points"]) for p in PARTS])
+        visible = np.array([float(row[f"{p}_visible"]) for p in PARTS])
+        assert np.all((shares >= 0) & (shares <= 1)) and shares.sum() <= 1.0 + 1e-9
+        assert np.all((visible >= 0) & (visible <= 1)) and {row[f"{p}_trusted"] for p in PARTS} <= {"0", "1"}
+        assert row["status"] != "ok" or visible.min() > 0.5  # the fast scenario's first frames: an open hand
+        assert message["hand"] == row["hand"] == "right"
+        for p in PARTS:
+            assert f"{message['parts'][p]['points']:.3f}" == row[f"{p}_points"]  # (the CSV: 3 decimals)
+            assert message["parts"][p]["trusted"] == (row[f"{p}_trusted"] == "1")
+    for row, message in zip(csv.DictReader(kp.open()), messages, strict=True):
+        visible = [row[f"{n}_visible"] == "1" for n in KEYPOINT_NAMES]
+        trusted = [row[f"{n}_trusted"] == "1" for n in KEYPOINT_NAMES]
+        assert all(v or not t for v, t in zip(visible, trusted, strict=True))
+        assert message["keypoints_visible"] == visible and message["keypoints_trusted"] == trusted

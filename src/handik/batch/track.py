@@ -61,7 +61,7 @@ class TrackSettings:
     Attributes
     ----------
     method, components, correctives, points, reinitialise, hand_scale, calibrate_frames, reacquire,
-    monitor, search_every, working_width
+    monitor, search_every, working_width, hand
         The tracker's settings, as :func:`handik.run.track.tracker_config` takes them.
     init : {"auto", "ground-truth", "automatic"}
     max_frames : int or None
@@ -86,6 +86,7 @@ class TrackSettings:
     reacquire: bool = True
     hand_scale: float | None = None
     calibrate_frames: int = 0
+    hand: str | None = None
     hand_model: str | None = None
     synergy_model: str | None = None
     keypoints: bool = False
@@ -97,7 +98,8 @@ class TrackSettings:
         return tracker_config(self.method, self.components, self.correctives, self.points,
                               reinitialise=self.reinitialise, hand_scale=self.hand_scale,
                               calibrate_frames=self.calibrate_frames, reacquire=self.reacquire, monitor=self.monitor,
-                              search_every=self.search_every, working_width=self.working_width)  # fmt: skip
+                              search_every=self.search_every, working_width=self.working_width,
+                              hand=self.hand)  # fmt: skip
 
     @property
     def files(self) -> tuple[str, ...]:

@@ -84,7 +84,7 @@ def batch() -> None:
 @click.option("--bvh", is_flag=True, help="Also write each recording's motion as BVH (motion.bvh).")
 def track(inputs, out, ray_address, workers, retries, method, components, correctives, points, init, max_frames, fps,
           monitor, search_every, working_width, reinitialise, reacquire, hand_scale, calibrate_frames, hand_model,
-          synergy_model, keypoints, bvh) -> None:  # fmt: skip
+          synergy_model, hand, keypoints, bvh) -> None:  # fmt: skip
     """Track every recording of INPUTS into --out, one task per recording.
 
     INPUTS are recording folders, .npz depth stacks, RealSense .db3/.bag recordings, glob
@@ -102,7 +102,7 @@ def track(inputs, out, ray_address, workers, retries, method, components, correc
     settings = TrackSettings(method=method, components=components, correctives=correctives, points=points, init=init,
                              max_frames=max_frames, monitor=monitor, search_every=search_every,
                              working_width=working_width, reinitialise=reinitialise, reacquire=reacquire,
-                             hand_scale=hand_scale, calibrate_frames=calibrate_frames,
+                             hand_scale=hand_scale, calibrate_frames=calibrate_frames, hand=hand,
                              hand_model=str(hand_model.resolve()) if hand_model else None,
                              synergy_model=str(synergy_model.resolve()) if synergy_model else None,
                              keypoints=keypoints, bvh=bvh, fps=fps)  # fmt: skip

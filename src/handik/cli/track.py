@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from handik.tracker import METHODS
+from handik.tracker.handedness import HAND_CHOICES
 
 
 class FpsLine:
@@ -32,15 +33,17 @@ class FpsLine:
             click.echo("", err=True)
 
 
-def _speed_line(info: dict) -> str:
-    """``tracked N frames, F fps warm (...)``: the fps after the first frame, which loads the
-    compiled kernels (and without a first pose finds the hand), stated apart."""
+def _speed_line(info: dict, which: str = "") -> str:
+    """``tracked N frames [which], F fps warm (...)``: the fps after the first frame, which loads
+    the compiled kernels (and without a first pose finds the hand), stated apart; ``which`` says
+    of which hand."""
     n, first = info["frames"], info["first_frame_ms"]
+    which = f" {which}" if which else ""
     if n == 0:
         return "tracked no frames"
     if n == 1 or info["fps_warm"] != info["fps_warm"]:  # (NaN: one frame, or no time measured)
-        return f"tracked 1 frame in {first:.0f} ms" if n == 1 else f"tracked {n} frames"
-    return (f"tracked {n} frames, {info['fps_warm']:.0f} fps warm (segmentation and tracking, frames 2-{n}; "
+        return f"tracked 1 frame{which} in {first:.0f} ms" if n == 1 else f"tracked {n} frames{which}"
+    return (f"tracked {n} frames{which}, {info['fps_warm']:.0f} fps warm (segmentation and tracking, frames 2-{n}; "
             f"the first took {first:.0f} ms: loading the kernels, placing the hand)")  # fmt: skip
 
 
@@ -83,6 +86,11 @@ TRACKER_OPTIONS = (
     click.option("--synergy-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                  help="Synergy model .npz (handik postures build, handik learn) for the subspaces instead of the "
                       "default posture database's."),
+    click.option("--hand", type=click.Choice(HAND_CHOICES),
+                 help="The hand tracked: right, left (the hand model mirrored), or auto: the one the fit monitor "
+                      "prefers, checked on the first frames with a hand and again when it comes back [default: auto; "
+                      "with --no-monitor the hand model's, right for the default hand]. A fixed hand the check is "
+                      "against is suspect, never ok."),
 )  # fmt: skip
 
 
@@ -117,7 +125,8 @@ def tracker_options(command):
                    'extra, imageio-ffmpeg: pip install ".[video]" in a clone).')  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
-          reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model) -> None:  # fmt: skip
+          reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model,
+          hand) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -148,6 +157,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
         from handik.io.video import video_format
 
         video_format(video)
+    if hand == "auto" and not monitor:
+        raise click.UsageError("--hand auto picks the hand by the fit monitor; it cannot run with --no-monitor")
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
                output_folder("--overlay", overlay), output_file("--video", video)]  # fmt: skip
@@ -167,7 +178,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
         synergy = SynergyModel.load(synergy_model)
     config = tracker_config(method, components, correctives, points, reinitialise=reinitialise, hand_scale=hand_scale,
                             calibrate_frames=calibrate_frames, reacquire=reacquire, monitor=monitor,
-                            search_every=search_every, working_width=working_width)  # fmt: skip
+                            search_every=search_every, working_width=working_width, hand=hand)  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:
@@ -214,7 +225,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
     info["seconds"] = time.perf_counter() - started
     if summary is not None:
         write_json_atomic(summary, info)
-    line = _speed_line(info)
+    hands = info["frames_by_hand"]  # (--hand auto may have tracked a hand of each side)
+    which = ", ".join(f"{n} of a {h} hand" for h, n in hands.items())
+    which = f"of a {info['hand']} hand" if len(hands) <= 1 else f"({which})"
+    line = _speed_line(info, which)
     if info["constraint_error_mm"] is not None:
         line += f", mean constraint error {info['constraint_error_mm']:.2f} mm"
     if "joint_error_deg" in info:
@@ -224,6 +238,11 @@ def track(source, method, out, summary, components, correctives, points, init, g
     click.echo(line)
     for frame, why in result.skipped:
         click.echo(f"skipped frame {frame}: {why}", err=True)
+    if result.other_hand:
+        suspect = sum(1 for r in result.results if "hand fits better" in r.reason)
+        click.echo(f"note: a {result.other_hand} hand fits better than the {info['hand']} hand tracked "
+                   f"(votes {info['hand_votes']}); {suspect} frames suspect for it; track with --hand "
+                   f"{result.other_hand} or --hand auto", err=True)  # fmt: skip
     if result.not_calibrated:
         click.echo(f"note: {result.not_calibrated}; tracked at scale {info['hand_scale']:g}", err=True)
     click.echo(f"per-frame results in {out}" + (f", summary in {summary}" if summary else ""))

@@ -4,8 +4,8 @@ video of them (``--video FILE.gif|.mp4``, :mod:`handik.io.video`).
 Each picture is the depth image in grey (near is light), the frame's target points in yellow,
 the fitted hand's silhouette outlined in green (the capsule model rendered at the estimate by
 the ray caster), its skeleton in cyan (the 21 keypoints, wrist to fingertips), and a line of
-text: the source frame, the status with its reason, the mean data distance. A frame without a
-hand shows the depth and its status only.
+text: the source frame, the status with its reason, the hand (right or left), the mean data
+distance. A frame without a hand shows the depth and its status only.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def tracked_overlay(
             draw.line([tuple(uv[a]), tuple(uv[b])], fill=SKELETON, width=1)
     text = f"frame {frame_index}  {result.status.value}"
     if result.has_hand:
-        text += f"  {result.constraint_error_mm:.1f} mm"
+        text += f"  {result.hand + ' hand  ' if result.hand else ''}{result.constraint_error_mm:.1f} mm"
     if result.reason:
         text += f"  ({result.reason[:60]})"
     draw.text((3, 2), text, fill=TEXT)
@@ -63,7 +63,7 @@ def tracked_overlay(
 
 class OverlaySink:
     """The picture of every frame (:func:`tracked_overlay`): one PNG per frame into ``folder``
-    (``{frame:06d}.png``, the source's frame index) and/or a frame of the video ``video`` (.gif or
+    (``{frame:06d}.png``, the frame as the source names it) and/or a frame of the video ``video`` (.gif or
     .mp4, :class:`handik.io.video.VideoWriter`, played at ``fps``), each picture drawn once for
     both. A skipped frame (its depth unreadable) has none. The hand model follows the tracker's
     (:meth:`bind`: a calibrated size)."""
@@ -85,9 +85,9 @@ class OverlaySink:
         if not frame.ok:
             return
         model = self._tracker.model if self._tracker is not None else self.model
-        image = tracked_overlay(frame.depth, self.camera, model, result, keypoints, frame.index)
+        image = tracked_overlay(frame.depth, self.camera, model, result, keypoints, frame.source_frame)
         if self.folder is not None:
-            image.save(self.folder / f"{frame.index:06d}.png")
+            image.save(self.folder / f"{frame.source_frame:06d}.png")
         if self.video is not None:
             self.video.write(image)
 

@@ -46,17 +46,24 @@ def tracker_config(
     monitor: bool = True,
     search_every: int = 0,
     working_width: int = 0,
+    hand: str | None = None,
 ) -> TrackerConfig:
     """The tracker's settings as ``handik track`` makes them from its options (and ``handik
     batch track`` for every recording): ``components`` None is 6 for the ``pca`` methods, else 3;
     ``monitor`` the default :class:`MonitorConfig` or off; ``working_width`` the segmentation's
-    (pixels, 0: full resolution)."""
+    (pixels, 0: full resolution); ``hand`` right, left or auto (None: auto with the monitor,
+    measured no worse than the right hand on right hands, docs/recovery.md; else the model's own)."""
+    if hand is None and monitor:
+        hand = "auto"
+    if hand == "auto" and not monitor:
+        raise ValueError("--hand auto picks the hand by the fit monitor; it cannot run with --no-monitor")
     if components is None:
         components = 6 if method in ("pca", "pca-refine") else 3
     return TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
                          reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
                          reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
-                         search_every=search_every, segment=SegmentConfig(working_width=working_width))  # fmt: skip
+                         search_every=search_every, segment=SegmentConfig(working_width=working_width),
+                         hand=hand)  # fmt: skip
 
 
 @dataclass
@@ -118,16 +125,28 @@ class TrackingRun:
         return (len(self.results) - 1) / seconds if seconds > 0 else float("nan")
 
     @property
+    def other_hand(self) -> str:
+        """The hand the handedness check prefers where it is not the one tracked (a fixed hand
+        the evidence is against: its frames are ``suspect``), else ``""``."""
+        evidence = None if self.tracker is None else self.tracker.hand_evidence
+        leader = None if evidence is None else evidence.leader()
+        return leader if leader is not None and leader != self.tracker.model.handedness else ""
+
+    @property
     def skipped(self) -> list[tuple[int, str]]:
-        """``(frame, why)`` of the frames that could not be read."""
-        return [(r.frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
+        """``(frame, why)`` of the frames that could not be read (the frame as its source names
+        it, as in the CSV)."""
+        return [(r.source_frame, r.reason) for r in self.results if r.status == Status.SKIPPED]
 
     def summary(self) -> dict:
         """Frames, fps, mean errors (joint errors too when the source has ground truth).
 
         ``fps`` is over every frame, ``fps_warm`` over those after the first (which loads the
         kernels, ``first_frame_ms``); both count the tracker's stages, segmentation included,
-        not reading the source or writing the outputs."""
+        not reading the source or writing the outputs. Which hand: ``hand`` (the one tracked at the
+        end), ``frames_by_hand``, ``hand_votes`` (the handedness check's,
+        :mod:`handik.tracker.handedness`) and ``other_hand_fits_better`` where the check is against
+        the hand tracked."""
         ok = [i for i, r in enumerate(self.results) if r.has_hand]
         statuses = [r.status.value for r in self.results]
         info = {
@@ -142,7 +161,14 @@ class TrackingRun:
             "first_frame_ms": self.first_frame_ms,
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
+        hands = [r.hand for r in self.results if r.has_hand]
+        info["frames_by_hand"] = {h: hands.count(h) for h in sorted(set(hands))}
         if self.tracker is not None:
+            info["hand"] = self.tracker.model.handedness  # at the end (auto: the hand chosen)
+            if self.tracker.hand_evidence is not None:
+                info["hand_votes"] = dict(self.tracker.hand_evidence.votes)
+            if self.other_hand:
+                info["other_hand_fits_better"] = self.other_hand
             info["hand_scale"] = self.tracker.model.scale  # after calibration, the calibrated one
             if self.tracker.calibration is not None:
                 info["calibrated_scale"] = self.tracker.calibration.scale
@@ -251,7 +277,10 @@ def track_source(
                         run.results.append(replace(result, points=None))
                         # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
                         shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)
-                        writer.write(frame.index, shown, result.status, result.reason, result.constraint_error_mm)
+                        error_mm = result.constraint_error_mm
+                        hand = result.hand if result.has_hand else ""
+                        writer.write(frame.source_frame, shown, result.status, result.reason, error_mm, hand,
+                                     result.visibility)  # fmt: skip
                         if sinks:
                             finite = np.all(np.isfinite(shown))
                             kp = keypoints(tracker.model, shown) if finite else np.full((N_KEYPOINTS, 3), np.nan)

@@ -8,6 +8,7 @@ from enum import Enum
 import numpy as np
 
 from handik.tracker.monitor import FitCheck
+from handik.tracker.visibility import Visibility
 
 
 class Status(str, Enum):
@@ -62,9 +63,21 @@ class FrameResult:
     adapted : bool
         Whether the refined posture entered the adaptive model's buffer.
     frame : int
-        The frame's index in its source (set by :meth:`Tracker.track`; -1 otherwise).
+        The frame's index in its source, 0, 1, 2, ... (set by :meth:`Tracker.track`; -1
+        otherwise).
+    source_frame : int
+        The frame as its source names it (:attr:`handik.sensor.frames.Frame.source_frame`: a
+        recording folder's file number; else the index; set by :meth:`Tracker.track`, -1
+        otherwise).
     points : ndarray, shape (k, 3), or None
         The target points fitted (camera frame, m; set by :meth:`Tracker.track`).
+    hand : str
+        ``"right"`` or ``"left"``: the hand model the frame was tracked with (``""`` where
+        not set by the tracker).
+    visibility : Visibility or None
+        Per part of the hand and per keypoint, what the camera saw of the fit and whether the
+        monitor trusts it (:mod:`handik.tracker.visibility`; None without a hand or an image,
+        or with ``TrackerConfig.visibility`` off).
     """
 
     theta: np.ndarray
@@ -77,8 +90,11 @@ class FrameResult:
     refined_theta: np.ndarray | None = None
     adapted: bool = False
     frame: int = -1
+    source_frame: int = -1
     points: np.ndarray | None = field(default=None, repr=False)
     check: FitCheck | None = None
+    hand: str = ""
+    visibility: Visibility | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self.status = Status(self.status)  # also from its string, "ok"
