@@ -42,6 +42,21 @@ def start_engine(ray_address: str, workers: int | None, retries: int):
     return engine
 
 
+def run_tasks(tasks: list, run, engine_settings: tuple, stopped: str):
+    """``run(engine, progress)`` on the engine of ``engine_settings`` (``--ray``, ``--workers``,
+    ``--retries``; none where there is no task), closed after; on Ctrl-C (or a stop signal)
+    ``stopped`` is said first."""
+    engine = start_engine(*engine_settings) if tasks else None
+    try:
+        return run(engine, BatchProgress(len(tasks)))
+    except KeyboardInterrupt:
+        click.echo(stopped, err=True)
+        raise
+    finally:
+        if engine is not None:
+            engine.close()
+
+
 def _clock(seconds: float) -> str:
     seconds = round(seconds)
     hours, rest = divmod(seconds, 3600)
@@ -115,15 +130,9 @@ def track(inputs, out, ray_address, workers, retries, method, components, correc
     plan = plan_batch(recordings, out, settings)
     before = f"; {len(plan.rows)} complete before, skipped" if plan.rows else ""
     click.echo(f"{len(recordings)} recordings into {out}{before}; {len(plan.tasks)} to track", err=True)
-    engine = start_engine(ray_address, workers, retries) if plan.tasks else None
-    try:
-        run = track_batch(plan, engine, BatchProgress(len(plan.tasks)))
-    except KeyboardInterrupt:
-        click.echo(f"stopped; {out / 'summary.csv'} lists what finished, a run again resumes", err=True)
-        raise
-    finally:
-        if engine is not None:
-            engine.close()
+    run = run_tasks(plan.tasks, lambda engine, progress: track_batch(plan, engine, progress),
+                    (ray_address, workers, retries), f"stopped; {out / 'summary.csv'} lists what finished, a run again "
+                    "resumes")  # fmt: skip
     tracked = sum(1 for row in run.rows if row["status"] == "ok" and not row["resumed"])
     line = f"tracked {tracked} recordings in {time.perf_counter() - started:.0f} s"
     if run.resumed:

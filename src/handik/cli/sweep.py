@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from handik.cli.batch import BatchProgress, engine_options, start_engine
+from handik.cli.batch import engine_options, run_tasks
 
 
 def seed_table(rows, swept) -> str:
@@ -82,15 +82,9 @@ def sweep(out, scenarios, seeds, methods, sets, step, points, axial_sigma_m_at_1
     click.echo(f"{total} evaluations ({len(grid.scenarios)} scenarios x {len(grid.points)} settings x "
                f"{len(grid.seeds)} seeds, {len(grid.methods)} methods each){before}; {len(plan.tasks)} to run",
                err=True)  # fmt: skip
-    engine = start_engine(ray_address, workers, retries) if plan.tasks else None
-    try:
-        run = run_sweep(plan, engine, BatchProgress(len(plan.tasks)))
-    except KeyboardInterrupt:
-        click.echo(f"stopped; {out / 'sweep.csv'} holds what finished, a run again resumes", err=True)
-        raise
-    finally:
-        if engine is not None:
-            engine.close()
+    run = run_tasks(plan.tasks, lambda engine, progress: run_sweep(plan, engine, progress),
+                    (ray_address, workers, retries), f"stopped; {out / 'sweep.csv'} holds what finished, a run again "
+                    "resumes")  # fmt: skip
     click.echo(seed_table(run.rows, grid.swept))
     click.echo(f"\n{len(run.results)} evaluations in {time.perf_counter() - started:.0f} s; "
                f"table {out / 'sweep.csv'}, plot {out / 'sweep.png'}")  # fmt: skip
