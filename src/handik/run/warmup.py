@@ -54,19 +54,18 @@ def kernels_need_compiling() -> bool:
     """Whether numba would compile handik's IK loop rather than load it from its cache.
 
     The compiled loop (:data:`handik.solve.lm.COMPILED`, one kernel with every stage compiled
-    in) is most of the compile time, tens of seconds; the other kernels compile in a few. Its
-    entry points have an index file in numba's cache once compiled, valid while their source
-    files are unchanged: True where one is missing (a fresh install) or stale (a source edited).
+    in) is most of the compile time, tens of seconds; the other kernels compile in a few. It
+    has an index file in numba's cache once compiled, valid while ``lm.py`` is unchanged: True
+    where it is missing (a fresh install) or stale (a source edited).
     Only kernels called from Python have an index (one compiled into another never does, and one
     whose source changed keeps its stale index until it is called again), so the others say
     nothing reliable. False where numba's cache cannot be read (nothing to say)."""
     from handik.solve import lm
 
     try:
-        for kernel in (lm.COMPILED.solve, lm.COMPILED.distances):
-            index = kernel._cache._cache_file  # numba's own cache of the kernel (cache=True)
-            if not os.path.exists(index._index_path) or not index._load_index():
-                return True
+        index = lm.COMPILED.solve._cache._cache_file  # numba's own cache of the kernel (cache=True)
+        if not os.path.exists(index._index_path) or not index._load_index():
+            return True
     except Exception:  # another numba version's layout: say nothing
         return False
     return False
