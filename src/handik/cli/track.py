@@ -157,8 +157,10 @@ def track(source, method, out, summary, components, correctives, points, init, g
         from handik.io.video import video_format
 
         video_format(video)
-    if hand == "auto" and not monitor:
-        raise click.UsageError("--hand auto picks the hand by the fit monitor; it cannot run with --no-monitor")
+    # the settings, checked (--hand auto without the monitor, ...) before any output is created
+    config = tracker_config(method, components, correctives, points, reinitialise=reinitialise, hand_scale=hand_scale,
+                            calibrate_frames=calibrate_frames, reacquire=reacquire, monitor=monitor,
+                            search_every=search_every, working_width=working_width, hand=hand)  # fmt: skip
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
                output_folder("--overlay", overlay), output_file("--video", video)]  # fmt: skip
@@ -176,9 +178,6 @@ def track(source, method, out, summary, components, correctives, points, init, g
         from handik.synergy.pca import SynergyModel
 
         synergy = SynergyModel.load(synergy_model)
-    config = tracker_config(method, components, correctives, points, reinitialise=reinitialise, hand_scale=hand_scale,
-                            calibrate_frames=calibrate_frames, reacquire=reacquire, monitor=monitor,
-                            search_every=search_every, working_width=working_width, hand=hand)  # fmt: skip
     frames = open_source(source, ground_truth)
     sinks = []
     try:
