@@ -108,3 +108,20 @@ def test_a_hand_back_in_view_is_checked_again(sequences):
     assert [r.hand for r in results[:6]] == ["right"] * 6
     assert [r.status for r in results[6:9]] == [Status.NO_HAND] * 3
     assert [r.hand for r in results[9:]] == ["left"] * 6
+
+
+@pytest.mark.parametrize("method", ["adaptive", "pca-refine"])
+def test_a_hard_subspace_estimate_is_not_outvoted_by_the_other_hands_search(method):
+    """The benchmark's open hand from the front is nearly mirror-symmetric, and a hard subspace
+    estimate fits it a little worse than the mirrored hand's full-DoF search does: the vote
+    compares each hand's best fit (the estimate or its full-DoF refinement), so the right hand
+    in view is not reported ``suspect`` as a left hand (every frame from the 3rd was, before)."""
+    from handik.bench.track import benchmark_frames
+
+    camera = CameraIntrinsics.default(320, 240)
+    model = HandModel.default()
+    truth, frames = benchmark_frames(camera, 8, model)
+    tracker = Tracker(model, camera, config=TrackerConfig(method=method, n_points=512), initial_theta=truth[0])
+    results = list(tracker.track(frames))
+    assert not any("hand fits better" in r.reason for r in results), [r.reason for r in results]
+    assert tracker.hand_evidence.leader() != "left"

@@ -325,7 +325,8 @@ class Tracker:
         if self._other is not None:
             t0 = time.perf_counter()
             other = self._other.track_points(points, normals, segmentation)
-            evidence.add({self.model.handedness: result.check, self._other.model.handedness: other.check})
+            evidence.add({self.model.handedness: self._hand_check(result, segmentation),
+                          self._other.model.handedness: self._other._hand_check(other, segmentation)})  # fmt: skip
             if cfg.hand == "auto" and evidence.leader() == self._other.model.handedness:
                 self._swap_hands()
                 result, other = other, result
@@ -340,6 +341,20 @@ class Tracker:
             result.status = Status.SUSPECT
             result.reason = why if not result.reason else f"{result.reason}; {why}"
         return result
+
+    def _hand_check(self, result: FrameResult, segmentation: Segmentation | None) -> FitCheck | None:
+        """The verdict a handedness vote compares: the better of the reported fit's and its
+        full-DoF refinement's. A hard subspace estimate is held back by its subspace, while the
+        other hand's tracker fits its first frames by the full-DoF search: on a flat open hand
+        seen from the front (nearly mirror-symmetric) the estimate of the right hand scored
+        0.05-0.06 against the left hand's search fits' 0.02-0.05, and every frame of the
+        benchmark became ``suspect`` with the ``adaptive`` method."""
+        view, check = self._view(segmentation), result.check
+        refined = result.refined_theta
+        if check is None or view is None or refined is None or np.array_equal(refined, result.theta):
+            return check
+        full = self.monitor.check(self.model, refined, *view)
+        return full if full.score < check.score else check
 
     def _other_hand_tracker(self) -> Tracker:
         """A tracker of the mirrored hand (its current size) for a handedness window: the same
