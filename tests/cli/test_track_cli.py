@@ -620,3 +620,21 @@ def test_every_output_says_what_each_part_of_the_hand_explains(folder, tmp_path)
         trusted = [row[f"{n}_trusted"] == "1" for n in KEYPOINT_NAMES]
         assert all(v or not t for v, t in zip(visible, trusted, strict=True))
         assert message["keypoints_visible"] == visible and message["keypoints_trusted"] == trusted
+
+
+def test_threads_give_the_same_rows_and_auto_uses_two_cores_where_there_are(folder, tmp_path, monkeypatch):
+    """--threads 2 segments the next frame beside the tracking: the same CSV as one thread; auto
+    takes 2 where the process has two cores, 1 where it has one (the summary says which)."""
+    import handik.tracker.pipeline as pipeline
+
+    outputs = {}
+    for threads in ("1", "2"):
+        out, summary = tmp_path / f"t{threads}.csv", tmp_path / f"t{threads}.json"
+        assert main(["track", str(folder), "--out", str(out), "--summary", str(summary), "--threads", threads,
+                     *TRACK]) == 0  # fmt: skip
+        outputs[threads] = rows(out)
+        assert json.loads(summary.read_text())["threads"] == int(threads)
+    assert outputs["1"] == outputs["2"]
+    for cores, expected in ((1, 1), (2, 2), (8, 2)):
+        monkeypatch.setattr(pipeline, "available_cores", lambda cores=cores: cores)
+        assert pipeline.auto_threads() == expected

@@ -103,8 +103,9 @@ def _resolution(text: str) -> tuple[int, int]:
 @click.option("--reference-frames", default=None, type=click.IntRange(min=2),
               help="Timed frames on the reference backend (default: --frames; it is about 40x slower).")  # fmt: skip
 @click.option("--warmup", default=10, show_default=True, type=click.IntRange(min=0), help="Untimed frames first.")
-@click.option("--threads", default=1, show_default=True, type=click.IntRange(1, 2),
-              help="1: one core; 2: segment the next frame while tracking the current one.")  # fmt: skip
+@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="auto", show_default=True,
+              help="1: one core; 2: segment the next frame while tracking the current one; auto: as handik "
+                   "track runs (2 where this process has two cores or more).")  # fmt: skip
 @click.option("--monitor", "monitors", default="on,off", show_default=True,
               help="The fit monitor on, off, or both (each in the same run).")  # fmt: skip
 @click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
@@ -136,7 +137,9 @@ def track(as_json, methods, ks, resolutions, backends, frames, reference_frames,
         click.echo(f"  {label} ...", err=True)
 
     from handik.run.warmup import compile_kernels
+    from handik.tracker.pipeline import auto_threads
 
+    threads = auto_threads() if threads == "auto" else int(threads)
     compile_kernels(lambda text: click.echo(text, err=True))  # a first run: out of the timed frames too
 
     results = bench_track(method_list, k_list, res_list, backend_list, frames, reference_frames, warmup, threads,

@@ -43,7 +43,8 @@ def _speed_line(info: dict, which: str = "") -> str:
         return "tracked no frames"
     if n == 1 or info["fps_warm"] != info["fps_warm"]:  # (NaN: one frame, or no time measured)
         return f"tracked 1 frame{which} in {first:.0f} ms" if n == 1 else f"tracked {n} frames{which}"
-    return (f"tracked {n} frames{which}, {info['fps_warm']:.0f} fps warm (segmentation and tracking, frames 2-{n}; "
+    stages = "segmentation beside tracking, 2 threads" if info.get("threads") == 2 else "segmentation and tracking"
+    return (f"tracked {n} frames{which}, {info['fps_warm']:.0f} fps warm ({stages}, frames 2-{n}; "
             f"the first took {first:.0f} ms: loading the kernels, placing the hand)")  # fmt: skip
 
 
@@ -123,10 +124,13 @@ def tracker_options(command):
 @click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
               help="The same pictures as --overlay as a video: FILE.gif (no extra needed) or FILE.mp4 (the video "
                    'extra, imageio-ffmpeg: pip install ".[video]" in a clone).')  # fmt: skip
+@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="auto", show_default=True,
+              help="2: segment the next frame while the current one is tracked (the same results); auto: 2 "
+                   "where this process has two cores or more.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model,
-          hand) -> None:  # fmt: skip
+          hand, threads) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
 
     SOURCE is a recording folder (depth PNGs + intrinsics.json), a .npz depth stack, a
@@ -194,8 +198,11 @@ def track(source, method, out, summary, components, correctives, points, init, g
             sink.close()
         frames.close()
         raise
+    from handik.tracker.pipeline import auto_threads
+
     options = dict(config=config, model=model, synergy=synergy, init=init, keypoints_csv=keypoints_csv,
-                   stream=stream, max_frames=max_frames, sinks=sinks)  # fmt: skip
+                   stream=stream, max_frames=max_frames, sinks=sinks,
+                   threads=auto_threads() if threads == "auto" else int(threads))  # fmt: skip
     handed_over = False  # from then on track_source closes the sinks
     try:
         if frames.is_live and compiled is None:  # load the compiled kernels now, not during the camera's first frames

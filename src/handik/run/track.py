@@ -101,6 +101,17 @@ class TrackingRun:
     stop_signal: str | None = None
     source_error: str | None = None
     tracker: Tracker | None = field(default=None, repr=False)
+    threads: int = 1
+
+    def frame_ms(self, result: FrameResult) -> float:
+        """A frame's share of the run's time (ms): its stages added up, or with two threads the
+        longer of its segmentation (done beside the previous frame's tracking) and the rest."""
+        timings = result.timings_ms
+        total = sum(timings.values())
+        if self.threads == 2:
+            segment = timings.get("segment", 0.0)
+            return max(segment, total - segment)
+        return total
 
     @property
     def not_calibrated(self) -> str:
@@ -115,13 +126,14 @@ class TrackingRun:
     def first_frame_ms(self) -> float:
         """The tracker's time on the first frame (ms; it loads the compiled kernels from numba's
         cache and, without a first pose given, finds the hand from scratch); NaN without frames."""
-        return sum(self.results[0].timings_ms.values()) if self.results else float("nan")
+        return self.frame_ms(self.results[0]) if self.results else float("nan")
 
     @property
     def fps_warm(self) -> float:
         """Frames per second of the tracker's stages (segmentation included) over every frame
-        after the first (:attr:`first_frame_ms`); NaN with fewer than two frames."""
-        seconds = sum(sum(r.timings_ms.values()) for r in self.results[1:]) / 1e3
+        after the first (:attr:`first_frame_ms`; each frame's :meth:`frame_ms`); NaN with fewer
+        than two frames."""
+        seconds = sum(self.frame_ms(r) for r in self.results[1:]) / 1e3
         return (len(self.results) - 1) / seconds if seconds > 0 else float("nan")
 
     @property
@@ -159,6 +171,7 @@ class TrackingRun:
             "fps": len(self.results) / self.tracking_seconds if self.tracking_seconds > 0 else float("nan"),
             "fps_warm": self.fps_warm,
             "first_frame_ms": self.first_frame_ms,
+            "threads": self.threads,
             "constraint_error_mm": float(np.mean([self.results[i].constraint_error_mm for i in ok])) if ok else None,
         }
         hands = [r.hand for r in self.results if r.has_hand]
@@ -206,6 +219,7 @@ def track_source(
     max_frames: int | None = None,
     ground_truth: str | Path | np.ndarray | None = None,
     sinks: Sequence[FrameSink] = (),
+    threads: int = 1,
 ) -> TrackingRun:
     """Track every frame of ``source`` (a :class:`FrameSource`, or a spec for :func:`open_source`).
 
@@ -233,6 +247,9 @@ def track_source(
         Attached to a source opened from a spec (see :func:`open_source`).
     sinks : sequence of FrameSink
         Further per-frame outputs (see :mod:`handik.run.sinks`); closed at the end of the run.
+    threads : {1, 2}
+        :meth:`Tracker.track`'s: 2 segments the next frame while the current one is tracked
+        (``handik track`` uses 2 where it has two cores, :func:`handik.tracker.pipeline.auto_threads`).
     """
     opened = not isinstance(source, FrameSource)
     if opened:
@@ -255,7 +272,7 @@ def track_source(
                 raise ValueError(f"{source.name}: --init ground-truth but the source has no ground truth")
             initial = source.ground_truth[0]
         tracker = Tracker(model, source.camera, synergy, config, initial_theta=initial)
-        run = TrackingRun(source, model, config, tracker=tracker)
+        run = TrackingRun(source, model, config, tracker=tracker, threads=threads)
         for sink in sinks:  # sinks that draw or export the hand follow the tracker's model (its size)
             if hasattr(sink, "bind"):
                 sink.bind(tracker)
@@ -268,12 +285,12 @@ def track_source(
         delivered = iter(source)
         frames = _until_source_error(itertools.islice(delivered, max_frames), run, taken)
         with FrameCSVWriter(out_csv) as writer:
-            results = tracker.track(frames)
+            results = tracker.track(frames, threads)
             try:
                 for result in results:
                     with deferred():  # a stop signal waits until every output has this frame
                         frame = taken.popleft()  # one result per frame, in order
-                        run.tracking_seconds += sum(result.timings_ms.values()) / 1e3
+                        run.tracking_seconds += run.frame_ms(result) / 1e3
                         run.results.append(replace(result, points=None))
                         # a frame without a hand has no pose: empty cells (the BVH sink holds the last one)
                         shown = result.theta if result.has_hand else np.full_like(result.theta, np.nan)

@@ -67,12 +67,20 @@ class SilhouetteMap:
             return None
         step = max(int(step), 1)
         measured = mask  # (the depth is evidence only where the mask was measured, not where it was grown)
-        if grow_px > 0:
-            mask = ndi.binary_dilation(mask, iterations=int(grow_px))
-        rows, cols = np.nonzero(mask)
+        grow_px = max(int(grow_px), 0)
         H, W = mask.shape
-        v0, v1 = max(rows.min() - margin_px, 0), min(rows.max() + margin_px + 1, H)
-        u0, u1 = max(cols.min() - margin_px, 0), min(cols.max() + margin_px + 1, W)
+        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        # the grown mask's bounding box, and the map's window around it
+        r0, r1 = max(rows[0] - grow_px, 0), min(rows[-1] + grow_px + 1, H)
+        c0, c1 = max(cols[0] - grow_px, 0), min(cols[-1] + grow_px + 1, W)
+        v0, v1 = max(r0 - margin_px, 0), min(r1 + margin_px, H)
+        u0, u1 = max(c0 - margin_px, 0), min(c1 + margin_px, W)
+        if grow_px > 0:
+            # grown within the grown mask's box only (the same pixels as growing the whole
+            # image; a third of the silhouette map's time at 320x240 went into the rest of it)
+            grown = np.zeros_like(mask)
+            grown[r0:r1, c0:c1] = ndi.binary_dilation(mask[r0:r1, c0:c1], iterations=grow_px)
+            mask = grown
         v0, u0 = v0 - v0 % step, u0 - u0 % step  # (cells on the image's grid)
         inside = np.ascontiguousarray(mask[v0:v1:step, u0:u1:step])
         # the nearest hand cell of every cell (the indices of the nearest zero of ~inside)
@@ -107,9 +115,9 @@ class SilhouetteMap:
             return None
         z = depth_m[hand]
         margin = int(np.ceil(reach_m * float(intrinsics[0]) / max(float(z.min()), 0.1)))
-        rows, cols = np.nonzero(hand)
-        window = np.s_[max(rows.min() - margin, 0) : rows.max() + margin + 1,
-                       max(cols.min() - margin, 0) : cols.max() + margin + 1]  # fmt: skip
+        rows, cols = np.flatnonzero(hand.any(axis=1)), np.flatnonzero(hand.any(axis=0))  # (the box, not every pixel)
+        window = np.s_[max(rows[0] - margin, 0) : rows[-1] + margin + 1,
+                       max(cols[0] - margin, 0) : cols[-1] + margin + 1]  # fmt: skip
         near = np.zeros(hand.shape, dtype=bool)
         d = depth_m[window]
         near[window] = (d > 0) & (d <= float(z.max()) + behind_m)

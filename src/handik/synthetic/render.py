@@ -131,36 +131,54 @@ def render_depth_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment
                     segment[v, u] = s
 
 
-def capsule_boxes(camera: CameraIntrinsics, starts: np.ndarray, ends: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Conservative pixel bounding boxes (S, 4) ``(u0, u1, v0, v1)`` of capsules (S, 3), (S,).
+@numba.njit(cache=True, nogil=True)
+def capsule_box(starts, ends, radii, s, fx, fy, cx, cy, w, h):
+    """The conservative pixel bounding box of capsule ``s`` of ``starts, ends`` (S, 3),
+    ``radii`` (S,) on a ``w`` x ``h`` image with intrinsics ``fx, fy, cx, cy``:
+    ``(u0, u1, v0, v1)``, inclusive and clipped (empty: ``u0 > u1``).
 
     ``x / z`` over an axis-aligned box in front of the camera is extreme at its corners, so the
-    projections of the 8 corners of each capsule's box bound its image. Capsules reaching
-    behind the camera get the whole image; those entirely behind it, an empty box.
+    projections of the 8 corners of the capsule's box bound its image. A capsule reaching
+    behind the camera gets the whole image; one entirely behind it, an empty box.
     """
-    lo = np.minimum(starts, ends) - radii[:, None]
-    hi = np.maximum(starts, ends) + radii[:, None]
-    corners = np.stack(
-        [
-            np.stack([x, y, z], axis=-1)
-            for x in (lo[:, 0], hi[:, 0])
-            for y in (lo[:, 1], hi[:, 1])
-            for z in (lo[:, 2], hi[:, 2])
-        ],
-        axis=1,
-    )  # (S, 8, 3)
+    r = radii[s]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = min(starts[s, a], ends[s, a]) - r
+        hi[a] = max(starts[s, a], ends[s, a]) + r
+    if hi[2] <= 1e-6:
+        return 1, 0, 1, 0
+    if lo[2] <= 1e-6:
+        return 0, w - 1, 0, h - 1
+    umin = vmin = np.inf
+    umax = vmax = -np.inf
+    for x in (lo[0], hi[0]):
+        for y in (lo[1], hi[1]):
+            for z in (lo[2], hi[2]):
+                u, v = fx * x / z + cx, fy * y / z + cy
+                umin, umax, vmin, vmax = min(umin, u), max(umax, u), min(vmin, v), max(vmax, v)
+    u0 = min(max(int(np.floor(umin)), 0), w - 1)
+    u1 = min(max(int(np.ceil(umax)), 0), w - 1)
+    v0 = min(max(int(np.floor(vmin)), 0), h - 1)
+    v1 = min(max(int(np.ceil(vmax)), 0), h - 1)
+    return u0, u1, v0, v1
+
+
+@numba.njit(cache=True, nogil=True)
+def _capsule_boxes_into(starts, ends, radii, fx, fy, cx, cy, w, h, boxes):
+    for s in range(len(radii)):
+        u0, u1, v0, v1 = capsule_box(starts, ends, radii, s, fx, fy, cx, cy, w, h)
+        boxes[s, 0], boxes[s, 1], boxes[s, 2], boxes[s, 3] = u0, u1, v0, v1
+
+
+def capsule_boxes(camera: CameraIntrinsics, starts: np.ndarray, ends: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """:func:`capsule_box` of every capsule (S, 3), (S, 3), (S,): (S, 4) int64 ``(u0, u1, v0,
+    v1)`` on ``camera``'s image (one compiled call: the monitor renders every fit it judges)."""
+    starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in (starts, ends, radii))
     boxes = np.empty((len(radii), 4), dtype=np.int64)
-    front = lo[:, 2] > 1e-6
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = camera.project(corners)
-    boxes[:, 0] = np.floor(uv[..., 0].min(axis=1))
-    boxes[:, 1] = np.ceil(uv[..., 0].max(axis=1))
-    boxes[:, 2] = np.floor(uv[..., 1].min(axis=1))
-    boxes[:, 3] = np.ceil(uv[..., 1].max(axis=1))
-    boxes[~front] = (0, camera.width - 1, 0, camera.height - 1)
-    boxes[hi[:, 2] <= 1e-6] = (1, 0, 1, 0)
-    boxes[:, 0:2] = np.clip(boxes[:, 0:2], 0, camera.width - 1)
-    boxes[:, 2:4] = np.clip(boxes[:, 2:4], 0, camera.height - 1)
+    _capsule_boxes_into(starts, ends, radii, float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy),
+                        int(camera.width), int(camera.height), boxes)  # fmt: skip
     return boxes
 
 

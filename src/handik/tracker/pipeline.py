@@ -38,6 +38,7 @@ result says its ``hand`` and, with an image, its ``visibility``
 from __future__ import annotations
 
 import copy
+import os
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
@@ -670,6 +671,20 @@ def _no_directions(synergy: SynergyModel) -> SynergyModel:
     """The synergy model's mean posture alone, an empty anchor (learning from scratch)."""
     return SynergyModel(synergy.mean_, np.zeros((0, N_POSTURE)), np.zeros(0), synergy.total_variance_,
                         synergy.n_samples_, synergy.source)  # fmt: skip
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity where the system reports it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # (macOS, Windows)
+        return os.cpu_count() or 1
+
+
+def auto_threads() -> int:
+    """The :meth:`Tracker.track` threads for this machine: 2 (segmentation beside tracking)
+    where the process has two cores or more, else 1."""
+    return 2 if available_cores() >= 2 else 1
 
 
 def _pipelined(items: Iterator) -> Iterator:

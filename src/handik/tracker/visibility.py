@@ -38,7 +38,7 @@ from handik.hand.keypoints import keypoints as hand_keypoints
 from handik.hand.kinematics import capsules, forward_kinematics
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES, PARTS
 from handik.hand.model import HandModel
-from handik.synthetic.render import _pixel_hit
+from handik.synthetic.render import _pixel_hit, capsule_box
 from handik.tracker.monitor import UNJUDGED_SEGMENTS, FitMonitor
 
 # a part less visible than this is not trusted: its distal joints were not seen (a curled finger
@@ -162,40 +162,13 @@ def _keypoints_visible(monitor: FitMonitor, kp: np.ndarray, parts: np.ndarray, r
 
 
 @numba.njit(cache=True, nogil=True)
-def _box(starts, ends, radii, s, fx, fy, cx, cy, w, h):
-    """:func:`handik.synthetic.render.capsule_boxes` of capsule ``s`` on a ``w`` x ``h`` grid,
-    in the kernel: ``(u0, u1, v0, v1)``, inclusive and clipped (empty: ``u0 > u1``)."""
-    r = radii[s]
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for a in range(3):
-        lo[a] = min(starts[s, a], ends[s, a]) - r
-        hi[a] = max(starts[s, a], ends[s, a]) + r
-    if hi[2] <= 1e-6:
-        return 1, 0, 1, 0
-    if lo[2] <= 1e-6:
-        return 0, w - 1, 0, h - 1
-    umin = vmin = np.inf
-    umax = vmax = -np.inf
-    for x in (lo[0], hi[0]):
-        for y in (lo[1], hi[1]):
-            for z in (lo[2], hi[2]):
-                u, v = fx * x / z + cx, fy * y / z + cy
-                umin, umax, vmin, vmax = min(umin, u), max(umax, u), min(vmin, v), max(vmax, v)
-    u0 = min(max(int(np.floor(umin)), 0), w - 1)
-    u1 = min(max(int(np.ceil(umax)), 0), w - 1)
-    v0 = min(max(int(np.floor(vmin)), 0), h - 1)
-    v1 = min(max(int(np.ceil(vmax)), 0), h - 1)
-    return u0, u1, v0, v1
-
-
-@numba.njit(cache=True, nogil=True)
 def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments, observed, hand, free_space_m,
                  behind_hand, bits, counts):  # fmt: skip
     """Render the capsules into ``rendered`` (h, w) (m, 0 = none) and ``segments`` (h, w)
     (the nearest capsule, -1 = none), as :func:`handik.synthetic.render.render_depth_into`
-    does (each capsule over its :func:`_box`), and count per part on the grid: ``counts[0]``
-    the cells its capsules cover alone (each cell once), ``counts[1]`` the cells where it is
+    does (each capsule over its :func:`handik.synthetic.render.capsule_box`), and count per
+    part on the grid: ``counts[0]`` the cells its capsules cover alone (each cell once),
+    ``counts[1]`` the cells where it is
     the nearest surface, ``counts[2]`` those of them in the core (all 8 neighbours its too;
     where a part has no core, all of them count), ``counts[3]`` the core cells the depth image
     confirms (the monitor's free-space test passed). ``bits`` (h, w) int64 zeros: scratch."""
@@ -206,7 +179,7 @@ def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments,
         p = parts[s]
         ax, ay, az = starts[s, 0], starts[s, 1], starts[s, 2]
         bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
-        u0, u1, v0, v1 = _box(starts, ends, radii, s, fx, fy, cx, cy, w, h)
+        u0, u1, v0, v1 = capsule_box(starts, ends, radii, s, fx, fy, cx, cy, w, h)
         for v in range(v0, v1 + 1):
             for u in range(u0, u1 + 1):
                 t, _, _, dz = _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, radii[s])
