@@ -1,11 +1,13 @@
 """Choosing the hand among the objects of real-like scenes (single frames of the named scenes)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from handik.evaluate.segmentation import score
 from handik.hand.model import HandModel
-from handik.preprocess.candidates import NO_FREE_END
+from handik.preprocess.candidates import NO_FREE_END, _explained_by_primitive
 from handik.preprocess.morphology import NUMBA, SCIPY
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.synthetic.render import render_hand
@@ -103,13 +105,59 @@ def test_numba_and_scipy_choose_alike_in_scenes(hand_model, name, i):
     assert (frame.labels[a.mask] == HAND).mean() > 0.6
 
 
-def test_a_held_ball_is_taken_for_the_hand_by_depth_and_left_out_by_colour(hand_model):
-    """grasp-sphere frame 30 (the ball in the grip, palm to the camera): by depth alone the ball
-    is in the mask and most of it (an object in the hand is one piece with it); with a colour
-    image the skin test leaves it out and the hand is what is kept."""
+def test_a_held_ball_is_left_out_by_depth_and_by_colour(hand_model):
+    """grasp-sphere frame 30 (the ball in the grip, palm to the camera): without the crease test
+    the ball is in the mask and most of it (an object in the hand is one piece with it); with
+    it the ball is split off along the creases where it touches the hand and dropped as a
+    held object (a sphere explains it). By depth alone what is left is then mostly forearm
+    (the ball hides the palm); with a colour image the skin test also leaves the ball out,
+    and the hand is what is kept."""
     sc, frame = _frame(hand_model, "grasp-sphere", 30)
-    config = SegmentConfig(n_points=256)
-    assert score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera).outcome == "other object"
-    s = score(segment_hand(frame.depth_m, sc.camera, config, frame.colour()), frame, sc.camera)
+    old_config = SegmentConfig(n_points=256)
+    config = replace(old_config, crease_m=0.002)
+    old = score(segment_hand(frame.depth_m, sc.camera, old_config), frame, sc.camera)
+    assert old.outcome == "other object"
+    s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
+    assert s.other_share < 0.05, s
+    s = score(segment_hand(frame.depth_m, sc.camera, old_config, frame.colour()), frame, sc.camera)
     assert s.outcome == "hand", s
     assert s.other_share < 0.05
+
+
+@pytest.mark.parametrize(("name", "i"), [("grasp-cylinder", 48), ("grasp-cylinder", 56), ("grasp-cylinder", 112)])
+def test_a_held_cylinder_is_left_out_by_depth_alone(hand_model, name, i):
+    """A cylinder in the grip touches the hand: one depth-continuous piece with it, and without
+    the crease test (off by default) the larger part of the mask. With it, it is dropped and the hand kept."""
+    sc, frame = _frame(hand_model, name, i)
+    old_config = SegmentConfig(n_points=256)
+    config = replace(old_config, crease_m=0.002)
+    old = score(segment_hand(frame.depth_m, sc.camera, old_config), frame, sc.camera)
+    assert old.outcome == "other object"
+    s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
+    assert s.outcome == "hand", s
+    assert s.other_share < 0.05, s
+
+
+def _cylinder_points(radius, rng, length=0.12, arc_deg=140.0, noise=0.0003):
+    """Points (n, 3) on the camera-facing arc of a cylinder along x at 40 cm."""
+    a = np.deg2rad(rng.uniform(-arc_deg / 2, arc_deg / 2, 600))
+    x = rng.uniform(-length / 2, length / 2, 600)
+    return np.stack([x, radius * np.sin(a), 0.4 - radius * np.cos(a) + rng.normal(0, noise, 600)], axis=1)
+
+
+def test_a_primitive_explains_a_ball_or_a_cylinder_not_a_finger_or_a_flat_hand():
+    rng = np.random.default_rng(0)
+    cfg = SegmentConfig()
+    assert _explained_by_primitive(_cylinder_points(0.035, rng), cfg)
+    # (the axis is taken from the points' main directions: a cylinder seen about as wide as it
+    # is long is missed, a known limit; this one is longer)
+    assert _explained_by_primitive(_cylinder_points(0.05, rng, length=0.2), cfg)
+    a, b = rng.uniform(0, np.pi / 2.5, 600), rng.uniform(0, 2 * np.pi, 600)
+    ball = np.stack([0.04 * np.sin(a) * np.cos(b), 0.04 * np.sin(a) * np.sin(b), 0.4 - 0.04 * np.cos(a)], axis=1)
+    assert _explained_by_primitive(ball, cfg)
+    assert not _explained_by_primitive(_cylinder_points(0.009, rng), cfg)  # a finger: too thin
+    flat = np.stack([rng.uniform(-0.05, 0.05, 600), rng.uniform(-0.04, 0.04, 600), np.full(600, 0.4)], axis=1)
+    assert not _explained_by_primitive(flat, cfg)  # a plane: no radius
+    # fingers side by side (four cylinders of 8 mm radius): no one surface
+    fingers = np.concatenate([_cylinder_points(0.008, rng)[:150] + [0, 0.017 * k, 0] for k in range(4)])
+    assert not _explained_by_primitive(fingers, cfg)

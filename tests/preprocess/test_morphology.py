@@ -100,3 +100,28 @@ def test_dilate_equals_scipy():
             np.testing.assert_array_equal(
                 dilate(mask, iterations), ndi.binary_dilation(mask, structure=np.ones((3, 3)), iterations=iterations)
             )
+
+
+def test_creases_mark_a_valley_bottom_not_a_bump_nor_a_slope():
+    """Two planes meeting in a valley (a ball on a palm, fingers side by side) have a crease
+    along its bottom, one pixel wide; a ridge, a cylinder bulging towards the camera and a
+    slope have none; the NumPy reference gives the same pixels on a noisy image with dropouts."""
+    from handik.preprocess.morphology import creases, creases_reference
+
+    u = np.arange(80, dtype=float)
+    x = (u - 40) * 0.002  # 2 mm per pixel at 0.4 m (fx 200)
+    ridge = np.tile(0.4 + 0.6 * np.abs(x), (20, 1))  # nearest in the middle: a ridge, no crease
+    assert not creases(ridge, 0.008, 0.002, 200.0, 0.02).any()
+    valley = np.tile(0.448 - 0.6 * np.abs(x), (20, 1))  # farthest in the middle: a valley
+    found = creases(valley, 0.008, 0.002, 200.0, 0.02)
+    assert found[:, 40].all() and found.sum() == 20
+    bump = np.tile(0.4 - np.sqrt(np.maximum(0.05**2 - x**2, 0)) + 0.05, (20, 1))
+    # (where it meets the plane behind it is a crease: the bump itself has none)
+    assert not creases(bump, 0.008, 0.002, 200.0, 0.02)[:, np.abs(x) < 0.04].any()
+    slope = np.tile(0.4 + 0.5 * x, (20, 1))
+    assert not creases(slope, 0.008, 0.002, 200.0, 0.02).any()
+    rng = np.random.default_rng(0)
+    noisy = valley + rng.normal(0, 0.0005, valley.shape)
+    noisy[rng.random(noisy.shape) < 0.05] = 0.0
+    expected = creases_reference(noisy, 0.008, 0.002, 200.0, 0.02)
+    np.testing.assert_array_equal(creases(noisy, 0.008, 0.002, 200.0, 0.02), expected)

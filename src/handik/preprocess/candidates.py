@@ -67,7 +67,10 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
     """The hand among the objects of ``depth`` (H, W) metres within ``valid`` (H, W) bool, as a
     :class:`HandRegion`, or the reason there is none (str); ``cfg`` is a :class:`SegmentConfig`."""
     far = ops.far_side_of_jumps(depth, cfg.jump_m)
-    labels, n = ops.label(ops.erode(valid & ~far))
+    edges = far
+    if cfg.crease_m > 0:
+        edges = far | ops.creases(depth, cfg.crease_step_m, cfg.crease_m, camera.fx, cfg.jump_m)
+    labels, n = ops.label(ops.erode(valid & ~edges))
     if n == 0:
         return "too small"
     stats = regions(labels, n, depth, camera.fx, camera.fy)
@@ -75,6 +78,10 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
     eligible[0] = False
     if not eligible.any():
         return "too small"
+    if cfg.crease_m > 0:  # (an object in the hand joins nothing, and is no hand)
+        eligible &= ~_held_objects(labels, stats, eligible, depth, camera, cfg, ops)
+        if not eligible.any():
+            return "too small"
     group = groups(labels, n, depth, eligible, cfg.join_px, cfg.join_m)
     ids = np.flatnonzero(eligible)
     roots = np.unique(group[ids])
@@ -122,6 +129,99 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
     if cut_wide is not None:
         return cut_wide
     return reason
+
+
+def _held_objects(labels, stats, eligible, depth, camera: CameraIntrinsics, cfg, ops: Morphology):
+    """(n + 1,) bool: the pieces that are objects held in the hand (a ball, a cylinder, a mug),
+    not the hand.
+
+    A held object touches the hand along creases (:func:`~handik.preprocess.morphology.creases`),
+    which split it from the hand; the joining rule, which re-joins a curled hand's fingers,
+    would join it back. Such a piece is wider than a finger (an inscribed disc of
+    ``wide_piece_m`` radius or more: only a palm, an arm, a body or an object is), it does not
+    meet the image border (an arm leaving the image does), and a sphere or a cylinder of
+    ``min_object_radius_m`` to ``max_object_radius_m`` radius explains it: at least
+    ``object_inliers`` of its points within ``object_fit_m`` of it (a palm, the fingers'
+    sides and their gaps, is no such surface)."""
+    held = np.zeros(len(stats), dtype=bool)
+    h, w = labels.shape
+    r = cfg.wide_piece_m
+    # (a piece can hold the disc only if its box is twice the radius across, in metres, and
+    # its area that of the disc)
+    across = np.minimum((stats[:, U1] - stats[:, U0] + 1) / camera.fx, (stats[:, V1] - stats[:, V0] + 1) / camera.fy)
+    maybe = eligible & (across * stats[:, FAR] >= 2 * r) & (stats[:, AREA] >= np.pi * r**2)
+    maybe &= (stats[:, V0] > 2) & (stats[:, U0] > 2) & (stats[:, V1] < h - 3) & (stats[:, U1] < w - 3)
+    for k in np.flatnonzero(maybe):
+        window = _box(stats[k : k + 1], labels.shape, 1)
+        piece = labels[window] == k
+        if _inscribed_radius_m(piece, depth[window], camera, ops) < r:
+            continue
+        rows, cols = np.nonzero(piece)
+        points = _points(rows[_grid_pick(rows, cols, 600)], cols[_grid_pick(rows, cols, 600)], depth[window],
+                         window, camera)  # fmt: skip
+        held[k] = _explained_by_primitive(points, cfg)
+    return held
+
+
+def _explained_by_primitive(points: np.ndarray, cfg) -> bool:
+    """Whether a sphere or a cylinder (its axis along one of the points' two main directions)
+    of ``min_object_radius_m`` to ``max_object_radius_m`` radius explains ``points`` (n, 3) m:
+    ``object_inliers`` of them within ``object_fit_m`` of its surface (fitted by least squares,
+    then again to the points within three times that)."""
+    centre = points.mean(axis=0)
+    local = points - centre
+    _, axes = np.linalg.eigh(np.cov(local.T))  # (ascending: the last is the longest direction)
+    fits = [lambda q: _sphere_distance(q)]
+    for a in (axes[:, 2], axes[:, 1]):
+        fits.append(lambda q, a=a: _cylinder_distance(q, a))
+    for fit in fits:
+        inside = np.ones(len(local), dtype=bool)
+        for _ in range(2):
+            found = fit(local[inside])
+            if found is None:
+                break
+            distance, radius = found(local)
+            inside = distance <= 3 * cfg.object_fit_m
+            if inside.sum() < 10:
+                found = None
+                break
+        if found is None or not cfg.min_object_radius_m <= radius <= cfg.max_object_radius_m:
+            continue
+        if np.mean(distance <= cfg.object_fit_m) >= cfg.object_inliers:
+            return True
+    return False
+
+
+def _sphere_distance(q: np.ndarray):
+    """The least-squares sphere through ``q`` (n, 3): a function of points giving (distances
+    (m,) to its surface, its radius), or None."""
+    A = np.column_stack([q, np.ones(len(q))])
+    b = -np.sum(q**2, axis=1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    c = -0.5 * sol[:3]
+    r2 = float(c @ c - sol[3])
+    if r2 <= 0:
+        return None
+    r = r2**0.5
+    return lambda p: (np.abs(np.linalg.norm(p - c, axis=1) - r), r)
+
+
+def _cylinder_distance(q: np.ndarray, axis: np.ndarray):
+    """The least-squares cylinder along ``axis`` (3,) through ``q`` (n, 3) (a circle fitted to
+    the points projected across the axis), as :func:`_sphere_distance`."""
+    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    basis = np.stack([e1, e2], axis=1)
+    flat = q @ basis
+    A = np.column_stack([flat, np.ones(len(flat))])
+    sol, *_ = np.linalg.lstsq(A, -np.sum(flat**2, axis=1), rcond=None)
+    c = -0.5 * sol[:2]
+    r2 = float(c @ c - sol[2])
+    if r2 <= 0:
+        return None
+    r = r2**0.5
+    return lambda p: (np.abs(np.linalg.norm(p @ basis - c, axis=1) - r), r)
 
 
 def _without_surfaces(obj, depth, window, camera: CameraIntrinsics, cfg, ops: Morphology, stats):

@@ -246,6 +246,81 @@ def far_side_of_jumps_reference(depth: np.ndarray, jump_m: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def _excess(depth, v, u, dv, du, s, jump_m):
+    """How much farther (m) pixel (v, u) is than the mean of its two neighbours ``s`` pixels away
+    along (dv, du); 0 where one is unmeasured, outside the image, or across a jump."""
+    h, w = depth.shape
+    a, b = v - s * dv, u - s * du
+    c, e = v + s * dv, u + s * du
+    if v < 0 or u < 0 or v >= h or u >= w or a < 0 or b < 0 or c >= h or e >= w:
+        return 0.0
+    z, z0, z1 = depth[v, u], depth[a, b], depth[c, e]
+    if z <= 0.0 or z0 <= 0.0 or z1 <= 0.0 or abs(z - z0) > jump_m or abs(z - z1) > jump_m:
+        return 0.0
+    return z - 0.5 * (z0 + z1)
+
+
+@numba.njit(cache=True)
+def _creases(depth, step_m, min_m, fx, jump_m, out):
+    h, w = depth.shape
+    for v in range(h):
+        for u in range(w):
+            z = depth[v, u]
+            if z <= 0.0:
+                continue
+            s = max(1, int(step_m * fx / z + 0.5))
+            for dv, du in ((0, 1), (1, 0)):
+                x = _excess(depth, v, u, dv, du, s, jump_m)
+                # the deepest pixel across the valley: one line, not a band
+                if (
+                    x > min_m
+                    and x >= _excess(depth, v - dv, u - du, dv, du, s, jump_m)
+                    and x > _excess(depth, v + dv, u + du, dv, du, s, jump_m)
+                ):
+                    out[v, u] = True
+
+
+def creases(depth: np.ndarray, step_m: float, min_m: float, fx: float, jump_m: float) -> np.ndarray:
+    """Pixels (H, W) bool at the bottom of a valley of ``depth`` (H, W) metres (0: unmeasured):
+    where, along a row or a column, a pixel lies more than ``min_m`` farther than the mean of
+    its two neighbours ``step_m`` away (metric; ``step_m fx / z`` pixels at its depth ``z``, at
+    least 1), and at least as far as the pixels beside it in that direction do (one line
+    along the valley's bottom), its neighbours measured and within ``jump_m`` (the step rounded half up). A crease where
+    two surfaces meet at an angle: an object in the hand touching it, fingers side by side; a
+    smooth surface has none (its sides bulge towards the camera)."""
+    depth = np.ascontiguousarray(depth, dtype=np.float64)
+    out = np.zeros(depth.shape, dtype=np.bool_)
+    _creases(depth, float(step_m), float(min_m), float(fx), float(jump_m), out)
+    return out
+
+
+def creases_reference(depth: np.ndarray, step_m: float, min_m: float, fx: float, jump_m: float) -> np.ndarray:
+    """Plain NumPy :func:`creases` (the reference path)."""
+    depth = np.asarray(depth, dtype=np.float64)
+    h, w = depth.shape
+    v, u = np.nonzero(depth > 0)
+    s = np.maximum(1, (step_m * fx / depth[v, u] + 0.5).astype(np.int64))
+    padded = np.pad(depth, 1)  # (excesses one pixel beyond the image: 0)
+    out = np.zeros((h, w), dtype=bool)
+
+    def excess(vv, uu, dv, du):
+        inside = (vv >= 0) & (vv < h) & (uu >= 0) & (uu < w)
+        a, b, c, e = vv - s * dv, uu - s * du, vv + s * dv, uu + s * du
+        ok = inside & (a >= 0) & (b >= 0) & (c < h) & (e < w)
+        z = padded[np.clip(vv, -1, h) + 1, np.clip(uu, -1, w) + 1]
+        z0 = depth[np.clip(a, 0, h - 1), np.clip(b, 0, w - 1)]
+        z1 = depth[np.clip(c, 0, h - 1), np.clip(e, 0, w - 1)]
+        ok &= (z > 0) & (z0 > 0) & (z1 > 0) & (np.abs(z - z0) <= jump_m) & (np.abs(z - z1) <= jump_m)
+        return np.where(ok, z - 0.5 * (z0 + z1), 0.0)
+
+    for dv, du in ((0, 1), (1, 0)):
+        x = excess(v, u, dv, du)
+        keep = (x > min_m) & (x >= excess(v - dv, u - du, dv, du)) & (x > excess(v + dv, u + du, dv, du))
+        out[v[keep], u[keep]] = True
+    return out
+
+
+@numba.njit(cache=True)
 def _erode(mask, out):
     h, w = mask.shape
     for v in range(h):
@@ -351,8 +426,10 @@ class Morphology(NamedTuple):
     label: Callable[[np.ndarray], tuple[np.ndarray, int]]
     fill_holes: Callable[[np.ndarray], np.ndarray]
     distance_transform: Callable[[np.ndarray], np.ndarray]
+    creases: Callable[..., np.ndarray]
 
 
-NUMBA = Morphology("numba", band_window, far_side_of_jumps, erode, dilate, label, fill_holes, distance_transform)
+NUMBA = Morphology("numba", band_window, far_side_of_jumps, erode, dilate, label, fill_holes, distance_transform,
+                   creases)  # fmt: skip
 SCIPY = Morphology("scipy", whole_image, far_side_of_jumps_reference, erode_reference, dilate_reference,
-                   label_reference, ndi.binary_fill_holes, ndi.distance_transform_edt)  # fmt: skip
+                   label_reference, ndi.binary_fill_holes, ndi.distance_transform_edt, creases_reference)  # fmt: skip

@@ -52,6 +52,11 @@ class SegmentConfig:
     (pixels): an image at least twice as wide is segmented on every ``f``-th pixel of every
     ``f``-th row, ``f = width // working_width`` (a 640x480 frame at 320x240; the target points
     are a few hundred pixels either way), and the mask scaled back up; 0: at full resolution.
+    ``crease_m`` (0: off, the default): split the pieces also along creases (a valley more than
+    this deep over ``crease_step_m``) and drop held objects (pieces wider than ``wide_piece_m``
+    that a sphere or a cylinder explains; :func:`handik.preprocess.candidates._held_objects`).
+    Experimental: 0.002 leaves most held objects out, but the crease splits also cost hands
+    elsewhere (docs/recovery.md).
     """
 
     min_depth_m: float = 0.1
@@ -60,6 +65,13 @@ class SegmentConfig:
     box_max_m: tuple[float, float, float] | None = None
     hand_depth_m: float = 0.15
     jump_m: float = 0.02
+    crease_m: float = 0.0
+    crease_step_m: float = 0.008
+    wide_piece_m: float = 0.02
+    min_object_radius_m: float = 0.025
+    max_object_radius_m: float = 0.3
+    object_fit_m: float = 0.002
+    object_inliers: float = 0.5
     join_px: int = 4
     join_m: float = 0.05
     min_piece_area_m2: float = 1e-4
