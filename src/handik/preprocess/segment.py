@@ -241,11 +241,11 @@ def segment_hand(
         return Segmentation(region, np.zeros_like(valid))
     # the hand's pixels: its pieces with their rims (and the pixels around dropouts) back,
     # within its depth range and on the near side of every depth jump
-    band = valid & ~region.far & (depth <= region.far_m)
     full_shape = depth.shape
     v0, v1, u0, u1 = morphology.window(region.pieces)
     origin, window = (v0, u0), np.s_[v0:v1, u0:u1]
-    full_depth, depth, band = depth, depth[window], band[window]
+    full_depth, depth = depth, depth[window]
+    band = valid[window] & ~region.far[window] & (depth <= region.far_m)  # (in the window only: all that is used)
     if colour is not None and cfg.use_skin:  # (without the skin test the colour is not read)
         colour = colour[window]
     area = _pixel_area_m2(camera, depth)
