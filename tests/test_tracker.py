@@ -242,6 +242,32 @@ def test_two_threads_give_the_same_results_as_one(model, sequence):
         list(tracker.track(depth[:1], threads=3))
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_each_frame_is_segmented_with_where_the_hand_was_two_frames_before(model, sequence, monkeypatch, threads):
+    """The segmentation of frame i gets the palm centre and wrist of frame i - 2's fit where it
+    was ok (none for the first two frames, none after a frame without a hand), with one thread
+    or two alike."""
+    import handik.tracker.pipeline as pipeline
+    from handik.hand.keypoints import hand_hint
+
+    camera, truth, depth = sequence
+    hints = []
+    segment = pipeline.segment_hand
+
+    def recording(*args):
+        hints.append(args[6])
+        return segment(*args)
+
+    monkeypatch.setattr(pipeline, "segment_hand", recording)
+    frames = depth[:5] + [np.zeros_like(depth[0])] + depth[5:8]
+    tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
+    results = list(tracker.track(frames, threads=threads))
+    assert [r.status for r in results[1:5]] == [Status.OK] * 4 and results[5].status == Status.NO_HAND
+    assert hints[0] is None and hints[1] is None and hints[7] is None  # (frame 5 had no hand)
+    for i in (2, 3, 4, 5, 6):
+        np.testing.assert_array_equal(hints[i], hand_hint(model, results[i - 2].theta))
+
+
 @pytest.fixture(scope="module")
 def two_hand_sizes(model):
     """40 frames of the thumb-touch scenario rendered with the default hand and one 15% larger

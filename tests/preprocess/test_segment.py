@@ -208,3 +208,29 @@ def test_a_palm_seen_edge_on_is_not_cut_off_as_the_forearm(model, camera):
     result = segment_hand(frame.depth_m, camera, SegmentConfig(n_points=256))
     assert (result.mask & hand).sum() > 0.9 * hand.sum()
     assert result.forearm_pixels > 0
+
+
+@pytest.mark.parametrize("frame", [496, 504, 514])
+def test_where_the_hand_was_decides_which_end_is_the_palm(model, camera, frame):
+    """Benchmark frames whose palm, seen edge on, is narrower than the model's forearm stub and
+    at its depth (the nearer-piece rule cannot tell): alone, the stub is taken for the palm and
+    the hand cut off (at most 5 % of it kept); given where the palm and wrist were two frames
+    before (the tracker's hint), the palm is found there and the hand kept."""
+    from handik.hand.keypoints import hand_hint
+    from handik.synthetic.scenarios import scenario
+
+    poses = scenario("benchmark", model).theta
+    rendered = render_hand(model, poses[frame], camera)
+    depth = SensorNoise().apply(rendered, camera, np.random.default_rng(0))
+    hand = (rendered.segment >= 0) & (rendered.segment != model.segment_names.index("forearm")) & (depth > 0)
+    config = SegmentConfig(n_points=256)
+    alone = segment_hand(depth, camera, config).mask
+    hinted = segment_hand(depth, camera, config, hand_hint_m=hand_hint(model, poses[frame - 2])).mask
+    assert (alone & hand).sum() <= 0.05 * hand.sum()
+    assert (hinted & hand).sum() >= 0.85 * hand.sum()
+    assert (hinted & ~hand).sum() <= 0.1 * hand.sum()  # (the stub cut: a little forearm is kept on purpose)
+    # a hint the frame does not reach, or switched off, changes nothing
+    far = hand_hint(model, poses[frame - 2]) + [0.5, 0.0, 0.0]
+    assert np.array_equal(segment_hand(depth, camera, config, hand_hint_m=far).mask, alone)
+    off = SegmentConfig(n_points=256, palm_hint_radius_m=0.0)
+    assert np.array_equal(segment_hand(depth, camera, off, hand_hint_m=hand_hint(model, poses[frame - 2])).mask, alone)

@@ -27,6 +27,8 @@ BONES = _bones()
 """The skeleton: index pairs into :data:`KEYPOINT_NAMES`, the wrist to each digit's first keypoint, then on."""
 TIPS = tuple(k for k, name in enumerate(KEYPOINT_NAMES) if name.endswith("_tip"))
 """The indices of the five fingertips in :data:`KEYPOINT_NAMES`, thumb first."""
+PALM = (0, *(KEYPOINT_NAMES.index(f"{finger}_mcp") for finger in FINGERS[1:]))
+"""The keypoints around the palm: the wrist and the four fingers' MCP joints."""
 
 
 def keypoints(model: HandModel, theta: np.ndarray, frames: np.ndarray | None = None) -> np.ndarray:
@@ -45,3 +47,16 @@ def keypoints(model: HandModel, theta: np.ndarray, frames: np.ndarray | None = N
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
         out[..., 4 + 4 * f, :] = ends[..., s, :] + radii[s] * axis
     return out
+
+
+def palm_centre(model: HandModel, theta: np.ndarray) -> np.ndarray:
+    """The palm's centre (3,), camera frame (m): the mean of the :data:`PALM` keypoints of the
+    pose ``theta`` (26,)."""
+    return keypoints(model, theta)[list(PALM)].mean(axis=0)
+
+
+def hand_hint(model: HandModel, theta: np.ndarray) -> np.ndarray:
+    """``[palm centre, wrist]`` (2, 3), camera frame (m), of the pose ``theta`` (26,): where the
+    hand was, as the segmentation takes it (:func:`handik.preprocess.segment.segment_hand`)."""
+    kp = keypoints(model, theta)
+    return np.stack([kp[list(PALM)].mean(axis=0), kp[0]])

@@ -21,7 +21,10 @@ Steps, each of which can end the frame with a reason:
    but never nearer the tip than ``min_hand_length_m``. Without, the palm centre is the
    blob's widest place (a metric distance transform) and the forearm the widest piece of the
    blob outside the palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
-   ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the palm's edge. The hand
+   ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the palm's edge; given where
+   the hand was in an earlier frame (``hand_hint_m``, the tracker's), the widest place within
+   ``palm_hint_radius_m`` of the palm's centre then (a palm seen edge on is narrower than the
+   forearm), and the forearm a piece on the wrist's side of it. The hand
    model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized pieces
    of other objects in the hand's depth range within ``finger_reach_m`` of the palm centre
    are added: a fingertip cut off by a depth gap.
@@ -57,6 +60,8 @@ class SegmentConfig:
     that a sphere or a cylinder explains; :func:`handik.preprocess.candidates._held_objects`).
     Experimental: 0.002 leaves most held objects out, but the crease splits also cost hands
     elsewhere (docs/recovery.md).
+    ``palm_hint_radius_m``: with a hand hint (:func:`segment_hand`), how near its palm centre
+    the palm centre of a blob without an arm attached is looked for (0: the hint is not used).
     """
 
     min_depth_m: float = 0.1
@@ -93,6 +98,7 @@ class SegmentConfig:
     surface_m: float = 0.012
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
+    palm_hint_radius_m: float = 0.05
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
@@ -198,6 +204,7 @@ def segment_hand(
     colour: np.ndarray | None = None,
     mask: np.ndarray | None = None,
     morphology: Morphology = NUMBA,
+    hand_hint_m: np.ndarray | None = None,
 ) -> Segmentation:
     """Segment the hand in a metric depth image (H, W) and subsample target points.
 
@@ -215,6 +222,12 @@ def segment_hand(
     morphology : Morphology
         The binary-image operations (:data:`~handik.preprocess.morphology.NUMBA`, or ``SCIPY``:
         the specification; the same result).
+    hand_hint_m : ndarray, shape (2, 3), optional
+        Where the palm's centre and the wrist were in an earlier frame (camera frame, m; the
+        tracker gives its fit's of two frames before, :func:`handik.hand.keypoints.palm_centre`
+        and the wrist keypoint): a blob without an arm attached has its palm looked for within
+        ``palm_hint_radius_m`` of that centre, and its forearm on the wrist's side. The frame
+        alone decides everything else.
     """
     cfg = check_instance(config, SegmentConfig, "config", optional=True) or SegmentConfig()
     check_instance(camera, CameraIntrinsics, "camera")
@@ -224,7 +237,7 @@ def segment_hand(
         depth = np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0)
     factor = camera.width // cfg.working_width if cfg.working_width > 0 else 1
     if factor >= 2:
-        return _decimated(depth, camera, cfg, colour, mask, morphology, factor)
+        return _decimated(depth, camera, cfg, colour, mask, morphology, factor, hand_hint_m)
     valid = (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
     if mask is not None:
         valid &= mask
@@ -268,9 +281,11 @@ def segment_hand(
             grown[v0 - g0 : v1 - g0, u0 - h0 : u1 - h0] = blob
             touching = _touching(grown, beyond, full_depth[g0:g1, h0:h1], r, cfg.join_m)
             attached = touching[v0 - g0 : v1 - g0, u0 - h0 : u1 - h0]
+        hint = None if hand_hint_m is None or cfg.palm_hint_radius_m <= 0 else np.asarray(hand_hint_m, dtype=float)
         blob, centre, forearm = _remove_forearm(
-            blob, depth, camera, area, cfg, morphology, origin, attached, full_shape, region.pieces[window], region.tip
-        )
+            blob, depth, camera, area, cfg, morphology, origin, attached, full_shape, region.pieces[window], region.tip,
+            hint,
+        )  # fmt: skip
         centre = (centre[0] + origin[0], centre[1] + origin[1])
         # a fingertip cut off from the hand by a depth gap: another piece within reach of the palm
         cv, cu = centre
@@ -295,7 +310,9 @@ def segment_hand(
     return result
 
 
-def _decimated(depth, camera: CameraIntrinsics, cfg: SegmentConfig, colour, mask, morphology, f: int) -> Segmentation:
+def _decimated(
+    depth, camera: CameraIntrinsics, cfg: SegmentConfig, colour, mask, morphology, f: int, hand_hint_m=None
+) -> Segmentation:
     """:func:`segment_hand` on every ``f``-th pixel of every ``f``-th row of ``depth`` (H, W)
     (pixel ``(v, u)`` of the small image is ``(f v, f u)`` of the full one, so its camera is the
     full one's with ``fx, fy, cx, cy`` divided by ``f``), its result in full-image pixels: the
@@ -309,6 +326,7 @@ def _decimated(depth, camera: CameraIntrinsics, cfg: SegmentConfig, colour, mask
     inner = segment_hand(
         np.ascontiguousarray(depth[::f, ::f]), small, replace(cfg, working_width=0),
         None if colour is None else colour[::f, ::f], None if mask is None else np.asarray(mask)[::f, ::f], morphology,
+        hand_hint_m,
     )  # fmt: skip
     full = np.zeros((H, W), dtype=bool)
     if inner.mask.any():  # (scaled up within the mask's box: most of the image is not the hand)
@@ -349,8 +367,9 @@ def _touching(mask: np.ndarray, other: np.ndarray, depth: np.ndarray, radius: in
 
 
 def _remove_forearm(
-    blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 0), attached=None, shape=None, core=None, tip=None
-):
+    blob, depth, camera, area, cfg, ops: Morphology, origin=(0, 0), attached=None, shape=None, core=None, tip=None,
+    hand_hint=None,
+):  # fmt: skip
     """Drop the forearm; returns (mask, palm centre, pixels dropped).
 
     With an arm attached (blob pixels at the image border, or ``attached`` (crop) bool: where
@@ -362,7 +381,10 @@ def _remove_forearm(
     past the palm's edge. ``blob, depth, area`` are a crop at ``origin`` ``(v, u)`` of the image
     (the centre is in crop pixels) of an image of ``shape`` (H, W); ``core`` (crop) bool, the
     blob's eroded pieces, is where the palm and the far end may lie (not a flying pixel at its
-    edge, whose depth lies anywhere between the hand's and what is behind it)."""
+    edge, whose depth lies anywhere between the hand's and what is behind it). ``hand_hint``
+    (2, 3) m, an earlier palm centre and wrist: without an arm attached, the palm is the widest
+    place within ``palm_hint_radius_m`` of that centre where the blob reaches there, the forearm
+    a piece on the wrist's side of it (and the forearm then never taken for the hand)."""
     rows, cols = np.nonzero(blob)
     v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     # missing pixels inside the hand (sensor dropouts) are not its border
@@ -389,10 +411,19 @@ def _remove_forearm(
             exits &= far_from_tip
         if exits.any():
             return _hand_end(blob, rows, cols, points, metric, (v0, u0), exits, inner, cfg, ops, tip)
-    cv, cu = np.unravel_index(np.argmax(np.where(blob[v0:v1, u0:u1], metric, -1.0)), metric.shape)
-    palm_radius = metric[cv, cu]
-    cv, cu = cv + v0, cu + u0
-    centre = points[np.flatnonzero((rows == cv) & (cols == cu))[0]]
+    hinted = None
+    if hand_hint is not None:
+        # a palm seen edge on is narrower than the forearm: where the palm was decides
+        hinted = np.sum((points - hand_hint[0]) ** 2, axis=1) <= cfg.palm_hint_radius_m**2
+        hinted = hinted if hinted.any() else None
+    if hinted is None:
+        cv, cu = np.unravel_index(np.argmax(np.where(blob[v0:v1, u0:u1], metric, -1.0)), metric.shape)
+        cv, cu = cv + v0, cu + u0
+        centre = points[np.flatnonzero((rows == cv) & (cols == cu))[0]]
+    else:
+        widest = int(np.argmax(np.where(hinted, metric[rows - v0, cols - u0], -1.0)))
+        cv, cu, centre = rows[widest], cols[widest], points[widest]
+    palm_radius = metric[cv - v0, cu - u0]
     outside = np.zeros_like(blob)
     offset = points - centre  # |offset| summed in np.linalg.norm's order, without its overhead
     outside[rows, cols] = np.sqrt(offset[:, 0] ** 2 + offset[:, 1] ** 2 + offset[:, 2] ** 2) > 1.6 * palm_radius
@@ -408,13 +439,20 @@ def _remove_forearm(
     np.maximum.at(width, labels.ravel(), full.ravel())  # ndi.maximum sorts the whole image
     width = width[1:]
     score = np.where(piece_area >= cfg.min_forearm_area_m2, width, 0.0)
+    if hinted is not None:  # the forearm goes on from the wrist, away from the palm's centre
+        piece = labels[rows, cols]
+        count = np.maximum(np.bincount(piece, minlength=n + 1)[1:], 1)
+        means = np.stack([np.bincount(piece, weights=points[:, a], minlength=n + 1)[1:] for a in range(3)], 1)
+        towards_wrist = (means / count[:, None] - hand_hint[0]) @ (hand_hint[1] - hand_hint[0])
+        score = np.where(towards_wrist > 0, score, 0.0)
     arm = int(np.argmax(score)) + 1
     if score[arm - 1] < cfg.min_forearm_radius_m:  # only fingers stick out: no forearm seen
         return blob, (int(cv), int(cu)), 0
     on_arm = labels[rows, cols] == arm
     keep = _palm_side(blob, rows, cols, points, (cv, cu), centre, palm_radius, points[on_arm].mean(axis=0), cfg, ops)
     kept = keep[rows, cols]
-    if 2 * int(kept.sum()) < len(rows) and points[on_arm, 2].mean() < points[kept, 2].mean() - _NEARER_M:
+    swap = hinted is None and 2 * int(kept.sum()) < len(rows)
+    if swap and points[on_arm, 2].mean() < points[kept, 2].mean() - _NEARER_M:
         # more cut off than kept, and what is cut off is nearer the camera: the widest place
         # was the forearm (a palm seen edge on is narrower), and the "forearm" the hand (a hand
         # is held towards the camera, the arm goes back); the palm is the widest place of that

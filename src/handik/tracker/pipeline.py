@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from handik.geometry.rotations import angle_between
+from handik.hand.keypoints import hand_hint
 from handik.hand.layout import N_PARAMS, N_POSE, N_POSTURE
 from handik.hand.model import HandModel
 from handik.preprocess.inputs import check_instance, check_normals, check_points, check_theta
@@ -210,13 +211,19 @@ class Tracker:
             (:class:`handik.preprocess.segment.Segmentation`).
         threads : int
             2: segment the next frame on a second thread while the current one is tracked
-            (segmentation depends on the frame alone, and the compiled IK releases Python's
-            lock, so the two stages run on two cores; the IK's own parallel loop is held to one
-            thread meanwhile). 1: one after the other. The results are the same.
+            (the segmentation depends on the frame and the fit of two frames before, and the
+            compiled IK releases Python's lock, so the two stages run on two cores; the IK's own
+            parallel loop is held to one thread meanwhile). 1: one after the other. The results
+            are the same.
         """
         if threads not in (1, 2):
             raise ValueError(f"threads must be 1 or 2, got {threads}")
-        items = (self._segmented(i, item) for i, item in enumerate(frames))
+        # where the hand was two frames before (an ok fit's), for the segmentation of a frame:
+        # with two threads the frame before is still being tracked while this one is segmented,
+        # so two frames with either, and the results are the same
+        hints: dict[int, np.ndarray] = {}
+        hinting = self._segment_config.palm_hint_radius_m > 0
+        items = (self._segmented(i, item, hints.pop(i - 2, None)) for i, item in enumerate(frames))
         prepared = items if threads == 1 else _pipelined(items)
         try:
             for (index, number), segmentation, ms, unreadable in prepared:
@@ -224,19 +231,21 @@ class Tracker:
                 result.frame, result.source_frame = index, number
                 if segmentation is not None and segmentation.found:
                     result.points = segmentation.points
+                if hinting and result.status == Status.OK:
+                    hints[index] = hand_hint(self.model, result.theta)
                 yield result
         finally:  # an early stop (close, Ctrl-C) ends the second thread now, not when collected
             prepared.close()
 
-    def _segmented(self, index: int, item) -> tuple[tuple[int, int], Segmentation | None, float, str]:
+    def _segmented(self, index: int, item, hint=None) -> tuple[tuple[int, int], Segmentation | None, float, str]:
         """``((frame index, source frame), segmentation or None if unreadable, milliseconds, why
-        unreadable)``."""
+        unreadable)``; ``hint``: :meth:`preprocess`'s ``hand_hint``."""
         if isinstance(item, Segmentation):
             return (index, index), item, 0.0, ""
         frame = item if isinstance(item, Frame) else Frame(index, item)
         if not frame.ok:
             return (frame.index, frame.source_frame), None, 0.0, str(frame.depth)
-        segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask)
+        segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask, hint)
         return (frame.index, frame.source_frame), segmentation, ms, ""
 
     # -- one frame ------------------------------------------------------------------------------
@@ -246,12 +255,16 @@ class Tracker:
         return self.track_segmentation(*self.preprocess(depth_m, colour))
 
     def preprocess(
-        self, depth_m: np.ndarray, colour: np.ndarray | None = None, mask: np.ndarray | None = None
-    ) -> tuple[Segmentation, float]:
+        self, depth_m: np.ndarray, colour: np.ndarray | None = None, mask: np.ndarray | None = None,
+        hand_hint: np.ndarray | None = None,
+    ) -> tuple[Segmentation, float]:  # fmt: skip
         """Segment a metric depth frame (H, W), optionally within a hand ``mask`` (H, W) bool:
-        ``(segmentation, milliseconds)``. Depends on the frame alone (no tracker state)."""
+        ``(segmentation, milliseconds)``. Depends on the frame alone (no tracker state) and on
+        ``hand_hint`` (2, 3), where the hand was in an earlier frame (:func:`segment_hand`'s;
+        :meth:`track` gives the fit's of two frames before)."""
         t0 = time.perf_counter()
-        seg = segment_hand(depth_m, self.camera, self._segment_config, colour, mask, self.backend.morphology)
+        seg = segment_hand(depth_m, self.camera, self._segment_config, colour, mask, self.backend.morphology,
+                           hand_hint)  # fmt: skip
         return seg, (time.perf_counter() - t0) * 1e3
 
     def track_segmentation(self, seg: Segmentation, segment_ms: float = 0.0) -> FrameResult:
