@@ -1,6 +1,6 @@
 """Calibrate the fit monitor on scenes with ground truth, and check it on scenes held out.
 
-Run: ``python benchmarks/monitor.py [--step 12] [--scales 0.95,1,1.05] [--edge 1]`` (prints; no
+Run: ``python benchmarks/monitor.py [--step 12] [--scales 0.95,1,1.05] [--edge 1] [--seen 1]`` (prints; no
 asserts; about a minute per scale at step 12). Fits of every ``step``-th frame of the
 calibration scenes (:func:`handik.evaluate.monitor.monitor_examples`: from the truth, from
 perturbed starts, by the from-scratch search) are judged at a range of free-space thresholds;
@@ -26,7 +26,7 @@ from handik.tracker.monitor import MonitorConfig
 
 CALIBRATION = "scene-body,scene-arm-left,scene-curled,scene-jumps,scene-table,scene-close"
 HELD_OUT = "scene-arm-bottom,scene-arm-top,scene-arm-right,scene-specks,scene-partial,scene-cylinder,scene-mug"
-THRESHOLDS = (0.04, 0.06, 0.08, 0.1, 0.12, 0.15, 0.2)
+THRESHOLDS = (0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.06, 0.08, 0.1, 0.12, 0.15, 0.2)
 
 
 def examples(names: str, scales: list[float], step: int, config: MonitorConfig, search: bool) -> MonitorExamples:
@@ -48,7 +48,7 @@ def table(title: str, ex: MonitorExamples, thresholds, max_unexplained: float) -
     for t in thresholds:
         r = flag_rates(worst, free, unexplained, t, max_unexplained)
         rows.append((t, r))
-        print(f"{t:>14.2f}{r.recall:>9.1%}{r.false_alarms:>14.1%}{r.precision:>11.1%}")
+        print(f"{t:>14.3f}{r.recall:>9.1%}{r.false_alarms:>14.1%}{r.precision:>11.1%}")
     return rows
 
 
@@ -63,9 +63,12 @@ def main() -> None:
     parser.add_argument("--max-false", type=float, default=0.02, help="False alarms allowed in calibration.")
     parser.add_argument("--no-search", action="store_true", help="Leave out the from-scratch search's fits.")
     parser.add_argument("--not-behind", action="store_true", help="Do not count the model behind the hand's surface.")
+    parser.add_argument("--seen", type=int, default=MonitorConfig().seen_cells,
+                        help="MonitorConfig.seen_cells (0: each cell by its own pixel).")  # fmt: skip
     args = parser.parse_args()
     scales = [float(s) for s in args.scales.split(",")]
-    config = MonitorConfig(edge_cells=args.edge, max_unexplained=args.max_unexplained, behind_hand=not args.not_behind)
+    config = MonitorConfig(edge_cells=args.edge, max_unexplained=args.max_unexplained, behind_hand=not args.not_behind,
+                           seen_cells=args.seen)  # fmt: skip
     t0 = time.perf_counter()
     calibration = examples(args.calibration, scales, args.step, config, not args.no_search)
     rows = table(f"calibration ({args.calibration})", calibration, THRESHOLDS, args.max_unexplained)
@@ -74,7 +77,7 @@ def main() -> None:
     table(f"held out ({args.held_out})", held, THRESHOLDS, args.max_unexplained)
     worst, free, unexplained = held.arrays()
     r = flag_rates(worst, free, unexplained, chosen, args.max_unexplained)
-    print(f"\nchosen on calibration: free space > {chosen:.2f} (edge {args.edge} cells, unexplained > "
+    print(f"\nchosen on calibration: free space > {chosen:.3f} (edge {args.edge} cells, unexplained > "
           f"{args.max_unexplained:.2f}); held out: recall {r.recall:.1%} of {r.n_wrong} wrong fits, false "
           f"alarms {r.false_alarms:.1%} of {r.n_right} right fits, precision {r.precision:.1%}")  # fmt: skip
     how = np.array(held.how)

@@ -48,3 +48,23 @@ def test_the_grid_samples_the_camera_exactly(model):
     coarse = monitor.render(model, theta)
     full = render_hand(model, theta, camera).depth_m
     np.testing.assert_allclose(coarse, monitor.on_grid(full), atol=1e-9)
+
+
+def test_a_missing_pixel_beside_measured_surface_is_no_free_space(model):
+    """``natural`` frame 144 (320x240, 30 fps frames, seeded noise): a curled hand seen from the
+    side, whose fingers lose pixels at grazing angles and edges. The true pose: judged by each
+    cell's own pixel, 10 % or more of the model lies "in free space", every one of those cells a
+    dropout; by the nearest depth measured within a cell (the default), none of it."""
+    from handik.tracker.monitor import _nearest_within
+
+    camera = CameraIntrinsics.default(320, 240)
+    theta = scenario("natural", model).theta[144]
+    depth, seg = _frame(model, camera, theta)
+    own_pixel = FitMonitor(camera, MonitorConfig(seen_cells=0)).check(model, theta, depth, seg.mask)
+    nearest = FitMonitor(camera).check(model, theta, depth, seg.mask)
+    assert own_pixel.free_space >= 0.1 and nearest.free_space <= 0.01 and nearest.passed
+    noiseless = render_hand(model, theta, camera).depth_m
+    assert FitMonitor(camera, MonitorConfig(seen_cells=0)).check(model, theta, noiseless, seg.mask).free_space < 0.01
+    out = np.empty((3, 4))
+    _nearest_within(np.array([[0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.7, 0.0, 0.0, 0.9]]), 1, out)
+    np.testing.assert_array_equal(out, [[0.5, 0.5, 0.5, 0.0], [0.5, 0.5, 0.5, 0.9], [0.7, 0.7, 0.9, 0.9]])

@@ -224,10 +224,10 @@ def segment_hand(
         the specification; the same result).
     hand_hint_m : ndarray, shape (2, 3), optional
         Where the palm's centre and the wrist were in an earlier frame (camera frame, m; the
-        tracker gives its fit's of two frames before, :func:`handik.hand.keypoints.palm_centre`
-        and the wrist keypoint): a blob without an arm attached has its palm looked for within
-        ``palm_hint_radius_m`` of that centre, and its forearm on the wrist's side. The frame
-        alone decides everything else.
+        tracker gives those of its fit of two frames before where the monitor passed it,
+        :func:`handik.hand.keypoints.hand_hint`): a blob without an arm attached has its palm
+        looked for within ``palm_hint_radius_m`` of that centre, and its forearm on the wrist's
+        side. The frame alone decides everything else.
     """
     cfg = check_instance(config, SegmentConfig, "config", optional=True) or SegmentConfig()
     check_instance(camera, CameraIntrinsics, "camera")

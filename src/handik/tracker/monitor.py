@@ -51,15 +51,22 @@ class MonitorConfig:
     in front is an occluder, no evidence).
     ``search_free_space``: a fit that passes with more than this share in free space is
     doubtful: the tracker searches for a better one (it keeps its own if none scores lower).
+    ``seen_cells``: a model cell is seen through only where no cell within this many cells of
+    it measured a surface up to ``free_space_m`` behind the model (0: its own pixel alone). A
+    missing pixel is no evidence of empty space: sensors lose pixels at silhouette edges and
+    at grazing angles (a curled finger seen from the side), and with one pixel per cell a
+    right fit of the ``natural`` scenario's curled hands had 12-15 % of its model "in free
+    space", every one of those cells a dropout beside measured surface.
     """
 
-    max_free_space: float = 0.12
-    search_free_space: float = 0.08
+    max_free_space: float = 0.025
+    search_free_space: float = 0.015
     max_unexplained: float = 0.2
     free_space_m: float = 0.02
     grid_px: int = 0
     edge_cells: int = 1
     behind_hand: bool = True
+    seen_cells: int = 1
 
 
 @dataclass(frozen=True)
@@ -112,14 +119,25 @@ class FitMonitor:
                           self._depth, self._segment)  # fmt: skip
         return self._depth.copy()
 
+    def nearest_measured(self, observed: np.ndarray) -> np.ndarray:
+        """The nearest depth measured (m, 0 where none) within ``seen_cells`` cells of each cell
+        of ``observed`` (h, w), the depth image on the grid (:meth:`on_grid`)."""
+        observed = np.ascontiguousarray(observed, dtype=np.float64)
+        if self.config.seen_cells <= 0:
+            return observed
+        out = np.empty_like(observed)
+        _nearest_within(observed, int(self.config.seen_cells), out)
+        return out
+
     def check(self, model: HandModel, theta: np.ndarray, depth_m: np.ndarray, hand_mask: np.ndarray) -> FitCheck:
         """The verdict on the fit ``theta`` (26,) of ``model`` to the metric ``depth_m`` (H, W)
         (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool."""
         cfg = self.config
         self.render(model, theta)
         judged = _judged(model.segment_names)
-        counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
-                        cfg.edge_cells, cfg.free_space_m, cfg.behind_hand)  # fmt: skip
+        observed = self.on_grid(depth_m)
+        counts = _judge(self._depth, self._segment, judged, observed, self.nearest_measured(observed),
+                        self.on_grid(hand_mask), cfg.edge_cells, cfg.free_space_m, cfg.behind_hand)  # fmt: skip
         n_model, n_hand, n_core, n_seen_through, n_unexplained, n_both, n_union = counts
         free = n_seen_through / n_core if n_core else 1.0
         unexplained = n_unexplained / max(n_hand, 1)
@@ -140,13 +158,32 @@ def _judged(segment_names: tuple[str, ...]) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _judge(rendered, segments, judged, observed, hand, edge_cells, free_space_m, behind_hand):
+def _nearest_within(observed, cells, out):
+    """``out[v, u]``: the smallest positive value of ``observed`` (h, w) within ``cells`` cells
+    (a square) of ``(v, u)``, 0 where there is none."""
+    h, w = observed.shape
+    for v in range(h):
+        for u in range(w):
+            best = np.inf
+            for a in range(max(v - cells, 0), min(v + cells + 1, h)):
+                for b in range(max(u - cells, 0), min(u + cells + 1, w)):
+                    z = observed[a, b]
+                    if 0.0 < z < best:
+                        best = z
+            out[v, u] = best if best < np.inf else 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _judge(rendered, segments, judged, observed, nearest, hand, edge_cells, free_space_m, behind_hand):
     """The counts of :meth:`FitMonitor.check` on the grid (h, w), in one pass over the box of
     the model and the hand and without Python's lock (the tracker may segment the next frame on
     another thread meanwhile): ``(model cells, hand cells, judged core cells, of them seen
     through, hand cells unexplained, cells of both, cells of either)``. The core is the judged
-    model cells shrunk ``edge_cells`` times (3 x 3; the image's edge does not shrink it); a hand
-    cell is explained where a model cell lies within its 3 x 3 neighbourhood."""
+    model cells shrunk ``edge_cells`` times (3 x 3; the image's edge does not shrink it); a core
+    cell is seen through where ``nearest`` (the nearest depth measured around it) is none or
+    more than ``free_space_m`` behind the model, or (``behind_hand``) its own ``observed`` hand
+    pixel lies that much in front; a hand cell is explained where a model cell lies within its
+    3 x 3 neighbourhood."""
     h, w = rendered.shape
     v0, v1, u0, u1 = h, -1, w, -1
     for v in range(h):
@@ -180,6 +217,7 @@ def _judge(rendered, segments, judged, observed, hand, edge_cells, free_space_m,
             z = rendered[v, u]
             inside = z > 0.0
             seen = observed[v, u]
+            near = nearest[v, u]
             own = hand[v, u]
             n_model += inside
             n_hand += own
@@ -187,7 +225,7 @@ def _judge(rendered, segments, judged, observed, hand, edge_cells, free_space_m,
             n_union += inside or own
             if core[v - v0, u - u0]:
                 n_core += 1
-                if seen <= 0.0 or seen > z + free_space_m or (behind_hand and own and seen < z - free_space_m):
+                if near <= 0.0 or near > z + free_space_m or (behind_hand and own and seen < z - free_space_m):
                     n_through += 1
             if own and not inside:
                 covered = False

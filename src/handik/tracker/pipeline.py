@@ -218,9 +218,11 @@ class Tracker:
         """
         if threads not in (1, 2):
             raise ValueError(f"threads must be 1 or 2, got {threads}")
-        # where the hand was two frames before (an ok fit's), for the segmentation of a frame:
-        # with two threads the frame before is still being tracked while this one is segmented,
-        # so two frames with either, and the results are the same
+        # where the hand was two frames before (a fit the monitor passed: without the monitor an
+        # unchecked wrong fit would lead the segmentation astray, 17.8 -> 21.6 degrees on a
+        # `fast` test run), for the segmentation of a frame: with two threads the frame before
+        # is still being tracked while this one is segmented, so two frames with either, and
+        # the results are the same
         hints: dict[int, np.ndarray] = {}
         hinting = self._segment_config.palm_hint_radius_m > 0
         items = (self._segmented(i, item, hints.pop(i - 2, None)) for i, item in enumerate(frames))
@@ -231,7 +233,7 @@ class Tracker:
                 result.frame, result.source_frame = index, number
                 if segmentation is not None and segmentation.found:
                     result.points = segmentation.points
-                if hinting and result.status == Status.OK:
+                if hinting and result.status == Status.OK and result.check is not None and result.check.passed:
                     hints[index] = hand_hint(self.model, result.theta)
                 yield result
         finally:  # an early stop (close, Ctrl-C) ends the second thread now, not when collected
@@ -339,8 +341,9 @@ class Tracker:
         if self._other is not None:
             t0 = time.perf_counter()
             other = self._other.track_points(points, normals, segmentation)
-            evidence.add({self.model.handedness: self._hand_check(result, segmentation),
-                          self._other.model.handedness: self._other._hand_check(other, segmentation)})  # fmt: skip
+            evidence.add({self.model.handedness: self._hand_check(result, points, normals, segmentation),
+                          self._other.model.handedness: self._other._hand_check(other, points, normals,
+                                                                                segmentation)})  # fmt: skip
             if cfg.hand == "auto" and evidence.leader() == self._other.model.handedness:
                 self._swap_hands()
                 result, other = other, result
@@ -356,16 +359,21 @@ class Tracker:
             result.reason = why if not result.reason else f"{result.reason}; {why}"
         return result
 
-    def _hand_check(self, result: FrameResult, segmentation: Segmentation | None) -> FitCheck | None:
+    def _hand_check(self, result: FrameResult, points, normals, segmentation: Segmentation | None) -> FitCheck | None:
         """The verdict a handedness vote compares: the better of the reported fit's and its
-        full-DoF refinement's. A hard subspace estimate is held back by its subspace, while the
-        other hand's tracker fits its first frames by the full-DoF search: on a flat open hand
-        seen from the front (nearly mirror-symmetric) the estimate of the right hand scored
-        0.05-0.06 against the left hand's search fits' 0.02-0.05, and every frame of the
-        benchmark became ``suspect`` with the ``adaptive`` method."""
+        full-DoF refinement's (for ``pca``, which has none, a refinement made here). A hard
+        subspace estimate is held back by its subspace, while the other hand's tracker fits its
+        first frames by the full-DoF search: on a flat open hand seen from the front (nearly
+        mirror-symmetric) the estimate of the right hand scored 0.05-0.06 against the left
+        hand's search fits' 0.02-0.05, and every frame of the benchmark became ``suspect`` with
+        the ``adaptive`` method."""
         view, check = self._view(segmentation), result.check
+        if check is None or view is None or not result.has_hand:
+            return check
         refined = result.refined_theta
-        if check is None or view is None or refined is None or np.array_equal(refined, result.theta):
+        if refined is None and self.config.method not in FULL_SPACE_METHODS:
+            refined = self.refiner.solve(points, result.theta, normals, silhouette=self._silhouette).theta
+        if refined is None or np.array_equal(refined, result.theta):
             return check
         full = self.monitor.check(self.model, refined, *view)
         return full if full.score < check.score else check
