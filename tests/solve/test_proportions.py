@@ -7,10 +7,11 @@ import pytest
 
 from handik.cli.main import main
 from handik.hand.model import HandModel
-from handik.hand.proportions import N_PROPORTIONS, PROPORTION_NAMES, proportions_of, with_proportions
+from handik.hand.proportions import N_PROPORTIONS, PROPORTION_NAMES, lengths_m, proportions_of, with_proportions
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.sensor.camera import CameraIntrinsics
-from handik.solve.proportions import calibrate_proportions
+from handik.solve.proportions import ProportionConfig, calibrate_proportions
+from handik.solve.silhouette import SilhouetteMap
 from handik.synthetic.render import SensorNoise, render_hand
 from handik.synthetic.scenarios import scenario
 from handik.synthetic.synth import synthesize
@@ -55,6 +56,40 @@ def test_proportions_15_percent_off_are_recovered(model):
     assert np.mean(np.abs(truth - 1)) > 0.06
     assert np.mean(np.abs(found.factors - truth)) < 0.02
     assert found.distance_m < found.distance_before_m
+
+
+@pytest.mark.slow
+def test_every_length_within_3_mm_with_the_poses_following_and_the_silhouettes(model):
+    """A hand whose 17 lengths are each up to 15 % off the default's (seed 2), 10 frames of the
+    open hand turning with their silhouettes (the tracker's map), from the true poses: every
+    length within 3 mm of the truth. With the poses held in each step, no silhouette term and
+    no prior along the digits (the fit before issue 16's follow-up), a length came out more
+    than 3 mm off."""
+    rng = np.random.default_rng(2)
+    camera = CameraIntrinsics.default()
+    user = with_proportions(model, rng.uniform(0.85, 1.15, N_PROPORTIONS))
+    seq = scenario("spread", user).theta
+    poses = seq[np.linspace(0, len(seq) - 1, 10).astype(int)]
+    clouds, maps = [], []
+    for pose in poses:
+        depth = SensorNoise().apply(render_hand(user, pose, camera), camera, rng)
+        seg = segment_hand(depth, camera, SegmentConfig(n_points=1000))
+        clouds.append(seg.points)
+        intrinsics = (camera.fx, camera.fy, camera.cx, camera.cy)
+        maps.append(SilhouetteMap.around_hand(seg.depth_m, seg.mask, intrinsics, max(camera.width // 160, 1)))
+    truth = lengths_m(user)
+    found = calibrate_proportions(model, clouds, poses, silhouettes=maps)
+    error_mm = 1e3 * np.abs(lengths_m(found.model) - truth)
+    assert error_mm.max() < 3.0, dict(zip(PROPORTION_NAMES, np.round(error_mm, 1), strict=True))
+    held = calibrate_proportions(model, clouds, poses, ProportionConfig(coupled=False, chain_weight=0.0))
+    assert 1e3 * np.abs(lengths_m(held.model) - truth).max() > 3.0
+
+
+def test_proportion_config_checks():
+    with pytest.raises(ValueError, match="difference steps must be positive"):
+        ProportionConfig(pose_step=0.0)
+    with pytest.raises(ValueError, match="0 < low < 1 < high"):
+        ProportionConfig(low=1.1)
 
 
 def test_handik_calibrate_writes_a_hand_model_to_track_with(tmp_path, capsys):

@@ -20,6 +20,7 @@ from handik.hand.model import HandModel
 from handik.sensor.sources import FrameSource
 from handik.solve.calibrate import calibrate_scale
 from handik.solve.proportions import ProportionCalibration, calibrate_proportions
+from handik.solve.silhouette import SilhouetteMap
 from handik.tracker import Tracker, TrackerConfig
 
 
@@ -58,7 +59,8 @@ def calibrate_hand(
     # evenly over a recording of known length; of a live camera, the first n_frames trusted
     known = source.length is not None
     places = list(np.linspace(0, source.length - 1, n_frames).round().astype(int)) if known else [0] * n_frames
-    frames, clouds, thetas, tracked, trusted = [], [], [], 0, 0
+    frames, clouds, maps, thetas, tracked, trusted = [], [], [], [], 0, 0
+    c = source.camera
     for frame in source:
         tracked += 1
         if progress is not None:
@@ -74,6 +76,8 @@ def calibrate_hand(
             if segmentation.found:
                 frames.append(frame.index)
                 clouds.append(segmentation.points)
+                maps.append(SilhouetteMap.around_hand(segmentation.depth_m, segmentation.mask,
+                                                      (c.fx, c.fy, c.cx, c.cy), max(c.width // 160, 1)))  # fmt: skip
                 thetas.append(result.theta.copy())
                 places.pop(0)
                 while known and places and places[0] <= frame.index:
@@ -83,9 +87,7 @@ def calibrate_hand(
     if not frames:
         raise ValueError(f"{source.name}: no frame of its {tracked} was tracked well enough to calibrate the hand")
     scaled = calibrate_scale(model, clouds, np.array(thetas))
-    # (without the frames' silhouettes: with them, the fingertips came out 25 % short on
-    # synthetic hands, a sensor's lost edge pixels being taken for the end of the finger)
-    proportions = calibrate_proportions(model.with_scale(scaled.scale), clouds, scaled.thetas)
+    proportions = calibrate_proportions(model.with_scale(scaled.scale), clouds, scaled.thetas, silhouettes=maps)
     before = np.mean([np.mean(np.abs(tracker.solver.distances(t, c))) for c, t in zip(clouds, thetas, strict=True)])
     return HandCalibration(proportions.model, scaled.scale, proportions, frames, tracked, trusted, float(before),
                            proportions.distance_m)  # fmt: skip

@@ -4,14 +4,30 @@
 phalanx's length, the palm's length and width) to ``n`` frames at once, alternating two steps:
 
 1. every frame refitted by full-DoF IK from its current pose, with the current proportions;
-2. one damped Gauss-Newton step of the factors on the frames' point-to-surface distances, the
-   poses held: the distances' derivatives by central differences (the factors change the
-   model, not the pose), points farther than ``gate_m`` left out (they are not this hand's),
-   a prior ``prior_weight (f - 1)^2`` per factor (a phalanx no frame shows stays as it is),
+2. one damped Gauss-Newton step of the factors on the frames' point-to-surface distances and,
+   with the frames' silhouettes, the model samples' distances outside them: the residuals'
+   derivatives by central differences, points farther than ``gate_m`` left out (they are not
+   this hand's), the poses following the factors (``coupled``, below), a prior
+   ``prior_weight (f - 1)^2`` per factor (a phalanx no frame shows stays as it is) and
+   ``chain_weight (f_a - f_b)^2`` per pair of neighbouring phalanges of a digit (a joint that
+   never bends in the frames does not say where it is: the length is split as the model's),
    the factors kept within ``[low, high]``; the step is taken only where it lowers the
-   objective (else the damping grows).
+   objective (else the damping grows). It stops after ``rounds``, or once a round changes no
+   factor by ``tolerance`` or more.
 
-Full DoF, because a posture the tracker's subspace cannot express would be absorbed by the
+``coupled`` (variable projection): a length and the angles beside it trade off (a longer
+proximal phalanx and a bent PIP joint cover the same points), which a step with the poses held
+cannot see. Each frame's pose Jacobian ``A`` (forward differences, the joints at a limit left
+out) is eliminated from the step: the factors' Jacobian and the residuals become ``J - A A^+ J``
+and ``d - A A^+ d``, and the poses move with the step by their least-squares change before the
+refit. Without it, on synthetic hands 15 % off, pairs such as the little finger's proximal and
+middle phalanges came out 5-6 mm off, one long by what the other was short.
+
+The silhouette term penalises what the points alone do not: a finger longer than the user's
+ends where the camera saw nothing, and no point objects to that (the data term goes from data
+to model only). Without it a middle finger came out 9 mm too long on one synthetic hand.
+
+Full DoF, becauseFull DoF, because a posture the tracker's subspace cannot express would be absorbed by the
 proportions. Frames should show the hand open and from several sides (a curled finger's length
 is not seen), with many points each (about 1000: a fingertip holds few of them). Measured:
 ``docs/model_to_data.md``.
@@ -19,13 +35,14 @@ is not seen), with many points each (about 1000: a fingertip holds few of them).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from handik.hand.kinematics import kinematics
 from handik.hand.model import HandModel
-from handik.hand.proportions import N_PROPORTIONS, with_proportions
+from handik.hand.proportions import N_PROPORTIONS, PHALANGES, PROPORTION_NAMES, with_proportions
 from handik.solve import lm
 from handik.solve.calibrate import calibration_frames, refit_config
 from handik.solve.ik import IKConfig, IKSolver
@@ -54,11 +71,20 @@ class ProportionConfig:
         With the frames' silhouettes given: weight of the silhouette term, in the refits
         (:mod:`handik.solve.silhouette`) and in the proportions' objective (the mean squared
         distance (m^2) of the model samples outside the silhouette to it, against the points'
-        mean squared distance). On the real SR305 frames, without it, the fingers came out at
-        the 1.3 bound; with it, on synthetic hands, the fingertips came out 25 % short (lost
-        edge pixels taken for the end of the finger): ``handik calibrate`` does not pass them.
+        mean squared distance). 0.2: at 1.0, without ``coupled``, lost edge pixels were taken
+        for the ends of fingertips (they came out short on synthetic hands).
     ik : IKConfig
         The per-frame refit (its ``silhouette_weight`` is set from the one above).
+    coupled : bool
+        The poses follow the factors in each step (see the module docstring).
+    pose_step : float
+        The forward differences' step of a pose parameter (rad; m for the translation).
+    tolerance : float
+        Stop once a round changes no factor by this much or more.
+    chain_weight : float
+        Weight of ``(f_a - f_b)^2`` per pair of neighbouring phalanges of a digit, against the
+        mean squared distance (m^2): 3e-8 makes a pair 0.1 apart cost as much as the points
+        lying about 0.02 mm farther (root mean square).
     """
 
     rounds: int = 25
@@ -67,14 +93,20 @@ class ProportionConfig:
     prior_weight: float = 1e-8
     gate_m: float = 0.015
     step: float = 1e-3
-    silhouette_weight: float = 1.0
+    silhouette_weight: float = 0.2
     ik: IKConfig = field(default_factory=lambda: refit_config(rigid_rounds=0))
+    coupled: bool = True
+    pose_step: float = 1e-4
+    tolerance: float = 1e-4
+    chain_weight: float = 3e-8
 
     def __post_init__(self) -> None:
         if not 0 < self.low < 1 < self.high:
             raise ValueError(f"the factor bounds must satisfy 0 < low < 1 < high, got {self.low}..{self.high}")
         if self.rounds < 1:
             raise ValueError(f"rounds must be at least 1, got {self.rounds}")
+        if self.pose_step <= 0 or self.step <= 0:
+            raise ValueError(f"the difference steps must be positive, got {self.step} and {self.pose_step}")
 
 
 @dataclass
@@ -120,61 +152,146 @@ def calibrate_proportions(
         raise ValueError(f"silhouettes: {len(maps)} for {len(points)} frames")
     weight = config.silhouette_weight if any(m is not None for m in maps) else 0.0
     ik = replace(config.ik, silhouette_weight=weight)
+    n_points = sum(len(p) for p in points)
+    n_maps = sum(m is not None for m in maps)
+    built = {}
 
-    def refit(f):
+    def refit(f, poses):
         solver = IKSolver(with_proportions(model, f), ik, loop)
-        return np.array([solver.solve(p, t, silhouette=m).theta for p, t, m in zip(points, thetas, maps, strict=True)])
+        return np.array([solver.solve(p, t, silhouette=m).theta for p, t, m in zip(points, poses, maps, strict=True)])
 
-    def distances(f, poses):
-        """The points' distances, then each frame's samples' distances outside its silhouette
-        (scaled so that their mean square weighs ``weight`` against the points')."""
-        hand = with_proportions(model, f)
-        solver = IKSolver(hand, ik, loop)
-        out = [solver.distances(t, p) for p, t in zip(points, poses, strict=True)]
-        if weight > 0:
-            joints, local = model_samples(hand)
-            n_samples = len(joints) * sum(m is not None for m in maps)
-            scale = np.sqrt(weight * n_points / n_samples)
-            targets, weights = np.empty((len(joints), 3)), np.empty(len(joints))
-            for t, m in zip(poses, maps, strict=True):
-                if m is None:
-                    continue
-                frames = kinematics(hand, t).frames
-                silhouette_targets(frames, joints, local, *m.arrays(), 1.0, targets, weights)
-                at = frames[joints, :3, :3] @ local[..., None] + frames[joints, :3, 3:]
-                out.append(scale * np.where(weights > 0, np.linalg.norm(targets - at[..., 0], axis=1), 0.0))
-        return np.concatenate(out)
+    def residuals(f, poses, frames=None):
+        """Each frame's residuals (a list): its points' distances, then its samples' distances
+        outside its silhouette (scaled so that, over all frames, their mean square weighs
+        ``weight`` against the points')."""
+        key = np.asarray(f, dtype=np.float64).tobytes()
+        if key not in built:  # (the pose derivatives take many residuals of one hand)
+            built.clear()
+            hand = with_proportions(model, f)
+            built[key] = hand, IKSolver(hand, ik, loop), model_samples(hand) if weight > 0 else None
+        hand, solver, samples = built[key]
+        out = []
+        for i in range(len(points)) if frames is None else frames:
+            r = solver.distances(poses[i], points[i])
+            if samples is not None and maps[i] is not None:
+                joints, local = samples
+                scale = np.sqrt(weight * n_points / (len(joints) * n_maps))
+                targets, weights = np.empty((len(joints), 3)), np.empty(len(joints))
+                at_frames = kinematics(hand, poses[i]).frames
+                silhouette_targets(at_frames, joints, local, *maps[i].arrays(), 1.0, targets, weights)
+                at = at_frames[joints, :3, :3] @ local[..., None] + at_frames[joints, :3, 3:]
+                outside = np.where(weights > 0, np.linalg.norm(targets - at[..., 0], axis=1), 0.0)
+                r = np.concatenate([r, scale * outside])
+            out.append(r)
+        return out
+
+    D = _chain_differences()
 
     def objective(d, used, f):
-        return float(np.mean(d[used] ** 2) + config.prior_weight * np.sum((f - 1.0) ** 2))
+        prior = config.prior_weight * np.sum((f - 1.0) ** 2) + config.chain_weight * np.sum((D @ f) ** 2)
+        return float(np.mean(d[used] ** 2) + prior)
 
-    n_points = sum(len(p) for p in points)  # (the first n_points residuals are the points')
-    thetas = refit(factors)
-    before = float(np.mean(np.abs(distances(factors, thetas)[:n_points])))
+    def point_distances(f, poses):
+        return np.concatenate([r[: len(p)] for r, p in zip(residuals(f, poses), points, strict=True)])
+
+    thetas = refit(factors, thetas)
+    before = float(np.mean(np.abs(point_distances(factors, thetas))))
     for _ in range(config.rounds):
-        d = distances(factors, thetas)
-        used = np.abs(d) < config.gate_m
-        used[n_points:] = True  # (the gate is for points that are not this hand's)
+        rows = residuals(factors, thetas)
+        gates = []
+        for r, p in zip(rows, points, strict=True):
+            g = np.ones(len(r), dtype=bool)
+            g[: len(p)] = np.abs(r[: len(p)]) < config.gate_m  # (the gate is for points that are not this hand's)
+            gates.append(g)
+        used = np.concatenate(gates)
         if not used.any():
             break
+        d = np.concatenate(rows)
         n = int(used.sum())
         J = np.empty((n, N_PROPORTIONS))
         for k in range(N_PROPORTIONS):
             e = np.zeros(N_PROPORTIONS)
             e[k] = config.step
-            J[:, k] = (distances(factors + e, thetas)[used] - distances(factors - e, thetas)[used]) / (2 * config.step)
+            plus, minus = np.concatenate(residuals(factors + e, thetas)), np.concatenate(residuals(factors - e, thetas))
+            J[:, k] = (plus[used] - minus[used]) / (2 * config.step)
+        # with the poses following (variable projection): each frame's rows of J and d less
+        # what a change of that frame's pose can do (their projection on its pose Jacobian's
+        # columns), so that the factors' step counts a length that the posture can take up as
+        # unseen; the poses then move with the step by that frame's least-squares change
+        follow = [None] * len(points)
+        if config.coupled:
+            J, d_used, follow = _pose_projected(model, factors, thetas, residuals, rows, gates, J, config)
+        else:
+            d_used = d[used]
         # the mean of d^2 and the prior: (J^T J / n + w I + mu diag) delta = -(J^T d / n + w (f - 1))
-        H = J.T @ J / n + config.prior_weight * np.eye(N_PROPORTIONS)
-        g = J.T @ d[used] / n + config.prior_weight * (factors - 1.0)
-        now = objective(d, used, factors)
+        H = J.T @ J / n + config.prior_weight * np.eye(N_PROPORTIONS) + config.chain_weight * D.T @ D
+        g = J.T @ d_used / n + config.prior_weight * (factors - 1.0) + config.chain_weight * D.T @ (D @ factors)
+        now, change = objective(d, used, factors), 0.0
         for _ in range(8):
             step = np.linalg.solve(H + mu * np.diag(np.diag(H) + 1e-12), -g)
             trial = np.clip(factors + step, config.low, config.high)
-            if objective(distances(trial, thetas), used, trial) < now:
-                factors, mu = trial, max(mu / 3.0, 1e-9)
+            poses = _moved(model, thetas, follow, trial - factors)
+            if objective(np.concatenate(residuals(trial, poses)), used, trial) < now:
+                change = float(np.abs(trial - factors).max())
+                factors, thetas, mu = trial, poses, max(mu / 3.0, 1e-9)
                 break
             mu *= 10.0
-        thetas = refit(factors)
+        thetas = refit(factors, thetas)
+        if change < config.tolerance:
+            break
     calibrated = with_proportions(model, factors)
-    after = float(np.mean(np.abs(distances(factors, thetas)[:n_points])))
+    after = float(np.mean(np.abs(point_distances(factors, thetas))))
     return ProportionCalibration(factors, calibrated, after, before, thetas)
+
+
+def _chain_differences() -> np.ndarray:
+    """The differences of neighbouring phalanges' factors along each digit, (10, 17): a
+    length that no frame tells from its neighbour's (a joint that never bends) is split as
+    the model's is."""
+    rows = []
+    for a, b in itertools.pairwise(PHALANGES):
+        if a.split("_")[0] == b.split("_")[0]:
+            row = np.zeros(N_PROPORTIONS)
+            row[PROPORTION_NAMES.index(a)], row[PROPORTION_NAMES.index(b)] = 1.0, -1.0
+            rows.append(row)
+    return np.array(rows)
+
+
+def _pose_projected(model, factors, thetas, residuals, rows, gates, J, config):
+    """The factors' Jacobian ``J`` (rows of the gated residuals, frame after frame) and the
+    residuals with each frame's pose eliminated: each frame's pose Jacobian ``A`` (its rows,
+    26 columns less the joints at a limit) by central differences, then ``J - A A^+ J`` and
+    ``d - A A^+ d``. Also each frame's ``(columns, A^+ d, A^+ J)``: its pose's least-squares
+    change for a change of the factors (see :func:`_moved`)."""
+    hand = with_proportions(model, factors)
+    lower, upper = hand.lower, hand.upper
+    out_J, out_d, follow, at = np.empty_like(J), [], [], 0
+    for i, (r, gate) in enumerate(zip(rows, gates, strict=True)):
+        k = int(gate.sum())
+        Ji = J[at : at + k]
+        free = np.flatnonzero((thetas[i] > lower + 1e-6) & (thetas[i] < upper - 1e-6))
+        A = np.empty((k, len(free)))
+        for c, q in enumerate(free):  # (forward differences: the pose Jacobians cost the most)
+            e = np.zeros_like(thetas)
+            e[i, q] = config.pose_step
+            A[:, c] = (residuals(factors, thetas + e, [i])[0][gate] - r[gate]) / config.pose_step
+        pinv = np.linalg.pinv(A, rcond=1e-6)
+        di = r[gate]
+        to_d, to_J = pinv @ di, pinv @ Ji
+        out_J[at : at + k] = Ji - A @ to_J
+        out_d.append(di - A @ to_d)
+        follow.append((free, to_d, to_J))
+        at += k
+    return out_J, np.concatenate(out_d), follow
+
+
+def _moved(model, thetas, follow, delta):
+    """The poses (n, 26) moved with a change ``delta`` (17,) of the factors: each frame's
+    least-squares change ``-(A^+ d + A^+ J delta)`` (``follow`` of :func:`_pose_projected`;
+    None: held), clipped into the joint limits."""
+    out = thetas.copy()
+    for i, f in enumerate(follow):
+        if f is not None:
+            free, to_d, to_J = f
+            out[i, free] -= to_d + to_J @ delta
+    return np.clip(out, model.lower, model.upper)
