@@ -10,6 +10,7 @@ from handik.hand.model import HandModel
 from handik.hand.proportions import N_PROPORTIONS, PROPORTION_NAMES, lengths_m, proportions_of, with_proportions
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.sensor.camera import CameraIntrinsics
+from handik.solve.calibrate import calibrate_scale
 from handik.solve.proportions import ProportionConfig, calibrate_proportions
 from handik.solve.silhouette import SilhouetteMap
 from handik.synthetic.render import SensorNoise, render_hand
@@ -61,15 +62,15 @@ def test_proportions_15_percent_off_are_recovered(model):
 @pytest.mark.slow
 def test_every_length_within_3_mm_with_the_poses_following_and_the_silhouettes(model):
     """A hand whose 17 lengths are each up to 15 % off the default's (seed 2), 10 frames of the
-    open hand turning with their silhouettes (the tracker's map), from the true poses: every
-    length within 3 mm of the truth. With the poses held in each step, no silhouette term and
-    no prior along the digits (the fit before issue 16's follow-up), a length came out more
-    than 3 mm off."""
+    open hand turning (``benchmarks/calibration.py``'s) with their silhouettes (the tracker's
+    map), the scale fitted first, from the true poses: every length within 3 mm of the truth.
+    With the poses held in each step, no silhouette term and no prior along the digits (the fit
+    before), the thumb's proximal phalanx came out more than 10 mm long."""
     rng = np.random.default_rng(2)
     camera = CameraIntrinsics.default()
     user = with_proportions(model, rng.uniform(0.85, 1.15, N_PROPORTIONS))
-    seq = scenario("spread", user).theta
-    poses = seq[np.linspace(0, len(seq) - 1, 10).astype(int)]
+    seq = scenario("spread", user).theta[::3]
+    poses = seq[np.linspace(0, len(seq) - 1, 10).round().astype(int)]
     clouds, maps = [], []
     for pose in poses:
         depth = SensorNoise().apply(render_hand(user, pose, camera), camera, rng)
@@ -78,11 +79,14 @@ def test_every_length_within_3_mm_with_the_poses_following_and_the_silhouettes(m
         intrinsics = (camera.fx, camera.fy, camera.cx, camera.cy)
         maps.append(SilhouetteMap.around_hand(seg.depth_m, seg.mask, intrinsics, max(camera.width // 160, 1)))
     truth = lengths_m(user)
-    found = calibrate_proportions(model, clouds, poses, silhouettes=maps)
+    scaled = calibrate_scale(model, clouds, poses)
+    start = model.with_scale(scaled.scale)
+    found = calibrate_proportions(start, clouds, scaled.thetas, silhouettes=maps)
     error_mm = 1e3 * np.abs(lengths_m(found.model) - truth)
     assert error_mm.max() < 3.0, dict(zip(PROPORTION_NAMES, np.round(error_mm, 1), strict=True))
-    held = calibrate_proportions(model, clouds, poses, ProportionConfig(coupled=False, chain_weight=0.0))
-    assert 1e3 * np.abs(lengths_m(held.model) - truth).max() > 3.0
+    held = calibrate_proportions(start, clouds, scaled.thetas, ProportionConfig(coupled=False, chain_weight=0.0))
+    held_mm = 1e3 * np.abs(lengths_m(held.model) - truth)
+    assert held_mm.max() > 3.0, dict(zip(PROPORTION_NAMES, np.round(held_mm, 1), strict=True))
 
 
 def test_proportion_config_checks():

@@ -226,7 +226,7 @@ def calibrate_proportions(
         # the mean of d^2 and the prior: (J^T J / n + w I + mu diag) delta = -(J^T d / n + w (f - 1))
         H = J.T @ J / n + config.prior_weight * np.eye(N_PROPORTIONS) + config.chain_weight * D.T @ D
         g = J.T @ d_used / n + config.prior_weight * (factors - 1.0) + config.chain_weight * D.T @ (D @ factors)
-        now, change = objective(d, used, factors), 0.0
+        now, change = objective(d, used, factors), np.inf  # (no step taken: go on, the refit may find one)
         for _ in range(8):
             step = np.linalg.solve(H + mu * np.diag(np.diag(H) + 1e-12), -g)
             trial = np.clip(factors + step, config.low, config.high)
