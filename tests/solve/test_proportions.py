@@ -9,6 +9,7 @@ from handik.cli.main import main
 from handik.hand.model import HandModel
 from handik.hand.proportions import N_PROPORTIONS, PROPORTION_NAMES, lengths_m, proportions_of, with_proportions
 from handik.preprocess.segment import SegmentConfig, segment_hand
+from handik.run.calibrate import CHAIN_WEIGHT
 from handik.sensor.camera import CameraIntrinsics
 from handik.solve.calibrate import calibrate_scale
 from handik.solve.proportions import ProportionConfig, calibrate_proportions
@@ -63,8 +64,8 @@ def test_proportions_15_percent_off_are_recovered(model):
 def test_every_length_within_3_mm_with_the_poses_following_and_the_silhouettes(model):
     """A hand whose 17 lengths are each up to 15 % off the default's (seed 2), 10 frames of the
     open hand turning (``benchmarks/calibration.py``'s) with their silhouettes (the tracker's
-    map), the scale fitted first, from the true poses: every length within 3 mm of the truth.
-    With the poses held in each step, no silhouette term and no prior along the digits (the fit
+    map), the scale fitted first, ``handik calibrate``'s settings, from the true poses: every
+    length within 3 mm of the truth. With the poses held in each step, no silhouette term and no prior along the digits (the fit
     before), the thumb's proximal phalanx came out more than 10 mm long."""
     rng = np.random.default_rng(2)
     camera = CameraIntrinsics.default()
@@ -81,7 +82,9 @@ def test_every_length_within_3_mm_with_the_poses_following_and_the_silhouettes(m
     truth = lengths_m(user)
     scaled = calibrate_scale(model, clouds, poses)
     start = model.with_scale(scaled.scale)
-    found = calibrate_proportions(start, clouds, scaled.thetas, silhouettes=maps)
+    found = calibrate_proportions(
+        start, clouds, scaled.thetas, ProportionConfig(chain_weight=CHAIN_WEIGHT), silhouettes=maps
+    )
     error_mm = 1e3 * np.abs(lengths_m(found.model) - truth)
     assert error_mm.max() < 3.0, dict(zip(PROPORTION_NAMES, np.round(error_mm, 1), strict=True))
     held = calibrate_proportions(start, clouds, scaled.thetas, ProportionConfig(coupled=False, chain_weight=0.0))

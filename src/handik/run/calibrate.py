@@ -5,8 +5,10 @@ frames the monitor trusted, ``n_frames`` spread over the recording are segmented
 ``points`` target points each (many: a fingertip holds few of them). The hand's global scale is
 fitted to them first (:func:`handik.solve.calibrate.calibrate_scale`), then its proportions
 (:func:`handik.solve.proportions.calibrate_proportions`, each phalanx's length, the palm's
-length and width). The result is a :class:`~handik.hand.model.HandModel` to save as JSON and track with
-(``--hand-model``).
+length and width), with each frame's silhouette (the tracker's map,
+:meth:`handik.solve.silhouette.SilhouetteMap.around_hand`) and a prior along each digit
+(:data:`CHAIN_WEIGHT`). The result is a :class:`~handik.hand.model.HandModel` to save as JSON
+and track with (``--hand-model``).
 """
 
 from __future__ import annotations
@@ -19,9 +21,11 @@ import numpy as np
 from handik.hand.model import HandModel
 from handik.sensor.sources import FrameSource
 from handik.solve.calibrate import calibrate_scale
-from handik.solve.proportions import ProportionCalibration, calibrate_proportions
+from handik.solve.proportions import ProportionCalibration, ProportionConfig, calibrate_proportions
 from handik.solve.silhouette import SilhouetteMap
 from handik.tracker import Tracker, TrackerConfig
+
+CHAIN_WEIGHT = 3e-8  # the prior along each digit (ProportionConfig.chain_weight) the command fits with
 
 
 @dataclass
@@ -87,7 +91,8 @@ def calibrate_hand(
     if not frames:
         raise ValueError(f"{source.name}: no frame of its {tracked} was tracked well enough to calibrate the hand")
     scaled = calibrate_scale(model, clouds, np.array(thetas))
-    proportions = calibrate_proportions(model.with_scale(scaled.scale), clouds, scaled.thetas, silhouettes=maps)
+    config = ProportionConfig(chain_weight=CHAIN_WEIGHT)
+    proportions = calibrate_proportions(model.with_scale(scaled.scale), clouds, scaled.thetas, config, silhouettes=maps)
     before = np.mean([np.mean(np.abs(tracker.solver.distances(t, c))) for c, t in zip(clouds, thetas, strict=True)])
     return HandCalibration(proportions.model, scaled.scale, proportions, frames, tracked, trusted, float(before),
                            proportions.distance_m)  # fmt: skip

@@ -83,8 +83,11 @@ class ProportionConfig:
         Stop once a round changes no factor by this much or more.
     chain_weight : float
         Weight of ``(f_a - f_b)^2`` per pair of neighbouring phalanges of a digit, against the
-        mean squared distance (m^2): 3e-8 makes a pair 0.1 apart cost as much as the points
-        lying about 0.02 mm farther (root mean square).
+        mean squared distance (m^2): 3e-8 (``handik calibrate``'s, :data:`handik.run.calibrate.CHAIN_WEIGHT`)
+        makes a pair 0.1 apart cost as much as the points lying about 0.02 mm farther (root mean
+        square). Off by default: from the true poses without silhouettes it pulled short distal
+        phalanges up to 8 % (1.6 mm) towards their neighbours; with the silhouettes a straight
+        thumb split its length 8 mm wrongly without it.
     """
 
     rounds: int = 25
@@ -98,7 +101,7 @@ class ProportionConfig:
     coupled: bool = True
     pose_step: float = 1e-4
     tolerance: float = 1e-4
-    chain_weight: float = 3e-8
+    chain_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.low < 1 < self.high:
