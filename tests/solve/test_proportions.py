@@ -65,8 +65,8 @@ def test_every_length_within_3_mm_with_the_poses_following_and_the_silhouettes(m
     """A hand whose 17 lengths are each up to 15 % off the default's (seed 2), 10 frames of the
     open hand turning (``benchmarks/calibration.py``'s) with their silhouettes (the tracker's
     map), the scale fitted first, ``handik calibrate``'s settings, from the true poses: every
-    length within 3 mm of the truth. With the poses held in each step, no silhouette term and no prior along the digits (the fit
-    before), the thumb's proximal phalanx came out more than 10 mm long."""
+    length within 3 mm of the truth. With the poses held in each step, no silhouette term and no
+    prior along the digits (the fit before), the thumb's proximal phalanx came out more than 10 mm long."""
     rng = np.random.default_rng(2)
     camera = CameraIntrinsics.default()
     user = with_proportions(model, rng.uniform(0.85, 1.15, N_PROPORTIONS))
