@@ -18,10 +18,12 @@ phalanx's length, the palm's length and width) to ``n`` frames at once, alternat
 ``coupled`` (variable projection): a length and the angles beside it trade off (a longer
 proximal phalanx and a bent PIP joint cover the same points), which a step with the poses held
 cannot see. Each frame's pose Jacobian ``A`` (forward differences, the joints at a limit left
-out) is eliminated from the step: the factors' Jacobian and the residuals become ``J - A A^+ J``
-and ``d - A A^+ d``, and the poses move with the step by their least-squares change before the
-refit. Without it, on synthetic hands 15 % off, pairs such as the little finger's proximal and
-middle phalanges came out 5-6 mm off, one long by what the other was short.
+out) is eliminated from the step: the factors' Jacobian becomes ``J - A A^+ J``, and the poses
+move with the step by their least-squares change ``-A^+ J delta`` before the refit (not by
+``-A^+ d`` as well: on real frames, where the refit's optimum is not this objective's, that
+pose step alone raised the objective and no step of the factors was taken). Without it, on
+synthetic hands 15 % off, pairs such as the little finger's proximal and middle phalanges came
+out 5-6 mm off, one long by what the other was short.
 
 The silhouette term penalises what the points alone do not: a finger longer than the user's
 ends where the camera saw nothing, and no point objects to that (the data term goes from data
@@ -223,9 +225,8 @@ def calibrate_proportions(
         # unseen; the poses then move with the step by that frame's least-squares change
         follow = [None] * len(points)
         if config.coupled:
-            J, d_used, follow = _pose_projected(model, factors, thetas, residuals, rows, gates, J, config)
-        else:
-            d_used = d[used]
+            J, follow = _pose_projected(model, factors, thetas, residuals, rows, gates, J, config)
+        d_used = d[used]  # (its projection would give the same step: J^T d = J^T (I - A A^+) d there)
         # the mean of d^2 and the prior: (J^T J / n + w I + mu diag) delta = -(J^T d / n + w (f - 1))
         H = J.T @ J / n + config.prior_weight * np.eye(N_PROPORTIONS) + config.chain_weight * D.T @ D
         g = J.T @ d_used / n + config.prior_weight * (factors - 1.0) + config.chain_weight * D.T @ (D @ factors)
@@ -261,14 +262,14 @@ def _chain_differences() -> np.ndarray:
 
 
 def _pose_projected(model, factors, thetas, residuals, rows, gates, J, config):
-    """The factors' Jacobian ``J`` (rows of the gated residuals, frame after frame) and the
-    residuals with each frame's pose eliminated: each frame's pose Jacobian ``A`` (its rows,
-    26 columns less the joints at a limit) by central differences, then ``J - A A^+ J`` and
-    ``d - A A^+ d``. Also each frame's ``(columns, A^+ d, A^+ J)``: its pose's least-squares
-    change for a change of the factors (see :func:`_moved`)."""
+    """The factors' Jacobian ``J`` (rows of the gated residuals, frame after frame) with each
+    frame's pose eliminated: each frame's pose Jacobian ``A`` (its rows, 26 columns less the
+    joints at a limit) by forward differences, then ``J - A A^+ J``. Also each frame's
+    ``(columns, A^+ J)``: its pose's least-squares change for a change of the factors (see
+    :func:`_moved`)."""
     hand = with_proportions(model, factors)
     lower, upper = hand.lower, hand.upper
-    out_J, out_d, follow, at = np.empty_like(J), [], [], 0
+    out_J, follow, at = np.empty_like(J), [], 0
     for i, (r, gate) in enumerate(zip(rows, gates, strict=True)):
         k = int(gate.sum())
         Ji = J[at : at + k]
@@ -279,22 +280,20 @@ def _pose_projected(model, factors, thetas, residuals, rows, gates, J, config):
             e[i, q] = config.pose_step
             A[:, c] = (residuals(factors, thetas + e, [i])[0][gate] - r[gate]) / config.pose_step
         pinv = np.linalg.pinv(A, rcond=1e-6)
-        di = r[gate]
-        to_d, to_J = pinv @ di, pinv @ Ji
+        to_J = pinv @ Ji
         out_J[at : at + k] = Ji - A @ to_J
-        out_d.append(di - A @ to_d)
-        follow.append((free, to_d, to_J))
+        follow.append((free, to_J))
         at += k
-    return out_J, np.concatenate(out_d), follow
+    return out_J, follow
 
 
 def _moved(model, thetas, follow, delta):
     """The poses (n, 26) moved with a change ``delta`` (17,) of the factors: each frame's
-    least-squares change ``-(A^+ d + A^+ J delta)`` (``follow`` of :func:`_pose_projected`;
+    least-squares change ``-A^+ J delta`` (``follow`` of :func:`_pose_projected`;
     None: held), clipped into the joint limits."""
     out = thetas.copy()
     for i, f in enumerate(follow):
         if f is not None:
-            free, to_d, to_J = f
-            out[i, free] -= to_d + to_J @ delta
+            free, to_J = f
+            out[i, free] -= to_J @ delta
     return np.clip(out, model.lower, model.upper)
