@@ -1,14 +1,15 @@
 """The user's own hand: segment lengths in millimetres before and after ``handik calibrate``.
 
 Run: ``python benchmarks/calibration.py [--seeds 1,2,3] [--frames 10] [--noisy]`` (prints; no
-asserts; about 30 s per seed on 2 cores). For each seed a synthetic user's hand is drawn, each
-of its 17 lengths (15 phalanges, the palm's length and width) within ±15 % of the default's;
-the ``spread`` scenario is rendered with it (every 3rd frame, demo noise, Kinect-like with
-``--noisy``) into a recording, and :func:`handik.run.calibrate.calibrate_hand` fits the default
-hand to it, as ``handik calibrate REC --out hand.json --frames N`` does (it tracks the recording,
-no ground truth is used). Printed: the mean and the largest length error (mm) of the default
-hand and of the calibrated one against the user's, how many of the 17 lengths are within 3 mm,
-and the worst length after calibration.
+asserts; about 35 s per seed on 2 cores; measured: ``docs/model_to_data.md``). For each seed a
+synthetic user's hand is drawn, each of its 17 lengths (15 phalanges, the palm's length and
+width) within ±15 % of the default's; the ``spread`` scenario is rendered with it (every 3rd
+frame, demo noise, Kinect-like with ``--noisy``) into a recording, and
+:func:`handik.run.calibrate.calibrate_hand` fits the default hand to it, as ``handik calibrate
+REC --out hand.json --frames N`` does (it tracks the recording, no ground truth is used).
+Printed: the mean and the largest length error (mm) of the default hand and of the calibrated
+one against the user's, how many of the 17 lengths are within 3 mm, and the worst length after
+calibration.
 """
 
 from __future__ import annotations
