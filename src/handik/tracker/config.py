@@ -93,6 +93,12 @@ class TrackerConfig:
     search_margin : float
         How much lower (a share, 0-1) the background search's score must be to replace a fit
         that passed the monitor.
+    settle_frames : int
+        With the monitor and ``reacquire``: on this many frames after the first frame back
+        (after frames without a hand) the search runs on every frame, starting also from the
+        previous frame's fit, and its fit replaces the tracked one wherever it scores lower
+        (no ``search_margin``): the first frame's search often lands in a nearby wrong minimum
+        that frame-to-frame tracking leaves only slowly. 0: off.
     hand_scale : float or None
         Global size of the hand model (None: the model's own).
     calibrate_frames : int
@@ -170,6 +176,7 @@ class TrackerConfig:
     monitor: MonitorConfig | None = field(default_factory=MonitorConfig)
     search_every: int = 0
     search_margin: float = 0.05
+    settle_frames: int = 5
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
@@ -212,6 +219,8 @@ class TrackerConfig:
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {value}")
+        if self.settle_frames < 0:
+            raise ValueError(f"settle_frames must be 0 (off) or more, got {self.settle_frames}")
         if self.search_every < 0:
             raise ValueError(f"search_every must be 0 (off) or more, got {self.search_every}")
         if self.calibrate_frames < 0:

@@ -134,6 +134,7 @@ class Tracker:
         self.frames_without_hand = 0  # consecutive, up to now
         self._silhouette: SilhouetteMap | None = None  # the frame being tracked's hand mask (silhouette term)
         self.frames_since_search = 0  # frames tracked since the search last ran
+        self.frames_since_return = None  # frames tracked since the hand came back (None: not since)
         self.monitor = None if cfg.monitor is None else FitMonitor(camera, cfg.monitor)
         self.calibration: ScaleCalibration | None = None
         self._calibration_frames: list[tuple] = []  # (points, normals, theta, segmentation) so far
@@ -446,6 +447,7 @@ class Tracker:
             # the hand may come back anywhere: search, and also start from where it left
             fits = self._search(points, normals, starts=[self.last_good_theta], view=view)
             status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
+            self.frames_since_return = -1
         else:
             searched = False
             sil, prior = self._silhouette, self._prior()
@@ -476,9 +478,10 @@ class Tracker:
                 best, why = self._full_dof_instead(best, points, normals, view)
                 reason = why or reason
             due = cfg.search_every and self.frames_since_search + 1 >= cfg.search_every
-            if best.check.doubtful or due:
+            settling = self.frames_since_return is not None and self.frames_since_return < cfg.settle_frames
+            if best.check.doubtful or due or settling:
                 searched = True
-                found, why = self._search_instead(best, points, normals, view)
+                found, why = self._search_instead(best, points, normals, view, settling)
                 if found is not best:
                     best, status, reason = found, Status.REINITIALISED, why
         t3 = time.perf_counter()
@@ -488,6 +491,8 @@ class Tracker:
                 best.check.reason if not reason or reason == best.check.reason else f"{reason}; {best.check.reason}"
             )
         self.frames_since_search = 0 if searched else self.frames_since_search + 1
+        if self.frames_since_return is not None:
+            self.frames_since_return += 1
         # the adaptive model learns from trusted fits only: tracked ones, and re-acquired ones the
         # monitor passed (without it, a re-acquired fit may be wrong: it does not teach)
         teaches = status == Status.OK or (status == Status.REINITIALISED and best.check is not None)
@@ -535,20 +540,26 @@ class Tracker:
         return alternative, (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
                              f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
 
-    def _search_instead(self, best: _Hypothesis, points, normals, view) -> tuple[_Hypothesis, str]:
+    def _search_instead(
+        self, best: _Hypothesis, points, normals, view, settling: bool = False
+    ) -> tuple[_Hypothesis, str]:
         """The from-scratch search's hypotheses against ``best``, never a worse one: a doubtful
         ``best`` gives way to any that scores lower, a passing one (the background search) only
-        to one lower by ``search_margin``. ``(the hypothesis kept, why best gave way)``."""
+        to one lower by ``search_margin``; while ``settling`` (the first ``settle_frames`` frames
+        after the hand came back) to any that scores lower. ``(the hypothesis kept, why best
+        gave way)``."""
         starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
         fits = self._search(points, normals, starts=starts, view=view)
         again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
-        margin = 0.0 if best.check.doubtful else self.config.search_margin
+        margin = 0.0 if best.check.doubtful or settling else self.config.search_margin
         if again.check.score >= best.check.score - margin:
             return best, ""
         if best.check.reason:
             return again, best.check.reason
         if best.check.doubtful:
             return again, f"doubtful: {best.check.free_space:.0%} of the model in free space"
+        if settling:
+            return again, "settling after the hand came back: the search found a better fit"
         return again, "the background search found a better fit"
 
     def _judged(self, hypothesis: _Hypothesis, view) -> _Hypothesis:
