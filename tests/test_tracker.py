@@ -166,6 +166,45 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
     assert angle[70:].mean() < 0.5 * off_angle[70:].mean(), (angle[70:], off_angle[70:])
 
 
+def test_the_search_runs_on_the_frames_after_the_return(model, leaves_and_returns, monkeypatch):
+    """On the ``settle_frames`` frames after the first frame back the search runs on every
+    frame, also where the tracked fit passes the monitor, and the fit kept scores no higher
+    than the tracked one or the search's; later frames search only where the monitor doubts
+    the fit (``search_every`` 0). Without it (``settle_frames=0``) a passing fit right after
+    the return is kept however much better the search's is (docs/recovery.md: the first
+    frames back then took 7-16 frames to settle)."""
+    camera, truth, visible, frames = leaves_and_returns
+    searched = {}
+    original = Tracker._search_instead
+
+    def recorded(self, best, points, normals, view, *args):
+        kept, why = original(self, best, points, normals, view, *args)
+        searched[self._frame] = (best.check.score, kept.check.score, best.check.doubtful)
+        return kept, why
+
+    def counted(self, seg, *args):
+        self._frame = getattr(self, "_frame", -1) + 1
+        return original_track(self, seg, *args)
+
+    original_track = Tracker.track_segmentation
+    monkeypatch.setattr(Tracker, "_search_instead", recorded)
+    monkeypatch.setattr(Tracker, "track_segmentation", counted)
+    for settle in (5, 0):
+        searched.clear()
+        config = TrackerConfig(method="adaptive-soft", n_points=128, settle_frames=settle, hand_evidence_frames=0)
+        results = track_prepared(Tracker(model, camera, config=config, initial_theta=truth[0]), frames, visible)
+        assert results[70].status == "reinitialised"
+        window = range(71, 71 + settle)
+        assert all(i in searched for i in window), sorted(searched)
+        for i, (before, after, doubtful) in searched.items():
+            assert after <= before
+            assert doubtful or i in window, (i, sorted(searched))
+        if settle:
+            # (the search's fit replaced a passing tracked fit on at least one of them)
+            assert any(after < before and not doubtful for i, (before, after, doubtful) in searched.items()
+                       if i in window)  # fmt: skip
+
+
 def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):
     """Without the monitor only tracked frames teach (a re-acquired fit may be wrong); with it,
     tracked frames and re-acquired ones it passed, never a suspect one."""
