@@ -12,7 +12,10 @@ So :func:`initialise`
 - searches around each of the four axis frames: shifts along the long axis, rolls about it and
   pitches across it, for each of a few starting postures; every start is first fitted rigidly
   on a subset of the points (cheap), the best start of each axis frame and the best of the rest
-  are fitted in full, and the fit that explains the points best is kept.
+  are fitted in full, and the fit that explains the points best is kept;
+- with a score (the tracker's fit monitor) and ``finger_rounds``, searches the posture of the
+  fit kept finger by finger (:func:`finger_search`): a fit from a guessed posture often has the
+  hand's pose right and a bend on the wrong finger, a minimum no start near it leaves.
 
 How often it finds the pose, and at what cost: ``docs/recovery.md``.
 """
@@ -52,6 +55,8 @@ class SearchConfig:
     screen_points : int
         The screening fits use an evenly spread subset of this many target points (0: all);
         it ranks the starts about as well at a fraction of the cost.
+    finger_rounds : int
+        With a ``score``: rounds of :func:`finger_search` on the fit kept (0: off).
     view_cos : float or None
         Without target normals, match each target only to model points whose outward normal
         is within ``arccos(view_cos)`` of the direction from the target to the camera (at the
@@ -69,10 +74,13 @@ class SearchConfig:
     keep: int = 6
     screen_points: int = 64
     view_cos: float | None = -0.5
+    finger_rounds: int = 0
 
     def __post_init__(self) -> None:
         if self.screen_points < 0:
             raise ValueError(f"screen_points must be 0 (all) or more, got {self.screen_points}")
+        if self.finger_rounds < 0:
+            raise ValueError(f"finger_rounds must be 0 (off) or more, got {self.finger_rounds}")
         if self.keep < 1 or self.screen_rounds < 1:
             raise ValueError(f"keep and screen_rounds must be at least 1, got {self.keep} and {self.screen_rounds}")
         if not (self.shifts_m and self.rolls_deg and self.pitches_deg):
@@ -231,9 +239,69 @@ def initialise(
     best = fits[int(np.argmin(distances))]
     if score is not None:
         factor, extra_m = SCORED_DISTANCE_SLACK
-        eligible = [f for f in fits if f.mean_distance_m <= factor * best.mean_distance_m + extra_m]
+        limit_m = factor * best.mean_distance_m + extra_m
+        eligible = [f for f in fits if f.mean_distance_m <= limit_m]
         best = min(eligible, key=lambda f: score(f.theta))
+        if search.finger_rounds:
+            best = finger_search(solver, points, best, given, score, search.finger_rounds, limit_m, normals, subspace)
     return Initialisation(best, chosen, distances, fits)
+
+
+def finger_variants(theta: np.ndarray) -> list[np.ndarray]:
+    """The starts :func:`finger_search` tries from ``theta`` (26,), the pose kept: adjacent
+    fingers (index-middle, middle-ring, ring-pinky) swapped, all four angles and the three
+    flexions alone (a bend fitted to the neighbour of the finger that made it), and each digit's
+    flexions set to zero (a finger bent where the points are explained by another one);
+    11 thetas (26,)."""
+    theta = np.asarray(theta, dtype=np.float64)
+    whole = [slice(N_POSE + 4 * d, N_POSE + 4 * d + 4) for d in range(5)]
+    flexion = [slice(N_POSE + 4 * d + 1, N_POSE + 4 * d + 4) for d in range(5)]  # (the thumb's cmc_flex, mcp, ip)
+    variants = []
+    for parts in (whole, flexion):
+        for d in range(1, 4):
+            v = theta.copy()
+            v[parts[d]], v[parts[d + 1]] = theta[parts[d + 1]], theta[parts[d]]
+            variants.append(v)
+    for d in range(5):
+        v = theta.copy()
+        v[flexion[d]] = 0.0
+        variants.append(v)
+    return variants
+
+
+def finger_search(
+    solver: IKSolver,
+    points: np.ndarray,
+    fit: IKResult,
+    normals: np.ndarray | None,
+    score,
+    rounds: int,
+    max_distance_m: float,
+    first_normals: np.ndarray | None = None,
+    subspace: Subspace | None = None,
+) -> IKResult:
+    """A greedy search of the posture of ``fit`` finger by finger: each round fits every
+    :func:`finger_variants` start as :func:`initialise` fits its starts (with ``first_normals``
+    (k, 3), the view rule's, first where given, then with ``normals``) and moves to the one
+    ``score(theta) -> float`` rates lowest if it is lower than the current fit's and its mean
+    point distance is at most ``max_distance_m`` (m); stops after ``rounds`` rounds or when no
+    variant is better. Returns the fit reached (``fit`` itself if none was better)."""
+    best, best_score = fit, score(fit.theta)
+    for _ in range(rounds):
+        tried = []
+        for theta in finger_variants(best.theta):
+            candidate = solver.solve(points, theta, first_normals if first_normals is not None else normals, subspace)
+            if first_normals is not None and first_normals is not normals:
+                candidate = solver.solve(points, candidate.theta, normals, subspace)
+            if candidate.mean_distance_m <= max_distance_m:
+                tried.append((score(candidate.theta), candidate))
+        if not tried:
+            break
+        value, candidate = min(tried, key=lambda t: t[0])
+        if value >= best_score:
+            break
+        best, best_score = candidate, value
+    return best
 
 
 def view_normals(points: np.ndarray) -> np.ndarray:

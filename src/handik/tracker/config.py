@@ -99,6 +99,12 @@ class TrackerConfig:
         previous frame's fit, and its fit replaces the tracked one wherever it scores lower
         (no ``search_margin``): the first frame's search often lands in a nearby wrong minimum
         that frame-to-frame tracking leaves only slowly. 0: off.
+    reacquire_finger_rounds : int
+        With the monitor: rounds of the search's finger-by-finger posture search
+        (:func:`handik.solve.initialise.finger_search`, ``SearchConfig.finger_rounds``) on the
+        first frame with a hand, the first frame back and the ``settle_frames`` after it (where
+        re-acquisition failed in docs/recovery.md, the search's fit had the pose about right and
+        a bend on the wrong finger). 0: off.
     hand_scale : float or None
         Global size of the hand model (None: the model's own).
     calibrate_frames : int
@@ -177,6 +183,7 @@ class TrackerConfig:
     search_every: int = 0
     search_margin: float = 0.05
     settle_frames: int = 5
+    reacquire_finger_rounds: int = 3
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
@@ -219,6 +226,8 @@ class TrackerConfig:
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {value}")
+        if self.reacquire_finger_rounds < 0:
+            raise ValueError(f"reacquire_finger_rounds must be 0 (off) or more, got {self.reacquire_finger_rounds}")
         if self.settle_frames < 0:
             raise ValueError(f"settle_frames must be 0 (off) or more, got {self.settle_frames}")
         if self.search_every < 0:

@@ -416,9 +416,12 @@ class Tracker:
         if self.last_good_theta is not None:
             postures.append(self.last_good_theta[N_POSE:])
         score = None if view is None else (lambda theta: self.monitor.check(self.model, theta, *view).score)
+        search = self.config.search
+        if self._reappearing():  # (a fit from scratch: the posture is a guess; search it finger by finger)
+            search = replace(search, finger_rounds=self.config.reacquire_finger_rounds)
         found = initialise(
-            self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, self.config.search,
-            self.screener, score,
+            self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, search, self.screener,
+            score,
         )  # fmt: skip
         if self._silhouette is not None:  # (the search's fits are of the data term alone)
             polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette)
@@ -539,6 +542,13 @@ class Tracker:
         c = best.check
         return alternative, (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
                              f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
+
+    def _reappearing(self) -> bool:
+        """Whether this frame is the first with a hand (no estimate yet), the first back after
+        frames without one, or one of the ``settle_frames`` after that."""
+        if self.theta is None or self.frames_without_hand:
+            return True
+        return self.frames_since_return is not None and self.frames_since_return < self.config.settle_frames
 
     def _search_instead(
         self, best: _Hypothesis, points, normals, view, settling: bool = False
