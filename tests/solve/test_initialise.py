@@ -2,11 +2,20 @@ import numpy as np
 import pytest
 
 from handik.evaluate.experiments import prepare_synthetic
+from handik.evaluate.metrics import keypoint_errors_mm
+from handik.evaluate.recovery import leave_and_return
 from handik.geometry.rotations import angle_between, rotvec_to_matrix
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
-from handik.solve.initialise import AXES_ONLY, SearchConfig, initialise, pose_candidates, view_normals
+from handik.solve.initialise import (
+    AXES_ONLY,
+    SearchConfig,
+    finger_variants,
+    initialise,
+    pose_candidates,
+    view_normals,
+)
 from handik.synergy.pca import SynergyModel
 from handik.synthetic.render import SensorNoise, render_hand
 from handik.synthetic.scenarios import scenario
@@ -124,3 +133,40 @@ def test_search_grid_and_settings(model):
     assert (
         search.screen_config().min_normal_cos == search.view_cos == TrackerConfig().initialise_config().min_normal_cos
     )
+
+
+def test_finger_variants_swap_neighbours_and_straighten_digits():
+    theta = np.arange(26, dtype=np.float64)
+    variants = finger_variants(theta)
+    assert len(variants) == 11
+    index, middle = slice(10, 14), slice(14, 18)
+    np.testing.assert_array_equal(variants[0][index], theta[middle])  # index and middle swapped
+    np.testing.assert_array_equal(variants[0][middle], theta[index])
+    np.testing.assert_array_equal(variants[3][10], theta[10])  # flexions alone: abduction kept
+    np.testing.assert_array_equal(variants[3][11:14], theta[15:18])
+    np.testing.assert_array_equal(variants[6][6:10], [theta[6], 0.0, 0.0, 0.0])  # the thumb straightened
+    for v in variants:
+        np.testing.assert_array_equal(v[:6], theta[:6])  # the pose as it was
+
+
+def test_finger_search_finds_the_bent_finger(model):
+    """The first frame back of docs/recovery.md's single-finger case (the hand left after 100
+    frames, back 6 cm away and turned): the ring finger bent, the hand seen from where the
+    search from the database's mean and the flat hand ends with the bend on the pinky and the
+    hand turned (30 mm mean keypoint error when this was written); the finger-by-finger
+    search of the fit it keeps finds the posture."""
+    camera = CameraIntrinsics.default()
+    truth, _ = leave_and_return(scenario("single-finger", model).theta[:170], leave=100, gap=30)
+    seg = prepare_synthetic(truth[130:131], model, camera, n_points=256).segmentations[0]
+    tracker = Tracker(model, camera, config=TrackerConfig(method="full"))
+    score = lambda theta: tracker.monitor.check(model, theta, seg.depth_m, seg.mask).score  # noqa: E731
+    postures = np.array([SynergyModel.default().mean_, np.zeros(20)])
+    errors = {}
+    for rounds in (0, 3):
+        search = SearchConfig(finger_rounds=rounds)
+        fit = initialise(tracker.initialiser, seg.points, postures, search=search, screen=tracker.screener, score=score)
+        errors[rounds] = keypoint_errors_mm(model, fit.fit.theta, truth[130]).mean()
+    assert errors[0] > 20.0, errors  # (the case the search is for)
+    assert errors[3] < 5.0, errors
+    with pytest.raises(ValueError, match="finger_rounds"):
+        SearchConfig(finger_rounds=-1)
