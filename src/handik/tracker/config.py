@@ -102,7 +102,7 @@ class TrackerConfig:
     reacquire_finger_rounds : int
         With the monitor: rounds of the search's finger-by-finger posture search
         (:func:`handik.solve.initialise.finger_search`, ``SearchConfig.finger_rounds``) on the
-        first frame with a hand, the first frame back and the ``settle_frames`` after it (where
+        first frame back after frames without a hand and the ``settle_frames`` after it (where
         re-acquisition failed in docs/recovery.md, the search's fit had the pose about right and
         a bend on the wrong finger). 0: off.
     hand_scale : float or None

@@ -544,9 +544,13 @@ class Tracker:
                              f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
 
     def _reappearing(self) -> bool:
-        """Whether this frame is the first with a hand (no estimate yet), the first back after
-        frames without one, or one of the ``settle_frames`` after that."""
-        if self.theta is None or self.frames_without_hand:
+        """Whether this frame is the first back after frames without a hand, or one of the
+        ``settle_frames`` after it. (Not the first frame with a hand: there the handedness
+        check's other hand starts by the search too, and a posture search of its fit alone made
+        the mirrored hand outscore a ``pca`` estimate of the right one.)"""
+        if self.theta is None:
+            return False
+        if self.frames_without_hand:
             return True
         return self.frames_since_return is not None and self.frames_since_return < self.config.settle_frames
 
