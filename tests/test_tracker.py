@@ -166,43 +166,40 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
     assert angle[70:].mean() < 0.5 * off_angle[70:].mean(), (angle[70:], off_angle[70:])
 
 
-def test_the_search_runs_on_the_frames_after_the_return(model, leaves_and_returns, monkeypatch):
-    """On the ``settle_frames`` frames after the first frame back the search runs on every
-    frame, also where the tracked fit passes the monitor, and the fit kept scores no higher
-    than the tracked one or the search's; later frames search only where the monitor doubts
-    the fit (``search_every`` 0). Without it (``settle_frames=0``) a passing fit right after
-    the return is kept however much better the search's is (docs/recovery.md: the first
-    frames back then took 7-16 frames to settle)."""
-    camera, truth, visible, frames = leaves_and_returns
-    searched = {}
-    original = Tracker._search_instead
+def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_returns, monkeypatch):
+    """The search on the first frame back, and on a doubted frame among the ``settle_frames``
+    after it, searches the posture finger by finger (``reacquire_finger_rounds``); no other
+    search does (tracking without a gap searches as before)."""
+    import handik.tracker.pipeline as pipeline
 
-    def recorded(self, best, points, normals, view, *args):
-        kept, why = original(self, best, points, normals, view, *args)
-        searched[self._frame] = (best.check.score, kept.check.score, best.check.doubtful)
-        return kept, why
+    camera, truth, visible, frames = leaves_and_returns
+    calls = []
+    original_initialise, original_track = pipeline.initialise, Tracker.track_segmentation
+
+    def recorded(*args, **kwargs):
+        calls.append((frame[0], args[6].finger_rounds))
+        return original_initialise(*args, **kwargs)
 
     def counted(self, seg, *args):
-        self._frame = getattr(self, "_frame", -1) + 1
+        frame[0] += 1
         return original_track(self, seg, *args)
 
-    original_track = Tracker.track_segmentation
-    monkeypatch.setattr(Tracker, "_search_instead", recorded)
+    monkeypatch.setattr(pipeline, "initialise", recorded)
     monkeypatch.setattr(Tracker, "track_segmentation", counted)
-    for settle in (5, 0):
-        searched.clear()
-        config = TrackerConfig(method="adaptive-soft", n_points=128, settle_frames=settle, hand_evidence_frames=0)
+    for settle, rounds in ((5, 3), (2, 0)):
+        frame, calls[:] = [-1], []
+        config = TrackerConfig(method="full", n_points=128, settle_frames=settle, reacquire_finger_rounds=rounds,
+                               hand_evidence_frames=0)  # fmt: skip
         results = track_prepared(Tracker(model, camera, config=config, initial_theta=truth[0]), frames, visible)
-        assert results[70].status == "reinitialised"
-        window = range(71, 71 + settle)
-        assert all(i in searched for i in window), sorted(searched)
-        for i, (before, after, doubtful) in searched.items():
-            assert after <= before
-            assert doubtful or i in window, (i, sorted(searched))
-        if settle:
-            # (the search's fit replaced a passing tracked fit on at least one of them)
-            assert any(after < before and not doubtful for i, (before, after, doubtful) in searched.items()
-                       if i in window)  # fmt: skip
+        assert results[70].status == "reinitialised" and (70, rounds) in calls
+        for i, used in calls:
+            assert used == (rounds if 70 <= i <= 70 + settle else 0), (i, used, calls)
+    frame, calls[:] = [-1], []
+    track_prepared(Tracker(model, camera, config=replace(config, reacquire_finger_rounds=3), initial_theta=truth[0]),
+                   frames)  # fmt: skip
+    assert all(used == 0 for _, used in calls), calls
+    with pytest.raises(ValueError, match="settle_frames"):
+        TrackerConfig(settle_frames=-1)
 
 
 def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):

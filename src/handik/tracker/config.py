@@ -94,11 +94,12 @@ class TrackerConfig:
         How much lower (a share, 0-1) the background search's score must be to replace a fit
         that passed the monitor.
     settle_frames : int
-        With the monitor and ``reacquire``: on this many frames after the first frame back
-        (after frames without a hand) the search runs on every frame, starting also from the
-        previous frame's fit, and its fit replaces the tracked one wherever it scores lower
-        (no ``search_margin``): the first frame's search often lands in a nearby wrong minimum
-        that frame-to-frame tracking leaves only slowly. 0: off.
+        With the monitor and ``reacquire``: this many frames after the first frame back (after
+        frames without a hand) count as re-acquisition too: where the monitor doubts one and the
+        search runs, it searches the posture finger by finger as on the first frame back
+        (``reacquire_finger_rounds``). (Searching on every one of them, and keeping the search's
+        fit wherever it scored lower, made two of the 20 cases of docs/recovery.md worse: a
+        lower score with a hidden finger further off.)
     reacquire_finger_rounds : int
         With the monitor: rounds of the search's finger-by-finger posture search
         (:func:`handik.solve.initialise.finger_search`, ``SearchConfig.finger_rounds``) on the

@@ -481,10 +481,9 @@ class Tracker:
                 best, why = self._full_dof_instead(best, points, normals, view)
                 reason = why or reason
             due = cfg.search_every and self.frames_since_search + 1 >= cfg.search_every
-            settling = self.frames_since_return is not None and self.frames_since_return < cfg.settle_frames
-            if best.check.doubtful or due or settling:
+            if best.check.doubtful or due:
                 searched = True
-                found, why = self._search_instead(best, points, normals, view, settling)
+                found, why = self._search_instead(best, points, normals, view)
                 if found is not best:
                     best, status, reason = found, Status.REINITIALISED, why
         t3 = time.perf_counter()
@@ -545,35 +544,31 @@ class Tracker:
 
     def _reappearing(self) -> bool:
         """Whether this frame is the first back after frames without a hand, or one of the
-        ``settle_frames`` after it. (Not the first frame with a hand: there the handedness
-        check's other hand starts by the search too, and a posture search of its fit alone made
-        the mirrored hand outscore a ``pca`` estimate of the right one.)"""
+        ``settle_frames`` after it: a search there (on a frame the monitor doubts) is part of
+        the re-acquisition and searches the posture finger by finger too. Not the first frame
+        with a hand: there the handedness check's other hand starts by the search too, and a
+        posture search of its fit alone made the mirrored hand outscore a ``pca`` estimate of
+        the right one."""
         if self.theta is None:
             return False
         if self.frames_without_hand:
             return True
         return self.frames_since_return is not None and self.frames_since_return < self.config.settle_frames
 
-    def _search_instead(
-        self, best: _Hypothesis, points, normals, view, settling: bool = False
-    ) -> tuple[_Hypothesis, str]:
+    def _search_instead(self, best: _Hypothesis, points, normals, view) -> tuple[_Hypothesis, str]:
         """The from-scratch search's hypotheses against ``best``, never a worse one: a doubtful
         ``best`` gives way to any that scores lower, a passing one (the background search) only
-        to one lower by ``search_margin``; while ``settling`` (the first ``settle_frames`` frames
-        after the hand came back) to any that scores lower. ``(the hypothesis kept, why best
-        gave way)``."""
+        to one lower by ``search_margin``. ``(the hypothesis kept, why best gave way)``."""
         starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
         fits = self._search(points, normals, starts=starts, view=view)
         again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
-        margin = 0.0 if best.check.doubtful or settling else self.config.search_margin
+        margin = 0.0 if best.check.doubtful else self.config.search_margin
         if again.check.score >= best.check.score - margin:
             return best, ""
         if best.check.reason:
             return again, best.check.reason
         if best.check.doubtful:
             return again, f"doubtful: {best.check.free_space:.0%} of the model in free space"
-        if settling:
-            return again, "settling after the hand came back: the search found a better fit"
         return again, "the background search found a better fit"
 
     def _judged(self, hypothesis: _Hypothesis, view) -> _Hypothesis:
