@@ -170,6 +170,42 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
     assert angle[70:].mean() < 0.5 * off_angle[70:].mean(), (angle[70:], off_angle[70:])
 
 
+def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_returns, monkeypatch):
+    """The search on the first frame back, and on a doubted frame among the ``settle_frames``
+    after it, searches the posture finger by finger (``reacquire_finger_rounds``); no other
+    search does (tracking without a gap searches as before)."""
+    import handik.tracker.pipeline as pipeline
+
+    camera, truth, visible, frames = leaves_and_returns
+    calls = []
+    original_initialise, original_track = pipeline.initialise, Tracker.track_segmentation
+
+    def recorded(*args, **kwargs):
+        calls.append((frame[0], args[6].finger_rounds))
+        return original_initialise(*args, **kwargs)
+
+    def counted(self, seg, *args):
+        frame[0] += 1
+        return original_track(self, seg, *args)
+
+    monkeypatch.setattr(pipeline, "initialise", recorded)
+    monkeypatch.setattr(Tracker, "track_segmentation", counted)
+    for settle, rounds in ((5, 3), (2, 0)):
+        frame, calls[:] = [-1], []
+        config = TrackerConfig(method="full", n_points=128, settle_frames=settle, reacquire_finger_rounds=rounds,
+                               hand_evidence_frames=0)  # fmt: skip
+        results = track_prepared(Tracker(model, camera, config=config, initial_theta=truth[0]), frames, visible)
+        assert results[70].status == "reinitialised" and (70, rounds) in calls
+        for i, used in calls:
+            assert used == (rounds if 70 <= i <= 70 + settle else 0), (i, used, calls)
+    frame, calls[:] = [-1], []
+    track_prepared(Tracker(model, camera, config=replace(config, reacquire_finger_rounds=3), initial_theta=truth[0]),
+                   frames)  # fmt: skip
+    assert all(used == 0 for _, used in calls), calls
+    with pytest.raises(ValueError, match="settle_frames"):
+        TrackerConfig(settle_frames=-1)
+
+
 def test_lost_and_reacquired_frames_do_not_teach_the_adaptive_model(model, leaves_and_returns):
     """Without the monitor only tracked frames teach (a re-acquired fit may be wrong); with it,
     tracked frames and re-acquired ones it passed, never a suspect one."""

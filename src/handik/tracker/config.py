@@ -93,6 +93,19 @@ class TrackerConfig:
     search_margin : float
         How much lower (a share, 0-1) the background search's score must be to replace a fit
         that passed the monitor.
+    settle_frames : int
+        With the monitor and ``reacquire``: this many frames after the first frame back (after
+        frames without a hand) count as re-acquisition too: where the monitor doubts one and the
+        search runs, it searches the posture finger by finger as on the first frame back
+        (``reacquire_finger_rounds``). (Searching on every one of them, and keeping the search's
+        fit wherever it scored lower, made two of the 20 cases of docs/recovery.md worse: a
+        lower score with a hidden finger further off.)
+    reacquire_finger_rounds : int
+        With the monitor: rounds of the search's finger-by-finger posture search
+        (:func:`handik.solve.initialise.finger_search`, ``SearchConfig.finger_rounds``) on the
+        first frame back after frames without a hand and the ``settle_frames`` after it (where
+        re-acquisition failed in docs/recovery.md, the search's fit had the pose about right and
+        a bend on the wrong finger). 0: off.
     hand_scale : float or None
         Global size of the hand model (None: the model's own).
     calibrate_frames : int
@@ -170,6 +183,8 @@ class TrackerConfig:
     monitor: MonitorConfig | None = field(default_factory=MonitorConfig)
     search_every: int = 0
     search_margin: float = 0.05
+    settle_frames: int = 5
+    reacquire_finger_rounds: int = 3
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
@@ -212,6 +227,10 @@ class TrackerConfig:
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {value}")
+        if self.reacquire_finger_rounds < 0:
+            raise ValueError(f"reacquire_finger_rounds must be 0 (off) or more, got {self.reacquire_finger_rounds}")
+        if self.settle_frames < 0:
+            raise ValueError(f"settle_frames must be 0 (off) or more, got {self.settle_frames}")
         if self.search_every < 0:
             raise ValueError(f"search_every must be 0 (off) or more, got {self.search_every}")
         if self.calibrate_frames < 0:

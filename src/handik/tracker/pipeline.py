@@ -136,6 +136,7 @@ class Tracker:
         self.frames_without_hand = 0  # consecutive, up to now
         self._silhouette: SilhouetteMap | None = None  # the frame being tracked's hand mask (silhouette term)
         self.frames_since_search = 0  # frames tracked since the search last ran
+        self.frames_since_return = None  # frames tracked since the hand came back (None: not since)
         self.monitor = None if cfg.monitor is None else FitMonitor(camera, cfg.monitor)
         self.calibration: ScaleCalibration | None = None
         self._calibration_frames: list[tuple] = []  # (points, normals, theta, segmentation) so far
@@ -437,9 +438,12 @@ class Tracker:
         if self.last_good_theta is not None:
             postures.append(self.last_good_theta[N_POSE:])
         score = None if view is None else (lambda theta: self.monitor.check(self.model, theta, *view).score)
+        search = self.config.search
+        if self._reappearing():  # (a fit from scratch: the posture is a guess; search it finger by finger)
+            search = replace(search, finger_rounds=self.config.reacquire_finger_rounds)
         found = initialise(
-            self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, self.config.search,
-            self.screener, score,
+            self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, search, self.screener,
+            score,
         )  # fmt: skip
         if self._silhouette is not None:  # (the search's fits are of the data term alone)
             polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette)
@@ -468,6 +472,7 @@ class Tracker:
             # the hand may come back anywhere: search, and also start from where it left
             fits = self._search(points, normals, starts=[self.last_good_theta], view=view)
             status, reason = Status.REINITIALISED, f"back after {self.frames_without_hand} frames without a hand"
+            self.frames_since_return = -1
         else:
             searched = False
             sil, prior = self._silhouette, self._prior()
@@ -510,6 +515,8 @@ class Tracker:
                 best.check.reason if not reason or reason == best.check.reason else f"{reason}; {best.check.reason}"
             )
         self.frames_since_search = 0 if searched else self.frames_since_search + 1
+        if self.frames_since_return is not None:
+            self.frames_since_return += 1
         # the adaptive model learns from trusted fits only: tracked ones, and re-acquired ones the
         # monitor passed (without it, a re-acquired fit may be wrong: it does not teach)
         teaches = status == Status.OK or (status == Status.REINITIALISED and best.check is not None)
@@ -556,6 +563,19 @@ class Tracker:
         c = best.check
         return alternative, (f"the subspace estimate was doubtful ({c.free_space:.0%} of the model in free space, "
                              f"{c.unexplained:.0%} of the hand unexplained): its full-DoF pose reported")  # fmt: skip
+
+    def _reappearing(self) -> bool:
+        """Whether this frame is the first back after frames without a hand, or one of the
+        ``settle_frames`` after it: a search there (on a frame the monitor doubts) is part of
+        the re-acquisition and searches the posture finger by finger too. Not the first frame
+        with a hand: there the handedness check's other hand starts by the search too, and a
+        posture search of its fit alone made the mirrored hand outscore a ``pca`` estimate of
+        the right one."""
+        if self.theta is None:
+            return False
+        if self.frames_without_hand:
+            return True
+        return self.frames_since_return is not None and self.frames_since_return < self.config.settle_frames
 
     def _search_instead(self, best: _Hypothesis, points, normals, view) -> tuple[_Hypothesis, str]:
         """The from-scratch search's hypotheses against ``best``, never a worse one: a doubtful
