@@ -55,7 +55,7 @@ def test_a_missing_pixel_beside_measured_surface_is_no_free_space(model):
     side, whose fingers lose pixels at grazing angles and edges. The true pose: judged by each
     cell's own pixel, 10 % or more of the model lies "in free space", every one of those cells a
     dropout; by the nearest depth measured within a cell (the default), none of it."""
-    from handik.tracker.monitor import _nearest_within
+    from handik.tracker.monitor import nearest_measured
 
     camera = CameraIntrinsics.default(320, 240)
     theta = scenario("natural", model).theta[144]
@@ -65,6 +65,7 @@ def test_a_missing_pixel_beside_measured_surface_is_no_free_space(model):
     assert own_pixel.free_space >= 0.1 and nearest.free_space <= 0.01 and nearest.passed
     noiseless = render_hand(model, theta, camera).depth_m
     assert FitMonitor(camera, MonitorConfig(seen_cells=0)).check(model, theta, noiseless, seg.mask).free_space < 0.01
-    out = np.empty((3, 4))
-    _nearest_within(np.array([[0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.7, 0.0, 0.0, 0.9]]), 1, out)
-    np.testing.assert_array_equal(out, [[0.5, 0.5, 0.5, 0.0], [0.5, 0.5, 0.5, 0.9], [0.7, 0.7, 0.9, 0.9]])
+    grid = np.array([[0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.7, 0.0, 0.0, 0.9]])
+    near = [[nearest_measured(grid, v, u, 1) for u in range(4)] for v in range(3)]
+    np.testing.assert_array_equal(near, [[0.5, 0.5, 0.5, 0.0], [0.5, 0.5, 0.5, 0.9], [0.7, 0.7, 0.9, 0.9]])
+    assert nearest_measured(grid, 1, 3, 0) == 0.0 and nearest_measured(grid, 2, 3, 0) == 0.9

@@ -6,6 +6,7 @@ the far end of the distal capsule's surface along its axis. Camera frame, metres
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -37,16 +38,28 @@ def keypoints(model: HandModel, theta: np.ndarray, frames: np.ndarray | None = N
     theta = np.asarray(theta, dtype=np.float64)
     frames = forward_kinematics(model, theta) if frames is None else frames
     starts, ends, radii = capsules(model, theta, frames)
+    joint_rows, joints, tip_rows, tips = _layout(tuple(model.segment_names))
     out = np.empty(theta.shape[:-1] + (N_KEYPOINTS, 3))
-    out[..., 0, :] = frames[..., 0, :3, 3]
-    for f, finger in enumerate(FINGERS):
-        joints = [JOINT_NAMES.index(j) for j in JOINT_NAMES if j.startswith(finger + "_")]
-        out[..., 1 + 4 * f : 4 + 4 * f, :] = frames[..., joints, :, :][..., :3, 3]
-        s = model.segment_names.index(f"{finger}_dp")
-        axis = ends[..., s, :] - starts[..., s, :]
-        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
-        out[..., 4 + 4 * f, :] = ends[..., s, :] + radii[s] * axis
+    out[..., joint_rows, :] = frames[..., :3, 3][..., joints, :]
+    axis = ends[..., tips, :] - starts[..., tips, :]
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    out[..., tip_rows, :] = ends[..., tips, :] + radii[tips][:, None] * axis
     return out
+
+
+@functools.cache
+def _layout(segment_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where :func:`keypoints` takes each keypoint from: ``(rows, joints)``, the keypoints at
+    a joint's origin (the wrist, then each digit's three joints) and those joints' indices;
+    ``(tip rows, segments)``, each fingertip and its digit's distal segment."""
+    rows, joints, tip_rows, tips = [0], [0], [], []
+    for f, finger in enumerate(FINGERS):
+        own = [JOINT_NAMES.index(j) for j in JOINT_NAMES if j.startswith(finger + "_")]
+        rows += [1 + 4 * f, 2 + 4 * f, 3 + 4 * f]
+        joints += own
+        tip_rows.append(4 + 4 * f)
+        tips.append(segment_names.index(f"{finger}_dp"))
+    return tuple(np.array(x, dtype=np.int64) for x in (rows, joints, tip_rows, tips))
 
 
 def palm_centre(model: HandModel, theta: np.ndarray) -> np.ndarray:

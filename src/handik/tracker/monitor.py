@@ -119,25 +119,14 @@ class FitMonitor:
                           self._depth, self._segment)  # fmt: skip
         return self._depth.copy()
 
-    def nearest_measured(self, observed: np.ndarray) -> np.ndarray:
-        """The nearest depth measured (m, 0 where none) within ``seen_cells`` cells of each cell
-        of ``observed`` (h, w), the depth image on the grid (:meth:`on_grid`)."""
-        observed = np.ascontiguousarray(observed, dtype=np.float64)
-        if self.config.seen_cells <= 0:
-            return observed
-        out = np.empty_like(observed)
-        _nearest_within(observed, int(self.config.seen_cells), out)
-        return out
-
     def check(self, model: HandModel, theta: np.ndarray, depth_m: np.ndarray, hand_mask: np.ndarray) -> FitCheck:
         """The verdict on the fit ``theta`` (26,) of ``model`` to the metric ``depth_m`` (H, W)
         (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool."""
         cfg = self.config
         self.render(model, theta)
         judged = _judged(model.segment_names)
-        observed = self.on_grid(depth_m)
-        counts = _judge(self._depth, self._segment, judged, observed, self.nearest_measured(observed),
-                        self.on_grid(hand_mask), cfg.edge_cells, cfg.free_space_m, cfg.behind_hand)  # fmt: skip
+        counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
+                        cfg.edge_cells, cfg.free_space_m, cfg.behind_hand, cfg.seen_cells)  # fmt: skip
         n_model, n_hand, n_core, n_seen_through, n_unexplained, n_both, n_union = counts
         free = n_seen_through / n_core if n_core else 1.0
         unexplained = n_unexplained / max(n_hand, 1)
@@ -158,32 +147,30 @@ def _judged(segment_names: tuple[str, ...]) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest_within(observed, cells, out):
-    """``out[v, u]``: the smallest positive value of ``observed`` (h, w) within ``cells`` cells
-    (a square) of ``(v, u)``, 0 where there is none."""
+def nearest_measured(observed, v, u, cells):
+    """The smallest positive value of ``observed`` (h, w) within ``cells`` cells (a square) of
+    ``(v, u)``: the nearest depth measured around a cell (m), 0 where there is none."""
     h, w = observed.shape
-    for v in range(h):
-        for u in range(w):
-            best = np.inf
-            for a in range(max(v - cells, 0), min(v + cells + 1, h)):
-                for b in range(max(u - cells, 0), min(u + cells + 1, w)):
-                    z = observed[a, b]
-                    if 0.0 < z < best:
-                        best = z
-            out[v, u] = best if best < np.inf else 0.0
+    best = np.inf
+    for a in range(max(v - cells, 0), min(v + cells + 1, h)):
+        for b in range(max(u - cells, 0), min(u + cells + 1, w)):
+            z = observed[a, b]
+            if 0.0 < z < best:
+                best = z
+    return best if best < np.inf else 0.0
 
 
 @numba.njit(cache=True, nogil=True)
-def _judge(rendered, segments, judged, observed, nearest, hand, edge_cells, free_space_m, behind_hand):
+def _judge(rendered, segments, judged, observed, hand, edge_cells, free_space_m, behind_hand, seen_cells):
     """The counts of :meth:`FitMonitor.check` on the grid (h, w), in one pass over the box of
     the model and the hand and without Python's lock (the tracker may segment the next frame on
     another thread meanwhile): ``(model cells, hand cells, judged core cells, of them seen
     through, hand cells unexplained, cells of both, cells of either)``. The core is the judged
     model cells shrunk ``edge_cells`` times (3 x 3; the image's edge does not shrink it); a core
-    cell is seen through where ``nearest`` (the nearest depth measured around it) is none or
-    more than ``free_space_m`` behind the model, or (``behind_hand``) its own ``observed`` hand
-    pixel lies that much in front; a hand cell is explained where a model cell lies within its
-    3 x 3 neighbourhood."""
+    cell is seen through where the nearest depth measured within ``seen_cells`` of it
+    (:func:`nearest_measured`) is none or more than ``free_space_m`` behind the model, or
+    (``behind_hand``) its own ``observed`` hand pixel lies that much in front; a hand cell is
+    explained where a model cell lies within its 3 x 3 neighbourhood."""
     h, w = rendered.shape
     v0, v1, u0, u1 = h, -1, w, -1
     for v in range(h):
@@ -217,7 +204,6 @@ def _judge(rendered, segments, judged, observed, nearest, hand, edge_cells, free
             z = rendered[v, u]
             inside = z > 0.0
             seen = observed[v, u]
-            near = nearest[v, u]
             own = hand[v, u]
             n_model += inside
             n_hand += own
@@ -225,6 +211,7 @@ def _judge(rendered, segments, judged, observed, nearest, hand, edge_cells, free
             n_union += inside or own
             if core[v - v0, u - u0]:
                 n_core += 1
+                near = nearest_measured(observed, v, u, seen_cells)
                 if near <= 0.0 or near > z + free_space_m or (behind_hand and own and seen < z - free_space_m):
                     n_through += 1
             if own and not inside:

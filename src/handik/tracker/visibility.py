@@ -39,7 +39,7 @@ from handik.hand.kinematics import capsules, forward_kinematics
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES, PARTS
 from handik.hand.model import HandModel
 from handik.synthetic.render import _pixel_hit, capsule_box
-from handik.tracker.monitor import UNJUDGED_SEGMENTS, FitMonitor
+from handik.tracker.monitor import UNJUDGED_SEGMENTS, FitMonitor, nearest_measured
 
 # a part less visible than this is not trusted: its distal joints were not seen (a curled finger
 # seen from the back of the hand shows 23-24% of itself, its knuckle)
@@ -131,9 +131,8 @@ def visibility(
     g, cfg = monitor.grid, monitor.config
     rendered, nearest = monitor._depth, monitor._segment  # (rendered into the monitor's grid)
     counts = np.zeros((4, n), dtype=np.int64)
-    observed = monitor.on_grid(depth_m)
-    _part_counts(starts, ends, radii, g.fx, g.fy, g.cx, g.cy, parts, rendered, nearest, observed,
-                 monitor.nearest_measured(observed), monitor.on_grid(hand_mask), cfg.free_space_m, cfg.behind_hand,
+    _part_counts(starts, ends, radii, g.fx, g.fy, g.cx, g.cy, parts, rendered, nearest, monitor.on_grid(depth_m),
+                 monitor.on_grid(hand_mask), cfg.free_space_m, cfg.behind_hand, cfg.seen_cells,
                  np.zeros(monitor._depth.shape, dtype=np.int64), counts)  # fmt: skip
     alone, seen, core, confirmed_core = counts
     visible = np.divide(seen, alone, out=np.zeros(n), where=alone > 0).clip(0.0, 1.0)
@@ -163,8 +162,8 @@ def _keypoints_visible(monitor: FitMonitor, kp: np.ndarray, parts: np.ndarray, r
 
 
 @numba.njit(cache=True, nogil=True)
-def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments, observed, measured, hand,
-                 free_space_m, behind_hand, bits, counts):  # fmt: skip
+def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments, observed, hand, free_space_m,
+                 behind_hand, seen_cells, bits, counts):  # fmt: skip
     """Render the capsules into ``rendered`` (h, w) (m, 0 = none) and ``segments`` (h, w)
     (the nearest capsule, -1 = none), as :func:`handik.synthetic.render.render_depth_into`
     does (each capsule over its :func:`handik.synthetic.render.capsule_box`), and count per
@@ -172,9 +171,9 @@ def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments,
     ``counts[1]`` the cells where it is
     the nearest surface, ``counts[2]`` those of them in the core (all 8 neighbours its too;
     where a part has no core, all of them count), ``counts[3]`` the core cells the depth image
-    confirms (the monitor's free-space test passed: ``measured`` (h, w), the nearest depth
-    measured around each cell, :meth:`FitMonitor.nearest_measured`, and ``observed`` its own).
-    ``bits`` (h, w) int64 zeros: scratch."""
+    confirms (the monitor's free-space test passed, the nearest depth measured within
+    ``seen_cells`` by :func:`handik.tracker.monitor.nearest_measured`). ``bits`` (h, w) int64
+    zeros: scratch."""
     h, w = rendered.shape
     rendered[:] = 0.0
     segments[:] = -1
@@ -208,7 +207,7 @@ def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments,
             p = parts[s]
             counts[1, p] += 1
             z = rendered[v, u]
-            seen, near = observed[v, u], measured[v, u]
+            seen, near = observed[v, u], nearest_measured(observed, v, u, seen_cells)
             through = near <= 0.0 or near > z + free_space_m or (behind_hand and hand[v, u] and seen < z - free_space_m)
             inner = True
             for a in range(v - 1, v + 2):
