@@ -124,9 +124,9 @@ def tracker_options(command):
 @click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
               help="The same pictures as --overlay as a video: FILE.gif (no extra needed) or FILE.mp4 (the video "
                    'extra, imageio-ffmpeg: pip install ".[video]" in a clone).')  # fmt: skip
-@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="auto", show_default=True,
-              help="2: segment the next frame while the current one is tracked (the same results); auto: 2 "
-                   "where this process has two cores or more.")  # fmt: skip
+@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="1", show_default=True,
+              help="2: segment the next frame while the current one is tracked (the same results; faster at "
+                   "320x240, not at 640x480: docs/recovery.md); auto: 2 where this process has two cores.")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model,
