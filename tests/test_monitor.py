@@ -54,14 +54,14 @@ def test_a_missing_pixel_beside_measured_surface_is_no_free_space(model):
     """``natural`` frame 144 (320x240, 30 fps frames, seeded noise): a curled hand seen from the
     side, whose fingers lose pixels at grazing angles and edges. The true pose: judged by each
     cell's own pixel, 10 % or more of the model lies "in free space", every one of those cells a
-    dropout; by the nearest depth measured within a cell (the default), none of it."""
+    dropout; by the nearest depth measured within a cell (``seen_cells = 1``), none of it."""
     from handik.tracker.monitor import nearest_measured
 
     camera = CameraIntrinsics.default(320, 240)
     theta = scenario("natural", model).theta[144]
     depth, seg = _frame(model, camera, theta)
-    own_pixel = FitMonitor(camera, MonitorConfig(seen_cells=0)).check(model, theta, depth, seg.mask)
-    nearest = FitMonitor(camera).check(model, theta, depth, seg.mask)
+    own_pixel = FitMonitor(camera).check(model, theta, depth, seg.mask)
+    nearest = FitMonitor(camera, MonitorConfig.nearest_measured_defaults()).check(model, theta, depth, seg.mask)
     assert own_pixel.free_space >= 0.1 and nearest.free_space <= 0.01 and nearest.passed
     noiseless = render_hand(model, theta, camera).depth_m
     assert FitMonitor(camera, MonitorConfig(seen_cells=0)).check(model, theta, noiseless, seg.mask).free_space < 0.01

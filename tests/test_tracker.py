@@ -31,11 +31,7 @@ def test_every_method_tracks_a_slow_motion(model, sequence, method):
     camera, truth, depth = sequence
     tracker = Tracker(model, camera, config=TrackerConfig(method=method), initial_theta=truth[0])
     results = [tracker.process(d) for d in depth]
-    # ok, or (at most twice) a fit the monitor passed but found doubtful replaced by a better
-    # one of the background search (pca's 6 components cannot express the pointing finger)
-    searched = [i for i, r in enumerate(results) if r.status == "reinitialised" and r.reason.startswith("doubtful")]
-    assert all(r.status == "ok" for i, r in enumerate(results) if i not in searched) and len(searched) <= 2, [
-        (r.status, r.reason) for r in results if r.status != "ok"]  # fmt: skip
+    assert all(r.status == "ok" for r in results)
     theta = np.array([r.theta for r in results])
     assert np.all(np.isfinite(theta))
     error = joint_angle_error_deg(theta, truth)

@@ -52,21 +52,31 @@ class MonitorConfig:
     ``search_free_space``: a fit that passes with more than this share in free space is
     doubtful: the tracker searches for a better one (it keeps its own if none scores lower).
     ``seen_cells``: a model cell is seen through only where no cell within this many cells of
-    it measured a surface up to ``free_space_m`` behind the model (0: its own pixel alone). A
-    missing pixel is no evidence of empty space: sensors lose pixels at silhouette edges and
-    at grazing angles (a curled finger seen from the side), and with one pixel per cell a
-    right fit of the ``natural`` scenario's curled hands had 12-15 % of its model "in free
-    space", every one of those cells a dropout beside measured surface.
+    it measured a surface up to ``free_space_m`` behind the model (0, the default: its own
+    pixel alone). A missing pixel is weak evidence of empty space: sensors lose pixels at
+    silhouette edges and at grazing angles (a curled finger seen from the side), and with one
+    pixel per cell a right fit of the ``natural`` scenario's curled hands had 12-15 % of its
+    model "in free space", every one of those cells a dropout beside measured surface. With 1
+    the thresholds are 0.025 / 0.015 (``MonitorConfig.nearest_measured_defaults``,
+    docs/recovery.md); not the default yet: fewer searches then, and the re-acquisition
+    benchmark fell from 19 to 15 of 20 cases.
     """
 
-    max_free_space: float = 0.025
-    search_free_space: float = 0.015
+    max_free_space: float = 0.12
+    search_free_space: float = 0.08
     max_unexplained: float = 0.2
     free_space_m: float = 0.02
     grid_px: int = 0
     edge_cells: int = 1
     behind_hand: bool = True
-    seen_cells: int = 1
+    seen_cells: int = 0
+
+    @classmethod
+    def nearest_measured_defaults(cls) -> MonitorConfig:
+        """``seen_cells = 1`` with its thresholds, calibrated as the default's were
+        (``python benchmarks/monitor.py --seen 1``: free space > 0.025; held out: recall 95.9 %,
+        false alarms 0.7 %), the search from 0.015."""
+        return cls(max_free_space=0.025, search_free_space=0.015, seen_cells=1)
 
 
 @dataclass(frozen=True)
