@@ -249,7 +249,8 @@ def track_source(
         Further per-frame outputs (see :mod:`handik.run.sinks`); closed at the end of the run.
     threads : {1, 2}
         :meth:`Tracker.track`'s: 2 segments the next frame while the current one is tracked
-        (``handik track`` uses 2 where it has two cores, :func:`handik.tracker.pipeline.auto_threads`).
+        (``handik track --threads``; ``auto`` is :func:`handik.tracker.pipeline.auto_threads`);
+        the results are the same, and :meth:`TrackingRun.frame_ms` counts the overlap.
     """
     opened = not isinstance(source, FrameSource)
     if opened:
