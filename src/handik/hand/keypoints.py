@@ -62,14 +62,9 @@ def _layout(segment_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.
     return tuple(np.array(x, dtype=np.int64) for x in (rows, joints, tip_rows, tips))
 
 
-def palm_centre(model: HandModel, theta: np.ndarray) -> np.ndarray:
-    """The palm's centre (3,), camera frame (m): the mean of the :data:`PALM` keypoints of the
-    pose ``theta`` (26,)."""
-    return keypoints(model, theta)[list(PALM)].mean(axis=0)
-
-
 def hand_hint(model: HandModel, theta: np.ndarray) -> np.ndarray:
-    """``[palm centre, wrist]`` (2, 3), camera frame (m), of the pose ``theta`` (26,): where the
-    hand was, as the segmentation takes it (:func:`handik.preprocess.segment.segment_hand`)."""
+    """``[palm centre, wrist]`` (2, 3), camera frame (m), of the pose ``theta`` (26,), the palm
+    centre the mean of the :data:`PALM` keypoints: where the hand was, as the segmentation
+    takes it (:func:`handik.preprocess.segment.segment_hand`)."""
     kp = keypoints(model, theta)
     return np.stack([kp[list(PALM)].mean(axis=0), kp[0]])

@@ -234,7 +234,7 @@ class Tracker:
                 result.frame, result.source_frame = index, number
                 if segmentation is not None and segmentation.found:
                     result.points = segmentation.points
-                if hinting and result.status == Status.OK and result.check is not None and result.check.passed:
+                if hinting and result.status == Status.OK and result.check is not None:  # (ok: it passed)
                     hints[index] = hand_hint(self.model, result.theta)
                 yield result
         finally:  # an early stop (close, Ctrl-C) ends the second thread now, not when collected
