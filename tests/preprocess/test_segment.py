@@ -3,7 +3,13 @@ import pytest
 
 from handik.hand.kinematics import capsules
 from handik.preprocess.morphology import NUMBA, SCIPY
-from handik.preprocess.segment import SegmentConfig, estimate_normals, segment_hand, skin_mask
+from handik.preprocess.segment import (
+    SegmentConfig,
+    estimate_normals,
+    estimate_normals_reference,
+    segment_hand,
+    skin_mask,
+)
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
 from handik.synthetic.render import SensorNoise, render_capsules, render_hand
@@ -87,6 +93,19 @@ def test_normals_of_a_plane(camera):
     depth = np.full((camera.height, camera.width), 0.5)
     rows, cols = np.array([100, 120]), np.array([100, 200])
     np.testing.assert_allclose(estimate_normals(depth, camera, rows, cols), [[0, 0, -1], [0, 0, -1]], atol=1e-12)
+
+
+def test_compiled_normals_equal_the_numpy_specification(model, camera):
+    """On a noisy hand before a body (depth jumps, dropouts), every pixel of the image and of a
+    crop at an origin, the border's pixels too: the compiled normals equal the NumPy ones."""
+    depth, _, _ = hand_in_front_of_a_body(model, camera, np.random.default_rng(4))
+    depth[::7, ::5] = 0.0  # (dropouts: normals beside them are zero)
+    for crop, origin in ((np.s_[:, :], (0, 0)), (np.s_[40:200, 60:300], (40, 60))):
+        d = depth[crop]
+        r, c = np.nonzero(d >= 0)
+        fast = estimate_normals(d, camera, r, c, origin=origin)
+        np.testing.assert_allclose(fast, estimate_normals_reference(d, camera, r, c, origin=origin), rtol=0, atol=1e-12)
+        assert 0.01 < np.mean(np.any(fast != 0, axis=1)) < 0.99  # (both kinds of pixel are there)
 
 
 def test_real_frames_keep_the_hand_and_drop_the_body(shared_data):

@@ -28,14 +28,16 @@ import scipy.ndimage as ndi
 _FAR = 1e20  # "infinite" squared distance; any real one (at most h^2 + w^2) is far smaller
 
 
-@numba.njit(cache=True)
-def _envelope_1d(f, n, d, v, z):
-    """Squared-distance transform of the sampled function ``f`` (n,) into ``d`` (n,)."""
+@numba.njit(cache=True, nogil=True)
+def _envelope_1d(f, a, b, d, v, z):
+    """Squared-distance transform of the sampled function ``f`` over its indices ``a..b - 1``
+    into ``d`` (the same indices); ``v`` and ``z`` are work arrays of at least ``b - a`` and
+    ``b - a + 1`` elements."""
     k = 0
-    v[0] = 0
+    v[0] = a
     z[0] = -np.inf
     z[1] = np.inf
-    for q in range(1, n):
+    for q in range(a + 1, b):
         while True:
             p = v[k]
             s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * q - 2.0 * p)
@@ -52,17 +54,17 @@ def _envelope_1d(f, n, d, v, z):
             z[k + 1] = np.inf
             break
     k = 0
-    for q in range(n):
+    for q in range(a, b):
         while z[k + 1] < q:
             k += 1
         p = v[k]
         d[q] = (q - p) * (q - p) + f[p]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _squared_edt(mask):
     h, w = mask.shape
-    out = np.empty((h, w))
+    out = np.zeros((h, w))
     # the column pass of a binary image needs no envelope: each pixel's squared distance to the
     # nearest False pixel of its column, from a sweep down and one up (row by row, so the
     # memory is read in order); integers, so the same values as the envelope gives
@@ -82,10 +84,22 @@ def _squared_edt(mask):
     v = np.empty(w, dtype=np.int64)
     z = np.empty(w + 1)
     for r in range(h):  # rows: the lower envelope of the column distances' parabolas
+        # only between the row's first and last True pixel, and one False pixel either side:
+        # beyond that every pixel is False (distance 0), and for a pixel within, the False one
+        # beside the span is nearer than any beyond it (exact: the envelope's minimum is)
+        first, last = -1, -1
         for q in range(w):
+            if mask[r, q]:
+                if first < 0:
+                    first = q
+                last = q
+        if first < 0:
+            continue  # (a row of False pixels: 0)
+        a, b = max(first - 1, 0), min(last + 2, w)
+        for q in range(a, b):
             f[q] = _FAR if g[r, q] >= far else float(g[r, q] * g[r, q])
-        _envelope_1d(f, w, d, v, z)
-        for q in range(w):
+        _envelope_1d(f, a, b, d, v, z)
+        for q in range(a, b):
             out[r, q] = d[q]
     return out
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+import numba
 import numpy as np
 
 from handik.preprocess.candidates import choose_hand, nearby_pieces
@@ -407,14 +408,14 @@ def _remove_forearm(
     if exits.any() and inner.any():
         if tip is not None:
             # the end chosen among the candidates; exits near it are fingers the border cuts
-            far_from_tip = np.sum((points - tip) ** 2, axis=1) > (0.6 * cfg.hand_length_m) ** 2
+            far_from_tip = _squared_distances(points, tip) > (0.6 * cfg.hand_length_m) ** 2
             exits &= far_from_tip
         if exits.any():
             return _hand_end(blob, rows, cols, points, metric, (v0, u0), exits, inner, cfg, ops, tip)
     hinted = None
     if hand_hint is not None:
         # a palm seen edge on is narrower than the forearm: where the palm was decides
-        hinted = np.sum((points - hand_hint[0]) ** 2, axis=1) <= cfg.palm_hint_radius_m**2
+        hinted = _squared_distances(points, hand_hint[0]) <= cfg.palm_hint_radius_m**2
         hinted = hinted if hinted.any() else None
     if hinted is None:
         cv, cu = np.unravel_index(np.argmax(np.where(blob[v0:v1, u0:u1], metric, -1.0)), metric.shape)
@@ -425,8 +426,7 @@ def _remove_forearm(
         cv, cu, centre = rows[widest], cols[widest], points[widest]
     palm_radius = metric[cv - v0, cu - u0]
     outside = np.zeros_like(blob)
-    offset = points - centre  # |offset| summed in np.linalg.norm's order, without its overhead
-    outside[rows, cols] = np.sqrt(offset[:, 0] ** 2 + offset[:, 1] ** 2 + offset[:, 2] ** 2) > 1.6 * palm_radius
+    outside[rows, cols] = np.sqrt(_squared_distances(points, centre)) > 1.6 * palm_radius
     labels, n = ops.label(outside)
     if n == 0:
         return blob, (int(cv), int(cu)), 0
@@ -467,6 +467,38 @@ def _remove_forearm(
 _NEARER_M = 0.01  # see _remove_forearm: how much nearer the piece cut off must be to be the hand
 
 
+def _squared_distances(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Squared distances (n,) of ``points`` (n, 3) from ``centre`` (3,), summed x + y + z (the
+    order of ``np.sum(..., axis=1)`` and of ``np.linalg.norm``), without their temporaries."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    return _squared_distances_kernel(pts, np.asarray(centre, dtype=np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _squared_distances_kernel(points, centre):
+    out = np.empty(len(points))
+    cx, cy, cz = centre[0], centre[1], centre[2]
+    for k in range(len(points)):
+        dx, dy, dz = points[k, 0] - cx, points[k, 1] - cy, points[k, 2] - cz
+        out[k] = dx * dx + dy * dy + dz * dz
+    return out
+
+
+def _projections(points: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``(points - origin) @ direction`` (n,) of ``points`` (n, 3), without the temporaries."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    return _projections_kernel(pts, np.asarray(origin, dtype=np.float64), np.asarray(direction, dtype=np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _projections_kernel(points, origin, direction):
+    out = np.empty(len(points))
+    for k in range(len(points)):
+        out[k] = ((points[k, 0] - origin[0]) * direction[0] + (points[k, 1] - origin[1]) * direction[1]
+                  + (points[k, 2] - origin[2]) * direction[2])  # fmt: skip
+    return out
+
+
 def _palm_side(blob, rows, cols, points, palm_px, palm, palm_radius, towards_arm, cfg, ops: Morphology):
     """The pixels of ``blob`` (crop bool) on the palm's side of a cut ``forearm_keep_m`` past
     the palm's edge (``palm`` (3,) its centre at crop pixel ``palm_px``, ``palm_radius`` m) on
@@ -475,7 +507,7 @@ def _palm_side(blob, rows, cols, points, palm_px, palm, palm_radius, towards_arm
     direction = towards_arm - palm
     direction /= max(float(np.linalg.norm(direction)), 1e-12)
     keep = np.zeros_like(blob)
-    keep[rows, cols] = (points - palm) @ direction <= palm_radius + cfg.forearm_keep_m
+    keep[rows, cols] = _projections(points, palm, direction) <= palm_radius + cfg.forearm_keep_m
     labels, _ = ops.label(keep)
     return labels == labels[palm_px]
 
@@ -491,9 +523,9 @@ def _hand_end(blob, rows, cols, points, metric, corner, exits, inner, cfg, ops: 
     if tip_m is None:
         tip = int(np.argmax(np.where(inner, reach, -1.0)))
     else:  # (the inner pixel nearest the tip given)
-        tip = int(np.argmin(np.where(inner, np.sum((points - tip_m) ** 2, axis=1), np.inf)))
+        tip = int(np.argmin(np.where(inner, _squared_distances(points, tip_m), np.inf)))
     hand = reach >= reach[tip] - cfg.hand_length_m
-    search = hand & inner & (np.linalg.norm(points - points[tip], axis=-1) <= cfg.palm_search_m)
+    search = hand & inner & (np.sqrt(_squared_distances(points, points[tip])) <= cfg.palm_search_m)
     radius = metric[rows - corner[0], cols - corner[1]]
     palm = int(np.argmax(np.where(search, radius, -1.0)))
     # and no further towards the arm than forearm_keep_m past the palm's edge
@@ -501,8 +533,8 @@ def _hand_end(blob, rows, cols, points, metric, corner, exits, inner, cfg, ops: 
     towards /= max(float(np.linalg.norm(towards)), 1e-12)
     # (and never nearer the tip than min_hand_length_m: side on, the fingers side by side can
     # look wider than the palm)
-    past_palm = (points - points[palm]) @ towards <= radius[palm] + cfg.forearm_keep_m
-    hand &= past_palm | ((points - points[tip]) @ towards <= cfg.min_hand_length_m)
+    past_palm = _projections(points, points[palm], towards) <= radius[palm] + cfg.forearm_keep_m
+    hand &= past_palm | (_projections(points, points[tip], towards) <= cfg.min_hand_length_m)
     keep = np.zeros_like(blob)
     keep[rows[hand], cols[hand]] = True
     labels, _ = ops.label(keep)  # what is cut off must not come back as a separate island
@@ -553,7 +585,61 @@ def estimate_normals(
     origin: tuple[int, int] = (0, 0),
 ):
     """Camera-facing unit normals (n, 3) at pixels ``(rows, cols)`` of ``depth``; zero where
-    undefined. ``depth`` may be a crop at ``origin`` ``(v, u)`` of the image."""
+    undefined (a neighbour missing, or more than ``jump_m`` nearer or farther). ``depth`` may be
+    a crop at ``origin`` ``(v, u)`` of the image. The normal is the cross product of the central
+    differences of the neighbouring points (left to right, up to down), clamped at the border.
+    A compiled loop (the NumPy one, :func:`estimate_normals_reference`, took 1 ms for 512
+    points: a dozen small arrays)."""
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    depth = np.ascontiguousarray(depth, dtype=np.float64)
+    c = camera
+    return _normals(depth, rows, cols, jump_m, float(c.fx), float(c.fy), float(c.cx), float(c.cy), *origin)
+
+
+@numba.njit(cache=True, nogil=True)
+def _normals(depth, rows, cols, jump_m, fx, fy, cx, cy, v0, u0):
+    H, W = depth.shape
+    out = np.zeros((len(rows), 3))
+    for k in range(len(rows)):
+        r, c = rows[k], cols[k]
+        z = depth[r, c]
+        up, down = max(r - 1, 0), min(r + 1, H - 1)
+        left, right = max(c - 1, 0), min(c + 1, W - 1)
+        zl, zr, zu, zd = depth[r, left], depth[r, right], depth[up, c], depth[down, c]
+        ok = True
+        for d in (zl, zr, zu, zd):
+            if not (d > 0 and abs(d - z) < jump_m):
+                ok = False
+        if not ok:
+            continue
+        # the neighbours' points, as CameraIntrinsics.backproject_pixels computes them
+        ax = (right + u0 - cx) / fx * zr - (left + u0 - cx) / fx * zl
+        ay = (r + v0 - cy) / fy * zr - (r + v0 - cy) / fy * zl
+        az = zr - zl
+        bx = (c + u0 - cx) / fx * zd - (c + u0 - cx) / fx * zu
+        by = (down + v0 - cy) / fy * zd - (up + v0 - cy) / fy * zu
+        bz = zd - zu
+        nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if not norm > 0:
+            continue
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+        px, py = (c + u0 - cx) / fx * z, (r + v0 - cy) / fy * z
+        if nx * px + ny * py + nz * z > 0:  # face the camera
+            nx, ny, nz = -nx, -ny, -nz
+        out[k, 0], out[k, 1], out[k, 2] = nx, ny, nz
+    return out
+
+
+def estimate_normals_reference(
+    depth: np.ndarray,
+    camera: CameraIntrinsics,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    jump_m: float = 0.01,
+    origin: tuple[int, int] = (0, 0),
+):
+    """:func:`estimate_normals` in NumPy: its specification (the same to rounding, tested)."""
     H, W = depth.shape
     up, down = np.clip(rows - 1, 0, H - 1), np.clip(rows + 1, 0, H - 1)
     left, right = np.clip(cols - 1, 0, W - 1), np.clip(cols + 1, 0, W - 1)
