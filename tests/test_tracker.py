@@ -255,14 +255,16 @@ def test_fast_and_reference_backends_track_alike(model, sequence, method):
 
 def test_fast_and_reference_backends_start_alike(model, sequence):
     """A first frame fitted from scratch (the search, matching with the view rule's normals) on
-    both backends: the same theta to 1e-9 (four starts, the principal-axis frames, to keep the
-    reference backend quick)."""
+    both backends: the same theta to 1e-8 (four starts, the principal-axis frames, to keep the
+    reference backend quick). The same inputs (points and normals equal); the compiled and the
+    NumPy arithmetic round differently, and the search's iterations amplify it: 2.1e-9 on an
+    AMD EPYC, under 1e-9 on the Intel Xeon this was first written on."""
     camera, _, depth = sequence
     config = TrackerConfig(method="full", n_points=128, search=SearchConfig(shifts_m=(0.0,), rolls_deg=(0.0,),
                                                                             pitches_deg=(0.0,), keep=4))  # fmt: skip
     fits = {name: Tracker(model, camera, config=config, backend=b).process(depth[0]) for name, b in BACKENDS.items()}
     assert fits["fast"].status == fits["reference"].status == Status.INITIALISED
-    np.testing.assert_allclose(fits["fast"].theta, fits["reference"].theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fits["fast"].theta, fits["reference"].theta, rtol=0, atol=1e-8)
     with pytest.raises(ValueError, match=r"backend must be handik\.tracker\.FAST or REFERENCE"):
         Tracker(model, camera, backend="fast")
 
@@ -294,7 +296,16 @@ def test_each_frame_is_segmented_with_where_the_hand_was_two_frames_before(model
         hints.append(args[6])
         return segment(*args)
 
-    monkeypatch.setattr(pipeline, "segment_hand", recording)
+    submit = pipeline.SegmentWorker.submit
+
+    def submitting(worker, depth_m, colour=None, mask=None, hand_hint_m=None):
+        hints.append(hand_hint_m)  # (the worker process segments: its hint is recorded as sent)
+        return submit(worker, depth_m, colour, mask, hand_hint_m)
+
+    if threads == 1:
+        monkeypatch.setattr(pipeline, "segment_hand", recording)
+    else:
+        monkeypatch.setattr(pipeline.SegmentWorker, "submit", submitting)
     frames = depth[:5] + [np.zeros_like(depth[0])] + depth[5:8]
     tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
     results = list(tracker.track(frames, threads=threads))
@@ -403,18 +414,22 @@ def test_track_takes_frames_depth_images_and_segmentations(model, sequence):
 
 
 def test_pipelined_track_stops_cleanly(model, sequence):
-    """With two threads an error while segmenting a frame reaches the caller, and closing the
-    loop early leaves no thread behind."""
-    import threading
+    """With two threads an error while segmenting a frame reaches the caller (the frames before
+    it tracked), and closing the loop early leaves no worker process behind."""
+    import multiprocessing
 
     camera, truth, depth = sequence
     tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
     results = tracker.track(depth[:6], threads=2)
     next(results)
     results.close()
-    assert not [t for t in threading.enumerate() if t.name.startswith("handik-preprocess")]
+    assert not [p for p in multiprocessing.active_children() if p.name == "handik-segment"]
+    tracked = []
     with pytest.raises(ValueError, match=r"depth image has shape \(5, 5\)"):
-        list(tracker.track([depth[0], np.zeros((5, 5))], threads=2))
+        for result in tracker.track([depth[0], depth[1], np.zeros((5, 5))], threads=2):
+            tracked.append(result.status)
+    assert len(tracked) == 2
+    assert not [p for p in multiprocessing.active_children() if p.name == "handik-segment"]
 
 
 def test_inconsistent_keypoints_literal_cases():

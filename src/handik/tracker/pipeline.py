@@ -41,6 +41,7 @@ import copy
 import os
 import time
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -65,6 +66,7 @@ from handik.tracker.config import ADAPTIVE_METHODS, FULL_SPACE_METHODS, TrackerC
 from handik.tracker.handedness import HANDS, HandEvidence
 from handik.tracker.monitor import FitCheck, FitMonitor
 from handik.tracker.result import FrameResult, Status
+from handik.tracker.segment_worker import SegmentWorker
 from handik.tracker.visibility import visibility
 
 
@@ -211,11 +213,10 @@ class Tracker:
             gives status ``skipped``), metric depth images (H, W), or frames already segmented
             (:class:`handik.preprocess.segment.Segmentation`).
         threads : int
-            2: segment the next frame on a second thread while the current one is tracked
-            (the segmentation depends on the frame and the fit of two frames before, and the
-            compiled IK releases Python's lock, so the two stages run on two cores; the IK's own
-            parallel loop is held to one thread meanwhile). 1: one after the other. The results
-            are the same.
+            2: segment the next frame on a second core while the current one is tracked (in a
+            worker process, :mod:`handik.tracker.segment_worker`: the segmentation depends on the
+            frame and the fit of two frames before only; the IK's own parallel loop is held to
+            one thread meanwhile). 1: one after the other. The results are the same.
         """
         if threads not in (1, 2):
             raise ValueError(f"threads must be 1 or 2, got {threads}")
@@ -226,8 +227,10 @@ class Tracker:
         # the results are the same
         hints: dict[int, np.ndarray] = {}
         hinting = self._segment_config.palm_hint_radius_m > 0
-        items = (self._segmented(i, item, hints.pop(i - 2, None)) for i, item in enumerate(frames))
-        prepared = items if threads == 1 else _pipelined(items)
+        if threads == 1:
+            prepared = (self._segmented(i, item, hints.pop(i - 2, None)) for i, item in enumerate(frames))
+        else:
+            prepared = self._segmented_aside(frames, hints)
         try:
             for (index, number), segmentation, ms, unreadable in prepared:
                 result = self.skip(unreadable) if segmentation is None else self.track_segmentation(segmentation, ms)
@@ -237,7 +240,7 @@ class Tracker:
                 if hinting and result.status == Status.OK and result.check is not None:  # (ok: it passed)
                     hints[index] = hand_hint(self.model, result.theta)
                 yield result
-        finally:  # an early stop (close, Ctrl-C) ends the second thread now, not when collected
+        finally:  # an early stop (close, Ctrl-C) ends the worker now, not when collected
             prepared.close()
 
     def _segmented(self, index: int, item, hint=None) -> tuple[tuple[int, int], Segmentation | None, float, str]:
@@ -250,6 +253,30 @@ class Tracker:
             return (frame.index, frame.source_frame), None, 0.0, str(frame.depth)
         segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask, hint)
         return (frame.index, frame.source_frame), segmentation, ms, ""
+
+    def _segmented_aside(self, frames: Iterable, hints: dict) -> Iterator:
+        """:meth:`_segmented` of each frame, segmented by a :class:`SegmentWorker` one frame
+        ahead: frame i + 1 is sent (with the hint of the fit of frame i - 1, tracked by then)
+        as soon as frame i's answer is back, and frame i is handed out to be tracked while the
+        worker segments it. (The answer first: the worker sends it while the next frame would
+        be sent to it, and both would wait.) Frames already segmented, and unreadable ones, do
+        not go to the worker."""
+        morphology = self.backend.morphology.name
+        with _one_numba_thread(), SegmentWorker(self.camera, self._segment_config, morphology) as worker:
+            # per frame not handed out: (its item, None), or (None, its Frame) while the worker has it
+            waiting: list = []
+            for i, item in enumerate(frames):
+                ready = [_answered(*entry, worker) for entry in waiting]
+                frame = item if isinstance(item, Frame) else None if isinstance(item, Segmentation) else Frame(i, item)
+                if frame is None or not frame.ok:
+                    waiting = [(self._segmented(i, item), None)]
+                else:
+                    colour = frame.colour if self._segment_config.use_skin else None
+                    worker.submit(frame.depth, colour, frame.mask, hints.pop(i - 2, None))
+                    waiting = [(None, frame)]
+                yield from ready
+            for entry in waiting:
+                yield _answered(*entry, worker)
 
     # -- one frame ------------------------------------------------------------------------------
 
@@ -728,22 +755,22 @@ def auto_threads() -> int:
     return 2 if available_cores() >= 2 else 1
 
 
-def _pipelined(items: Iterator) -> Iterator:
-    """``items`` (a generator that segments each frame) advanced one ahead on a second thread."""
-    from concurrent.futures import ThreadPoolExecutor
+def _answered(item, frame: Frame | None, worker: SegmentWorker):
+    """``item``, or where the worker has the frame its answer as :meth:`Tracker._segmented` gives it."""
+    if frame is None:
+        return item
+    segmentation, ms = worker.result()
+    return (frame.index, frame.source_frame), segmentation, ms, ""
 
+
+@contextmanager
+def _one_numba_thread():
+    """numba's parallel loops held to one thread (the other core segments)."""
     import numba
 
     previous = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="handik-preprocess") as pool:
-            pending = pool.submit(next, items, None)
-            while True:
-                item = pending.result()
-                if item is None:
-                    return
-                pending = pool.submit(next, items, None)
-                yield item
+        yield
     finally:
         numba.set_num_threads(previous)
