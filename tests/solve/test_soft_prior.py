@@ -73,7 +73,9 @@ def test_loops_agree_with_the_prior(model):
     config = IKConfig(prior_weight=3e-5)
     fast = IKSolver(model, config, lm.COMPILED).solve(points, start, prior=prior)
     reference = IKSolver(model, config, lm.INTERPRETED).solve(points, start, prior=prior)
-    np.testing.assert_allclose(fast.theta, reference.theta, rtol=0, atol=1e-9)
+    # the fingers are held by the weak prior alone (points on the palm only): the two loops'
+    # rounding differs by 2.8e-9 on an AMD EPYC (under 1e-9 on the Intel Xeon this was written on)
+    np.testing.assert_allclose(fast.theta, reference.theta, rtol=0, atol=1e-8)
     assert fast.iterations == reference.iterations
 
 
