@@ -624,7 +624,8 @@ def test_every_output_says_what_each_part_of_the_hand_explains(folder, tmp_path)
 
 def test_threads_give_the_same_rows_and_auto_uses_two_cores_where_there_are(folder, tmp_path, monkeypatch):
     """--threads 2 segments the next frame beside the tracking: the same CSV as one thread; auto
-    takes 2 where the process has two cores, 1 where it has one (the summary says which)."""
+    (the default) takes 2 where the process has two cores and the source is live or has 60 frames
+    or more, else 1 (the summary says which)."""
     import handik.tracker.pipeline as pipeline
 
     outputs = {}
@@ -637,4 +638,8 @@ def test_threads_give_the_same_rows_and_auto_uses_two_cores_where_there_are(fold
     assert outputs["1"] == outputs["2"]
     for cores, expected in ((1, 1), (2, 2), (8, 2)):
         monkeypatch.setattr(pipeline, "available_cores", lambda cores=cores: cores)
-        assert pipeline.auto_threads() == expected
+        assert pipeline.auto_threads() == pipeline.auto_threads(60) == expected
+        assert pipeline.auto_threads(59) == 1
+    summary = tmp_path / "auto.json"  # (the folder has 5 frames: one core)
+    assert main(["track", str(folder), "--out", str(tmp_path / "auto.csv"), "--summary", str(summary), *TRACK]) == 0
+    assert json.loads(summary.read_text())["threads"] == 1

@@ -103,9 +103,9 @@ def _resolution(text: str) -> tuple[int, int]:
 @click.option("--reference-frames", default=None, type=click.IntRange(min=2),
               help="Timed frames on the reference backend (default: --frames; it is about 40x slower).")  # fmt: skip
 @click.option("--warmup", default=10, show_default=True, type=click.IntRange(min=0), help="Untimed frames first.")
-@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="1", show_default=True,
-              help="1: one core; 2: segment the next frame while tracking the current one; auto: 2 where this "
-                   "process has two cores or more (as handik track --threads auto).")  # fmt: skip
+@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="auto", show_default=True,
+              help="1: one core; 2: segment the next frame on a second core (a worker process) while tracking the "
+                   "current one; auto: 2 where this process has two cores or more (as handik track).")  # fmt: skip
 @click.option("--monitor", "monitors", default="on,off", show_default=True,
               help="The fit monitor on, off, or both (each in the same run).")  # fmt: skip
 @click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),

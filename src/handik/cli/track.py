@@ -124,9 +124,10 @@ def tracker_options(command):
 @click.option("--video", type=click.Path(dir_okay=False, path_type=Path),
               help="The same pictures as --overlay as a video: FILE.gif (no extra needed) or FILE.mp4 (the video "
                    'extra, imageio-ffmpeg: pip install ".[video]" in a clone).')  # fmt: skip
-@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="1", show_default=True,
-              help="2: segment the next frame while the current one is tracked (the same results; faster at "
-                   "320x240, not at 640x480: docs/recovery.md); auto: 2 where this process has two cores.")  # fmt: skip
+@click.option("--threads", type=click.Choice(["auto", "1", "2"]), default="auto", show_default=True,
+              help="2: segment the next frame on a second core (a worker process) while the current one is "
+                   "tracked (the same results); 1: one core; auto: 2 where this process has two cores or more "
+                   "and the source is live or has 60 frames or more (the worker takes a second to start).")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model,
@@ -200,15 +201,15 @@ def track(source, method, out, summary, components, correctives, points, init, g
         raise
     from handik.tracker.pipeline import auto_threads
 
+    total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
+    cores = auto_threads(None if frames.is_live else total) if threads == "auto" else int(threads)
     options = dict(config=config, model=model, synergy=synergy, init=init, keypoints_csv=keypoints_csv,
-                   stream=stream, max_frames=max_frames, sinks=sinks,
-                   threads=auto_threads() if threads == "auto" else int(threads))  # fmt: skip
+                   stream=stream, max_frames=max_frames, sinks=sinks, threads=cores)  # fmt: skip
     handed_over = False  # from then on track_source closes the sinks
     try:
         if frames.is_live and compiled is None:  # load the compiled kernels now, not during the camera's first frames
             click.echo(f"warming up ({warm_up(model, frames.camera):.1f} s)", err=True)
         handed_over = True
-        total = frames.length if max_frames is None or frames.length is None else min(frames.length, max_frames)
         if total is not None and not frames.is_live:
             with click.progressbar(length=total, label="tracking", show_pos=True) as bar:
                 result = track_source(frames, out, progress=lambda done, total: bar.update(1), **options)

@@ -749,9 +749,15 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def auto_threads() -> int:
-    """The :meth:`Tracker.track` threads for this machine: 2 (segmentation beside tracking)
-    where the process has two cores or more, else 1."""
+AUTO_MIN_FRAMES = 60  # a shorter source is tracked on one core by auto_threads: the worker takes a second to start
+
+
+def auto_threads(n_frames: int | None = None) -> int:
+    """The :meth:`Tracker.track` threads for this machine: 2 (segmentation in a worker process
+    beside the tracking) where the process has two cores or more and the source has at least
+    :data:`AUTO_MIN_FRAMES` frames (``n_frames`` None: a live camera, or not known), else 1."""
+    if n_frames is not None and n_frames < AUTO_MIN_FRAMES:
+        return 1
     return 2 if available_cores() >= 2 else 1
 
 
