@@ -22,9 +22,11 @@ import numpy as np
 
 from handik.hand.model import HandModel
 from handik.hand.proportions import N_PROPORTIONS, PROPORTION_NAMES, lengths_m, with_proportions
-from handik.run.calibrate import calibrate_hand
+from handik.run.calibrate import CHAIN_WEIGHT, calibrate_hand
 from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.sources import open_source
+from handik.solve.calibrate import ScaleConfig
+from handik.solve.proportions import ProportionConfig
 from handik.synthetic.render import SensorNoise
 from handik.synthetic.scenarios import scenario
 from handik.synthetic.synth import synthesize
@@ -35,9 +37,31 @@ def main() -> None:
     parser.add_argument("--seeds", default="1,2,3")
     parser.add_argument("--frames", type=int, default=10, help="Calibration frames (handik calibrate --frames).")
     parser.add_argument("--noisy", action="store_true")
+    parser.add_argument(
+        "--scale-terms",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("SILHOUETTE", "FREE_SPACE"),
+        help="The scale fit's model-to-data weights (default: ScaleConfig's).",
+    )
+    parser.add_argument(
+        "--free-space",
+        type=float,
+        default=None,
+        help="The proportions' free-space weight (default: ProportionConfig's).",
+    )
     args = parser.parse_args()
     model = HandModel.default()
     noise = SensorNoise(axial_sigma_m_at_1m=0.006, dropout=0.05) if args.noisy else SensorNoise()
+    scale_config = (
+        None
+        if args.scale_terms is None
+        else ScaleConfig(silhouette_weight=args.scale_terms[0], free_space_weight=args.scale_terms[1])
+    )
+    proportion_config = None
+    if args.free_space is not None:
+        proportion_config = ProportionConfig(chain_weight=CHAIN_WEIGHT, free_space_weight=args.free_space)
     print(f"{'seed':<6}{'default: mean, max mm':>24}{'calibrated: mean, max mm':>28}{'within 3 mm':>13}  worst after")
     for seed in (int(s) for s in args.seeds.split(",")):
         rng = np.random.default_rng(seed)
@@ -48,7 +72,8 @@ def main() -> None:
             motion = scenario("spread", user).theta[::3]
             synthesize(motion, recording, CameraIntrinsics.default(), user, noise, seed=seed)
             with open_source(recording) as source:
-                found = calibrate_hand(source, model, n_frames=args.frames)
+                found = calibrate_hand(source, model, n_frames=args.frames, scale_config=scale_config,
+                                       proportion_config=proportion_config)  # fmt: skip
         before = 1e3 * np.abs(lengths_m(model) - truth)
         after = 1e3 * np.abs(lengths_m(found.model) - truth)
         worst = int(np.argmax(after))

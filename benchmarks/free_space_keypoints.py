@@ -18,11 +18,11 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-from handik.preprocess.morphology import distance_transform
 
 from handik.hand.keypoints import keypoints
 from handik.hand.layout import KEYPOINT_NAMES
 from handik.hand.model import HandModel
+from handik.preprocess.morphology import distance_transform
 from handik.sensor.recording import Recording
 from handik.tracker import Tracker, TrackerConfig
 from handik.tracker.monitor import inconsistent_keypoints

@@ -18,14 +18,17 @@ from handik.tracker.monitor import inconsistent_keypoints
 _PROPORTIONS = pytest.mark.xfail(strict=True, reason="the default hand's thumb is longer than the user's")
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["sr305-open-hand", pytest.param("sr305-spread-fingers", marks=_PROPORTIONS)])
-def test_sr305_sequences_are_tracked_as_well_as_fitted_from_scratch(model, shared_data, name):
-    """Every frame tracked (full DoF, the fit monitor on), each frame's mean data distance
-    within 1 mm of a from-scratch fit of that frame's points, and >= 95 % of the tracked
-    keypoints consistent with free space (nothing measured within 3 px, or only more than
-    20 mm behind the keypoint, is inconsistent)."""
-    rec = Recording(shared_data / "depth" / name)
+# the hand calibrated on the sequence itself (handik calibrate: the scale with the model-to-data
+# terms, then the 17 proportions): worse than the default hand on both. The scale is right now
+# (spread-fingers 1.000, not 1.064), but the proportions' fit lengthens the fingers to the 1.3
+# bound on these frames (the data term prefers longer fingertips on the sensor's blurred tips,
+# and the silhouette term does not stop them): docs/model_to_data.md.
+_CALIBRATED = pytest.mark.xfail(strict=True, reason="the proportions' fit lengthens the fingers on real frames")
+
+
+def _track_and_judge(model, rec, name):
+    """Track ``rec`` with ``model`` (full DoF, the fit monitor on): each frame's data distance
+    minus a from-scratch fit's (mm) and the share of keypoints consistent with free space."""
     tracker = Tracker(model, rec.camera, config=TrackerConfig(method="full"))
     inconsistent, gaps = [], []
     for result, frame in zip(tracker.track(rec.depth(i) for i in range(len(rec))), range(len(rec)), strict=True):
@@ -36,8 +39,35 @@ def test_sr305_sequences_are_tracked_as_well_as_fitted_from_scratch(model, share
         inconsistent.extend(inconsistent_keypoints(keypoints(model, result.theta), depth, rec.camera))
     print(name, "data distance minus the from-scratch fit's (mm):", np.round(gaps, 2))
     print(name, f"keypoints consistent: {1 - np.mean(inconsistent):.1%}")
-    assert max(gaps) < 1.0
-    assert 1 - np.mean(inconsistent) >= 0.95
+    return np.array(gaps), 1 - float(np.mean(inconsistent))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["sr305-open-hand", pytest.param("sr305-spread-fingers", marks=_PROPORTIONS)])
+def test_sr305_sequences_are_tracked_as_well_as_fitted_from_scratch(model, shared_data, name):
+    """Every frame tracked (full DoF, the fit monitor on), each frame's mean data distance
+    within 1 mm of a from-scratch fit of that frame's points, and >= 95 % of the tracked
+    keypoints consistent with free space (nothing measured within 3 px, or only more than
+    20 mm behind the keypoint, is inconsistent)."""
+    gaps, consistent = _track_and_judge(model, Recording(shared_data / "depth" / name), name)
+    assert gaps.max() < 1.0
+    assert consistent >= 0.95
+
+
+@pytest.mark.slow
+@_CALIBRATED
+@pytest.mark.parametrize("name", ["sr305-open-hand", "sr305-spread-fingers"])
+def test_sr305_sequences_tracked_with_the_hand_calibrated_on_them(shared_data, name):
+    """The same checks with the hand ``handik calibrate`` fits to the sequence (10 frames)."""
+    from handik.run.calibrate import calibrate_hand
+    from handik.sensor.sources import open_source
+
+    path = shared_data / "depth" / name
+    with open_source(path) as source:
+        hand = calibrate_hand(source).model
+    gaps, consistent = _track_and_judge(hand, Recording(path), name)
+    assert gaps.max() < 1.0
+    assert consistent >= 0.95
 
 
 @pytest.mark.parametrize("name", ["sr305-open-hand", "sr305-spread-fingers"])

@@ -20,7 +20,7 @@ import numpy as np
 
 from handik.hand.model import HandModel
 from handik.sensor.sources import FrameSource
-from handik.solve.calibrate import calibrate_scale
+from handik.solve.calibrate import ScaleConfig, calibrate_scale
 from handik.solve.proportions import ProportionCalibration, ProportionConfig, calibrate_proportions
 from handik.solve.silhouette import SilhouetteMap
 from handik.tracker import Tracker, TrackerConfig
@@ -50,9 +50,13 @@ def calibrate_hand(
     n_frames: int = 10,
     points: int = 1000,
     progress: Callable[[], None] | None = None,
+    scale_config: ScaleConfig | None = None,
+    proportion_config: ProportionConfig | None = None,
 ) -> HandCalibration:
     """Fit the hand's scale and proportions to ``n_frames`` trusted frames of ``source`` (see
-    the module docstring). ``ValueError`` where the recording has no trusted frame."""
+    the module docstring; ``scale_config`` and ``proportion_config``: the two fits' settings,
+    by default ``ScaleConfig()`` and ``ProportionConfig(chain_weight=CHAIN_WEIGHT)``).
+    ``ValueError`` where the recording has no trusted frame."""
     if n_frames < 1:
         raise ValueError(f"n_frames must be at least 1, got {n_frames}")
     model = model or HandModel.default()
@@ -90,8 +94,8 @@ def calibrate_hand(
             break
     if not frames:
         raise ValueError(f"{source.name}: no frame of its {tracked} was tracked well enough to calibrate the hand")
-    scaled = calibrate_scale(model, clouds, np.array(thetas))
-    config = ProportionConfig(chain_weight=CHAIN_WEIGHT)
+    scaled = calibrate_scale(model, clouds, np.array(thetas), scale_config, silhouettes=maps)
+    config = proportion_config or ProportionConfig(chain_weight=CHAIN_WEIGHT)
     proportions = calibrate_proportions(model.with_scale(scaled.scale), clouds, scaled.thetas, config, silhouettes=maps)
     before = np.mean([np.mean(np.abs(tracker.solver.distances(t, c))) for c, t in zip(clouds, thetas, strict=True)])
     return HandCalibration(proportions.model, scaled.scale, proportions, frames, tracked, trusted, float(before),

@@ -13,7 +13,7 @@ How well it finds a hand's size: ``docs/recovery.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from handik.hand.layout import N_PARAMS
 from handik.hand.model import HandModel
 from handik.solve import lm
 from handik.solve.ik import IKConfig, IKSolver
+from handik.solve.model_residuals import SampleResiduals
 
 GOLDEN = (5.0**0.5 - 1.0) / 2.0
 
@@ -59,6 +60,17 @@ class ScaleConfig:
         Golden-section search stops when the bracket is narrower than this.
     ik : IKConfig
         The per-frame refit at each scale.
+    silhouette_weight, free_space_weight : float
+        With the frames' silhouettes given (``calibrate_scale(silhouettes=...)``): the weights
+        of the model samples' mean distance outside the silhouette and in front of the measured
+        depth (:class:`handik.solve.model_residuals.SampleResiduals`) added to the mean point
+        distance, and of the two terms in the refits. The points alone favour a hand too
+        large: a larger hand explains more of the blurred edges and the stray points beside
+        the hand, and its longer fingers cost nothing (on the SR305 frames 1.064, where a hand
+        6 % smaller had fewer keypoints in free space). ``handik calibrate`` uses 0.2 for both
+        (:class:`handik.solve.proportions.ProportionConfig`'s).
+    free_space_margin_m : float
+        The free-space term's margin (m).
     """
 
     low: float = 0.75
@@ -66,6 +78,9 @@ class ScaleConfig:
     grid: int = 13
     tolerance: float = 0.004
     ik: IKConfig = field(default_factory=refit_config)
+    silhouette_weight: float = 0.2
+    free_space_weight: float = 0.2
+    free_space_margin_m: float = 0.005
 
     def __post_init__(self) -> None:
         if not 0 < self.low < self.high:
@@ -85,7 +100,8 @@ class ScaleCalibration:
     scale : float
         The scale whose fits explain the points best.
     distance_m : float
-        Mean point-to-surface distance over the frames at ``scale`` (m).
+        The objective at ``scale`` (m): the mean point-to-surface distance over the frames
+        (with silhouettes, plus the weighted model-to-data terms).
     thetas : ndarray, shape (n, 26)
         Each frame refitted at ``scale``.
     scales, distances_m : ndarray, shape (e,)
@@ -105,6 +121,7 @@ def calibrate_scale(
     thetas: np.ndarray,
     config: ScaleConfig | None = None,
     loop: lm.Loop = lm.COMPILED,
+    silhouettes: list | None = None,
 ) -> ScaleCalibration:
     """The global scale of ``model`` that fits the frames best.
 
@@ -119,16 +136,36 @@ def calibrate_scale(
         ``model``).
     loop : handik.solve.lm.Loop
         How the fits run (:data:`~handik.solve.lm.COMPILED` or ``INTERPRETED``).
+    silhouettes : list of SilhouetteMap or None, optional
+        Each frame's map (:meth:`handik.solve.silhouette.SilhouetteMap.around_hand`, with its
+        depth): the objective and the refits get the model-to-data terms of ``config``
+        (without: the mean point distance alone, as before).
     """
     config = config or ScaleConfig()
     points, thetas = calibration_frames(points, thetas)
+    maps = list(silhouettes) if silhouettes is not None else [None] * len(points)
+    if len(maps) != len(points):
+        raise ValueError(f"silhouettes: {len(maps)} for {len(points)} frames")
+    with_maps = any(m is not None for m in maps)
+    ik = config.ik
+    if with_maps:
+        ik = replace(ik, silhouette_weight=config.silhouette_weight, free_space_weight=config.free_space_weight,
+                     free_space_margin_m=config.free_space_margin_m)  # fmt: skip
     seen: dict[float, tuple[float, np.ndarray]] = {}
 
     def objective(scale: float) -> float:
         if scale not in seen:
-            solver = IKSolver(model.with_scale(scale), config.ik, loop)
-            fits = [solver.solve(p, theta) for p, theta in zip(points, thetas, strict=True)]
-            seen[scale] = (float(np.mean([f.mean_distance_m for f in fits])), np.array([f.theta for f in fits]))
+            hand = model.with_scale(scale)
+            solver = IKSolver(hand, ik, loop)
+            fits = [solver.solve(p, theta, silhouette=m) for p, theta, m in zip(points, thetas, maps, strict=True)]
+            value = float(np.mean([f.mean_distance_m for f in fits]))
+            if with_maps:
+                samples = SampleResiduals(hand)
+                terms = [samples.of(f.theta, m, config.free_space_margin_m) for f, m in zip(fits, maps, strict=True)
+                         if m is not None]  # fmt: skip
+                value += config.silhouette_weight * float(np.mean([outside.mean() for outside, _ in terms]))
+                value += config.free_space_weight * float(np.mean([front.mean() for _, front in terms]))
+            seen[scale] = (value, np.array([f.theta for f in fits]))
         return seen[scale][0]
 
     grid = np.linspace(config.low, config.high, config.grid)

@@ -42,13 +42,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from handik.hand.kinematics import kinematics
 from handik.hand.model import HandModel
 from handik.hand.proportions import N_PROPORTIONS, PHALANGES, PROPORTION_NAMES, with_proportions
 from handik.solve import lm
 from handik.solve.calibrate import calibration_frames, refit_config
 from handik.solve.ik import IKConfig, IKSolver
-from handik.solve.silhouette import SilhouetteMap, model_samples, silhouette_targets
+from handik.solve.model_residuals import SampleResiduals
+from handik.solve.silhouette import SilhouetteMap
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,22 @@ class ProportionConfig:
         distance (m^2) of the model samples outside the silhouette to it, against the points'
         mean squared distance). 0.2: at 1.0, without ``coupled``, lost edge pixels were taken
         for the ends of fingertips (they came out short on synthetic hands).
+    free_space_weight : float
+        With the frames' silhouettes (and their depth) given: weight of the free-space term
+        (:mod:`handik.solve.free_space`), in the refits and in the objective as the silhouette
+        term's (the model samples' distances to where their front surface would meet the
+        measured depth, for samples more than ``free_space_margin_m`` in front of it). The
+        silhouette term does not see a digit too long that ends over the hand (a thumb folded
+        over the palm: its tip projects inside the mask, in front of the palm). Off by default:
+        on the synthetic hands of ``benchmarks/calibration.py`` it made lengths worse (0.2:
+        seeds 3, 4, 5 had 11, 16 and 15 of 17 lengths within 3 mm, against 17 each without;
+        0.05: seed 3 15 of 17), its residuals switching on and off as the poses follow the
+        factors. The scale fit uses it (:class:`handik.solve.calibrate.ScaleConfig`).
+    free_space_margin_m : float
+        The free-space term's margin (m; the tracker's, :class:`IKConfig`'s).
     ik : IKConfig
-        The per-frame refit (its ``silhouette_weight`` is set from the one above).
+        The per-frame refit (its ``silhouette_weight`` and ``free_space_weight`` are set from
+        the ones above).
     coupled : bool
         The poses follow the factors in each step (see the module docstring).
     pose_step : float
@@ -99,6 +113,8 @@ class ProportionConfig:
     gate_m: float = 0.015
     step: float = 1e-3
     silhouette_weight: float = 0.2
+    free_space_weight: float = 0.0
+    free_space_margin_m: float = 0.005
     ik: IKConfig = field(default_factory=lambda: refit_config(rigid_rounds=0))
     coupled: bool = True
     pose_step: float = 1e-4
@@ -156,7 +172,9 @@ def calibrate_proportions(
     if len(maps) != len(points):
         raise ValueError(f"silhouettes: {len(maps)} for {len(points)} frames")
     weight = config.silhouette_weight if any(m is not None for m in maps) else 0.0
-    ik = replace(config.ik, silhouette_weight=weight)
+    free_weight = config.free_space_weight if any(m is not None and m.depth is not None for m in maps) else 0.0
+    ik = replace(config.ik, silhouette_weight=weight, free_space_weight=free_weight,
+                 free_space_margin_m=config.free_space_margin_m)  # fmt: skip
     n_points = sum(len(p) for p in points)
     n_maps = sum(m is not None for m in maps)
     built = {}
@@ -167,26 +185,25 @@ def calibrate_proportions(
 
     def residuals(f, poses, frames=None):
         """Each frame's residuals (a list): its points' distances, then its samples' distances
-        outside its silhouette (scaled so that, over all frames, their mean square weighs
-        ``weight`` against the points')."""
+        outside its silhouette and in front of its measured depth (scaled so that, over all
+        frames, their mean squares weigh ``weight`` and ``free_weight`` against the points')."""
         key = np.asarray(f, dtype=np.float64).tobytes()
         if key not in built:  # (the pose derivatives take many residuals of one hand)
             built.clear()
             hand = with_proportions(model, f)
-            built[key] = hand, IKSolver(hand, ik, loop), model_samples(hand) if weight > 0 else None
+            samples = SampleResiduals(hand) if weight > 0 or free_weight > 0 else None
+            built[key] = hand, IKSolver(hand, ik, loop), samples
         hand, solver, samples = built[key]
         out = []
         for i in range(len(points)) if frames is None else frames:
             r = solver.distances(poses[i], points[i])
             if samples is not None and maps[i] is not None:
-                joints, local = samples
-                scale = np.sqrt(weight * n_points / (len(joints) * n_maps))
-                targets, weights = np.empty((len(joints), 3)), np.empty(len(joints))
-                at_frames = kinematics(hand, poses[i]).frames
-                silhouette_targets(at_frames, joints, local, *maps[i].arrays(), 1.0, targets, weights)
-                at = at_frames[joints, :3, :3] @ local[..., None] + at_frames[joints, :3, 3:]
-                outside = np.where(weights > 0, np.linalg.norm(targets - at[..., 0], axis=1), 0.0)
-                r = np.concatenate([r, scale * outside])
+                outside, in_front = samples.of(poses[i], maps[i], config.free_space_margin_m)
+                scale = np.sqrt(n_points / (len(samples) * n_maps))
+                if weight > 0:
+                    r = np.concatenate([r, scale * np.sqrt(weight) * outside])
+                if free_weight > 0:
+                    r = np.concatenate([r, scale * np.sqrt(free_weight) * in_front])
             out.append(r)
         return out
 
