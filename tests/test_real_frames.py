@@ -11,10 +11,11 @@ from handik.synergy.pca import SynergyModel
 from handik.tracker import Tracker, TrackerConfig
 from handik.tracker.monitor import inconsistent_keypoints
 
-# spread-fingers: the default hand's thumb tip ends beyond the measured thumb in most frames
-# (its proportions are not this user's; only a global scale is fitted, which grows the hand
-# here and makes it worse): 89 % of the keypoints consistent. Per-segment hand calibration is
-# issue 16.
+# spread-fingers: 89 % of the keypoints consistent. Two causes
+# (benchmarks/free_space_keypoints.py, docs/model_to_data.md): the default hand's thumb is
+# longer than the user's (its tip lies over the palm, 31-57 mm in front of it, frames 2-6), and
+# fingers curled towards the camera are fitted straight (their tips beyond the mask, frames 1,
+# 4, 5, 7, 9).
 _PROPORTIONS = pytest.mark.xfail(strict=True, reason="the default hand's thumb is longer than the user's")
 
 

@@ -3,7 +3,8 @@
 The recording is tracked with full DoF and the fit monitor, with the hand model given; of the
 frames the monitor trusted, ``n_frames`` spread over the recording are segmented again with
 ``points`` target points each (many: a fingertip holds few of them). The hand's global scale is
-fitted to them first (:func:`handik.solve.calibrate.calibrate_scale`), then its proportions
+fitted to them first (:func:`handik.solve.calibrate.calibrate_scale`, with each frame's
+silhouette: the points alone favour a hand too large), then its proportions
 (:func:`handik.solve.proportions.calibrate_proportions`, each phalanx's length, the palm's
 length and width), with each frame's silhouette (the tracker's map,
 :meth:`handik.solve.silhouette.SilhouetteMap.around_hand`) and a prior along each digit

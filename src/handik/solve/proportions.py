@@ -28,8 +28,11 @@ out 5-6 mm off, one long by what the other was short.
 The silhouette term penalises what the points alone do not: a finger longer than the user's
 ends where the camera saw nothing, and no point objects to that (the data term goes from data
 to model only). Without it a middle finger came out 9 mm too long on one synthetic hand.
+A free-space term (``free_space_weight``, off by default) can be added the same way
+(:class:`handik.solve.model_residuals.SampleResiduals`): it sees a digit too long that ends over
+the hand, which the silhouette term does not; measured, it made the synthetic lengths worse.
 
-Full DoF, becauseFull DoF, because a posture the tracker's subspace cannot express would be absorbed by the
+Full DoF, because a posture the tracker's subspace cannot express would be absorbed by the
 proportions. Frames should show the hand open and from several sides (a curled finger's length
 is not seen), with many points each (about 1000: a fingertip holds few of them). Measured:
 ``docs/model_to_data.md``.
