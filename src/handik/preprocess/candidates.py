@@ -26,10 +26,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from handik.preprocess.held import crop_points, fit_held, grip
 from handik.preprocess.morphology import Morphology
 from handik.preprocess.regions import AREA, FAR, NEAR, U0, U1, V0, V1, distance_beyond, groups, regions
 from handik.preprocess.surfaces import find_surface
@@ -50,7 +51,10 @@ class HandRegion:
     labels are its object's (``own`` (n + 1,) bool) and the object's pixels (``object`` (H, W)
     bool: those labels' pixels, without a surface taken out of them); ``tip`` (3,), camera
     frame (m): the hand's far end from the border or the body it sticks out of (None where the
-    hand is the near part of its object)."""
+    hand is the near part of its object). With an object held in the hand
+    (:mod:`handik.preprocess.held`): its pixels ``held`` (H, W) bool (with their rims), the
+    pieces the hand without it and without the arm beyond it (the forearm already cut), and
+    ``palm_px`` (v, u) the hand's pixel nearest the object's centre (the palm grips it)."""
 
     pieces: np.ndarray
     near_m: float
@@ -61,6 +65,8 @@ class HandRegion:
     own: np.ndarray
     object: np.ndarray
     tip: np.ndarray | None = None
+    held: np.ndarray | None = None
+    palm_px: tuple[int, int] | None = None
 
 
 def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, cfg, ops: Morphology):
@@ -109,7 +115,17 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
             crop, near_m, far_m, base_m, tip, stub = found
             pieces, whole = np.zeros(labels.shape, dtype=bool), np.zeros(labels.shape, dtype=bool)
             pieces[window], whole[window] = crop, obj
-            region = HandRegion(pieces, near_m, far_m, far, labels, stats, own, whole, tip)
+            held, palm_px, mine = None, None, own
+            found_held = _without_held(crop, obj, window, labels, eligible, own, depth, camera, cfg, ops)
+            if found_held is not None:
+                found_held, big, added = found_held
+                pieces[:], held = False, np.zeros(labels.shape, dtype=bool)
+                pieces[big], held[big] = found_held.hand, found_held.object
+                palm_px = (found_held.palm_px[0] + big[0].start, found_held.palm_px[1] + big[1].start)
+                mine = own.copy()
+                mine[added] = True
+                far_m = max(far_m, float(depth[big][found_held.hand].max()) + cfg.jump_m)
+            region = HandRegion(pieces, near_m, far_m, far, labels, stats, mine, whole, tip, held, palm_px)
             if base_m <= cfg.max_base_m:
                 # the nearest candidate, not the one of the nearest object: an object's near
                 # surface (the other arm reaching out of the image, joined to the body) may lie
@@ -129,6 +145,58 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
     if cut_wide is not None:
         return cut_wide
     return reason
+
+
+def _without_held(crop, whole, window, labels, eligible, own, depth, camera: CameraIntrinsics, cfg, ops: Morphology):
+    """An object held in the candidate ``crop`` (h, w) bool at ``window`` (slices) of the
+    image (:mod:`handik.preprocess.held`): ``(held, big, added)``, the
+    :class:`~handik.preprocess.held.HeldObject` in the window ``big`` (``window`` grown by the
+    grip's reach; its ``object`` grown by two pixels, the pieces' eroded rims, outside its
+    ``hand``) and the labels (k,) of other objects' pieces beside it that it took into the hand
+    (a wrist behind an object that hides the palm, split from it by a depth jump). None
+    without one (``cfg.held`` None: not looked for), or where the hand without it is smaller
+    than ``min_blob_area_m2`` (then the primitive may have been the hand). ``labels``, the
+    image's pieces, ``eligible`` and ``own`` (n + 1,) bool: which may join, which are the
+    candidate's object's; ``depth`` (H, W) m, the image's."""
+    if cfg.held is None:
+        return None
+    origin = (window[0].start, window[1].start)
+    primitives = fit_held(crop, depth[window], origin, camera, cfg.held, depth, cfg.seed)
+    if not primitives:
+        return None
+    (H, W), (v0, v1), (u0, u1) = labels.shape, (window[0].start, window[0].stop), (window[1].start, window[1].stop)
+    for primitive in primitives:
+        m = int(np.ceil(cfg.held.grip_reach_m * camera.fx / max(float(primitive.centre[2]), 0.1)))
+        big = np.s_[max(v0 - m, 0) : min(v1 + m, H), max(u0 - m, 0) : min(u1 + m, W)]
+        at = (big[0].start, big[1].start)
+        mask = np.zeros((big[0].stop - at[0], big[1].stop - at[1]), dtype=bool)
+        mask[v0 - at[0] : v1 - at[0], u0 - at[1] : u1 - at[1]] = crop
+        # other objects' pieces that meet the object in the image (within twice the joining
+        # distance: the object's rim and theirs eroded, a dropout between)
+        rows, cols, points = crop_points(mask, depth[big], at, camera)
+        inside = primitive.distance(points) <= cfg.held.inside_m
+        obj = np.zeros_like(mask)
+        obj[rows[inside], cols[inside]] = True
+        # a cylinder that goes on where the candidate was cut from the rest of its object or
+        # by the image border is the limb the candidate sticks out on (an arm leaving), no
+        # object in the hand
+        goes_on = np.zeros_like(mask)
+        goes_on[v0 - at[0] : v1 - at[0], u0 - at[1] : u1 - at[1]] = (whole & ~crop) | _image_border(crop.shape, window, (H, W))
+        if primitive.kind == "cylinder" and (ops.dilate(obj, iterations=2) & goes_on).any():
+            continue
+        piece = labels[big]
+        others = eligible[piece] & ~own[piece]
+        added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
+        extra = others & np.isin(piece, added)
+        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held)
+        if found is not None:
+            break
+    else:
+        return None
+    z = depth[big][found.hand]
+    if float(np.sum(z**2)) / (camera.fx * camera.fy) < cfg.min_blob_area_m2:
+        return None
+    return replace(found, object=ops.dilate(found.object, iterations=2) & ~found.hand), big, added
 
 
 def _held_objects(labels, stats, eligible, depth, camera: CameraIntrinsics, cfg, ops: Morphology):

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from handik.preprocess.candidates import choose_hand, nearby_pieces
+from handik.preprocess.held import HeldConfig
 from handik.preprocess.inputs import check_colour, check_depth_image, check_instance, check_mask
 from handik.preprocess.morphology import NUMBA, Morphology
 from handik.preprocess.regions import distance_beyond
@@ -99,6 +100,7 @@ class SegmentConfig:
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     palm_hint_radius_m: float = 0.05
+    held: HeldConfig | None = HeldConfig()
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
@@ -263,12 +265,23 @@ def segment_hand(
         colour = colour[window]
     area = _pixel_area_m2(camera, depth)
     blob = band & morphology.dilate(region.pieces[window], iterations=2)
+    if region.held is not None:  # (the object held in the hand, its rims too)
+        blob &= ~region.held[window]
     if colour is not None and cfg.use_skin:
         blob &= skin_mask(colour)
         if not blob.any() or area[blob].sum() < cfg.min_blob_area_m2:
             return Segmentation("too small", _uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
-    if cfg.remove_forearm:
+    if cfg.remove_forearm and region.held is not None:
+        # the forearm was cut where the hand grips the object (handik.preprocess.held); the
+        # palm holds it: the hand's pixel nearest the one nearest the object's centre
+        rows, cols = np.nonzero(blob)
+        if len(rows) == 0:
+            return Segmentation("too small", _uncrop(blob, full_shape, origin))
+        pv, pu = region.palm_px[0] - origin[0], region.palm_px[1] - origin[1]
+        k = int(np.argmin((rows - pv) ** 2 + (cols - pu) ** 2))
+        centre = (int(rows[k]), int(cols[k]))
+    elif cfg.remove_forearm:
         # where the hand's object goes on beyond its depth range: an arm attached at that end
         # (looked for in the window grown by join_px: the object beyond may lie just outside it)
         r = cfg.join_px
@@ -286,6 +299,7 @@ def segment_hand(
             blob, depth, camera, area, cfg, morphology, origin, attached, full_shape, region.pieces[window], region.tip,
             hint,
         )  # fmt: skip
+    if cfg.remove_forearm:
         centre = (centre[0] + origin[0], centre[1] + origin[1])
         # a fingertip cut off from the hand by a depth gap: another piece within reach of the palm
         cv, cu = centre
