@@ -70,8 +70,8 @@ class HeldConfig:
     inside_m: float = 0.006
     grip_reach_m: float = 0.085
     max_beyond_ends: float = 0.5
-    hypotheses: int = 64
-    sample: int = 400
+    hypotheses: int = 48
+    sample: int = 300
     tries: int = 3
     max_seen_inside: float = 0.1
     min_smooth: float = 0.65
@@ -147,28 +147,30 @@ def fit_held(crop, depth, origin, camera: CameraIntrinsics, cfg: HeldConfig, ima
     rng = np.random.default_rng(seed)
     pick = np.arange(len(rows)) if len(rows) <= cfg.sample else np.sort(rng.choice(len(rows), cfg.sample, replace=False))
     normals, ok = pixel_normals(crop, depth, rows[pick], cols[pick], points[pick], origin, camera)
-    p, normals = points[pick[ok]], normals[ok]
+    sample, p, normals = points[pick], points[pick[ok]], normals[ok]
     if len(p) < 20:
         return []
-    # (the sample is uniform over the candidate's pixels: each stands for len(rows) / len(sample))
-    scale = len(rows) / min(len(rows), cfg.sample) / (camera.fx * camera.fy)
+    # (the sample is uniform over the candidate's pixels: each stands for len(rows) / len(pick);
+    # the area on a surface from all of it, normals or not: they are missing at its rims)
+    scale = len(rows) / len(pick) / (camera.fx * camera.fy)
     # the best hypotheses as solids (a cylinder with the extent its points give it, rounded
     # ends: a capsule-shaped object is explained whole), best first by the points on them
     hypotheses = _ransac(p, normals, cfg, rng)
     spheres = [(centre, radius) for kind, centre, _, radius in hypotheses if kind == "sphere"]
-    solids = [_solid(kind, centre, axis, radius, p, normals, cfg) for kind, centre, axis, radius in hypotheses[: 4 * cfg.tries]]
-    solids = [(int(on.sum()), i, solid, on) for i, (solid, on) in enumerate(solids) if solid is not None]
+    solids = [_solid(kind, centre, axis, radius, p, normals, cfg) for kind, centre, axis, radius in hypotheses[: 3 * cfg.tries]]
+    solids = [(int(x[1].sum()), i, *x) for i, x in enumerate(solids) if x is not None]
     solids.sort(key=lambda x: (-x[0], x[1]))
     found, taken = [], np.zeros(len(p), dtype=bool)
     for _, _, primitive, on in solids:
-        if (on & taken).sum() > 0.5 * on.sum():
+        if on.sum() < 20 or (on & taken).sum() > 0.5 * on.sum():
             continue  # (mostly what an earlier one found explained)
         # refined by least squares on its inliers, where that explains more of them
         refit = _refit(primitive, p[on], normals[on], p, normals, cfg)
         if refit is not None and refit[1].sum() >= on.sum():
             primitive, on = refit
         primitive, on = _elongated(primitive, on, spheres, p, normals, cfg)
-        if on.sum() < 20 or float(np.sum(p[on, 2] ** 2)) * scale < cfg.min_area_m2:
+        seen = np.abs(primitive.distance(sample)) <= cfg.fit_m
+        if on.sum() < 20 or float(np.sum(sample[seen, 2] ** 2)) * scale < cfg.min_area_m2:
             continue
         mean = normals[on].mean(axis=0)
         mean /= max(float(np.linalg.norm(mean)), 1e-12)
@@ -208,10 +210,13 @@ def _elongated(primitive: Primitive, on, spheres, p, normals, cfg: HeldConfig):
         return primitive, on
     r, c = primitive.radius, primitive.centre
     best, best_on = primitive, on
-    for centre, radius in spheres:
-        length = float(np.linalg.norm(centre - c))
-        if abs(radius - r) > 0.15 * r or not 2 * cfg.fit_m < length <= 1.5 * r:
-            continue
+    if not spheres:
+        return primitive, on
+    centres, radii = np.array([x[0] for x in spheres]), np.array([x[1] for x in spheres])
+    lengths = np.linalg.norm(centres - c, axis=1)
+    other = (np.abs(radii - r) <= 0.15 * r) & (lengths > 2 * cfg.fit_m) & (lengths <= 1.5 * r)
+    for k in np.flatnonzero(other)[:8]:
+        centre, radius, length = centres[k], radii[k], lengths[k]
         axis = (centre - c) / length
         capsule = Primitive("cylinder", 0.5 * (c + centre), 0.5 * (r + radius), axis, c, centre)
         more = _on(capsule, p, normals, cfg)

@@ -1,0 +1,127 @@
+"""An object held in the hand, found by the shape of its surface (depth alone) and left out."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from handik.evaluate.segmentation import score
+from handik.hand.model import HandModel
+from handik.preprocess.held import HeldConfig, Primitive, fit_held, seen_through
+from handik.preprocess.segment import SegmentConfig, segment_hand
+from handik.synthetic.scenes import arm, camera, held_cylinder, held_sphere, render_scene, scene
+
+
+@pytest.fixture(scope="module")
+def hand_model():
+    return HandModel.default()
+
+
+def _render(hand_model, name, i, objects, seed=0):
+    """Frame ``i`` of scene ``name``'s motion and camera, with ``objects(theta)`` instead of its own."""
+    sc = scene(name, hand_model)
+    theta = sc.theta[i]
+    rng = np.random.default_rng(seed)
+    return sc, render_scene(sc.camera, hand_model, theta, objects(theta), rng, None, sc.specks, sc.flying)
+
+
+# held-out variants: objects of other sizes than the scenes' (a 3.5 cm cylinder, a 4 cm ball),
+# in frames of the grasp motions, other noise seeds
+@pytest.mark.parametrize(
+    ("name", "i", "objects"),
+    [
+        ("scene-cylinder", 20, lambda t: arm(t, 0.4).plus(held_cylinder(t, 0.03, 0.16))),  # palm to the camera
+        ("scene-cylinder", 60, lambda t: arm(t, 0.4).plus(held_cylinder(t, 0.045, 0.12))),
+        ("grasp-cylinder", 52, lambda t: arm(t, 0.4).plus(held_cylinder(t, 0.03, 0.14))),
+        ("grasp-sphere", 30, lambda t: arm(t, 0.4).plus(held_sphere(t, 0.05))),
+        ("grasp-sphere", 130, lambda t: arm(t, 0.4).plus(held_sphere(t, 0.033))),
+    ],
+)
+def test_a_held_object_is_left_out_and_the_hand_kept(hand_model, name, i, objects):
+    """The object touches the hand (one depth-continuous piece with it, and the larger part of
+    the mask without the held-object test); with it the object is out of the mask, and what
+    is kept is the hand: not the forearm (the cut where the hand grips the object), not a
+    fragment (the wrist behind an object that hides the palm is taken in)."""
+    sc, frame = _render(hand_model, name, i, objects, seed=3)
+    config = SegmentConfig(n_points=256)
+    old = score(segment_hand(frame.depth_m, sc.camera, replace(config, held=None)), frame, sc.camera)
+    assert old.other_share > 0.25, old  # (the object in the mask)
+    s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
+    assert s.outcome == "hand", s
+    assert s.other_share < 0.05, s
+
+
+@pytest.mark.parametrize(("name", "i"), [("scene-arm-bottom", 204), ("scene-curled", 100), ("scene-table", 40),
+                                         ("grasp-sphere", 80)])  # fmt: skip
+def test_no_held_object_in_a_hand_alone_or_a_fist_seen_from_the_back(hand_model, name, i):
+    """A forearm is a cylinder and the back of a fist nearly a sphere: neither is taken for a
+    held object (the forearm goes on where the candidate was cut; the fist's back is ridged
+    and its sphere reaches beyond it). grasp-sphere 80: the ball hidden behind the hand."""
+    sc = scene(name, hand_model)
+    theta = sc.theta[i]
+    frame = render_scene(sc.camera, hand_model, theta, sc.objects(i, theta), np.random.default_rng(0), None,
+                         sc.specks, sc.flying)  # fmt: skip
+    with_held = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256))
+    without = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=None))
+    assert score(with_held, frame, sc.camera).outcome == "hand"
+    assert (with_held.mask & ~without.mask).sum() <= 0.02 * without.mask.sum()
+    assert (without.mask & ~with_held.mask).sum() <= 0.05 * without.mask.sum()
+
+
+def _depth_of(primitive: Primitive, cam) -> np.ndarray:
+    """A depth image (H, W) m of the primitive alone (0 where its core is not seen)."""
+    rays = cam.rays().reshape(-1, 3)
+    from handik.preprocess.held import _front_depth
+
+    z = _front_depth(primitive, rays, primitive.radius * 0.999)
+    return np.where(np.isfinite(z), z, 0.0).reshape(cam.height, cam.width)
+
+
+def test_a_sphere_and_a_cylinder_are_fitted_with_their_radius():
+    cam = camera("sr305-320")
+    cfg = HeldConfig()
+    rng = np.random.default_rng(1)
+    ball = Primitive("sphere", np.array([0.0, 0.0, 0.45]), 0.045)
+    axis = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
+    centre = np.array([0.02, -0.01, 0.5])
+    can = Primitive("cylinder", centre, 0.035, axis, centre - 0.06 * axis, centre + 0.06 * axis)
+    for truth in (ball, can):
+        depth = _depth_of(truth, cam)
+        depth = np.where(depth > 0, depth + rng.normal(0, 0.0004, depth.shape), 0.0)
+        mask = depth > 0
+        found = fit_held(mask, depth, (0, 0), cam, cfg, depth)
+        assert found, truth.kind
+        assert found[0].kind == truth.kind
+        assert found[0].radius == pytest.approx(truth.radius, abs=0.003)
+        assert np.linalg.norm(found[0].centre - truth.centre) < 0.01
+        if truth.kind == "cylinder":
+            assert abs(found[0].axis @ axis) > 0.99
+
+
+def test_no_primitive_in_a_plane_or_a_finger():
+    cam = camera("sr305-320")
+    cfg = HeldConfig()
+    v, u = np.mgrid[0 : cam.height, 0 : cam.width]
+    # a tilted plane patch (a palm, a wall: a large sphere explains it, its normals hardly turn)
+    plane = 0.45 + 0.2 * (u - cam.cx) / cam.fx
+    mask = (np.abs(u - cam.cx) < 40) & (np.abs(v - cam.cy) < 40)
+    assert fit_held(mask, np.where(mask, plane, 0.0), (0, 0), cam, cfg, np.where(mask, plane, 0.0)) == []
+    # a finger: a cylinder thinner than min_radius_m
+    finger = Primitive("cylinder", np.array([0.0, 0.0, 0.4]), 0.009, np.array([1.0, 0, 0]),
+                       np.array([-0.04, 0, 0.4]), np.array([0.04, 0, 0.4]))  # fmt: skip
+    depth = _depth_of(finger, cam)
+    assert all(p.radius >= cfg.min_radius_m for p in fit_held(depth > 0, depth, (0, 0), cam, cfg, depth))
+
+
+def test_a_solid_hides_what_lies_behind_it():
+    """seen_through: 0 for the sphere the image shows; where its middle shows the scene behind
+    (a sphere larger than the surface it was fitted to), most of it."""
+    cam = camera("sr305-320")
+    cfg = HeldConfig()
+    ball = Primitive("sphere", np.array([0.0, 0.0, 0.45]), 0.04)
+    depth = _depth_of(ball, cam)
+    assert seen_through(ball, depth, cam, cfg) == 0.0
+    wall = np.where(depth > 0, depth, 0.9)  # (a wall behind it: still hidden where the ball is)
+    assert seen_through(ball, wall, cam, cfg) == 0.0
+    larger = Primitive("sphere", np.array([0.0, 0.0, 0.47]), 0.06)
+    assert seen_through(larger, depth, cam, cfg) > 0.4
