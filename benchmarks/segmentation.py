@@ -1,9 +1,12 @@
 """Segmentation on the real-like scenes: how often the hand is found, and why not.
 
-Run: ``python benchmarks/segmentation.py [--scenes scene-body,...] [--step 1] [--colour]`` (prints; no
-asserts; a few minutes for every scene). Each scene of :mod:`handik.synthetic.scenes` is
-rendered with sensor noise and segmented frame by frame on its own (no previous frame); the
-outcomes are those of :mod:`handik.evaluate.segmentation`.
+Run: ``python benchmarks/segmentation.py [--scenes scene-body,...] [--step 1] [--colour]
+[--held-out]`` (prints; no asserts; a few minutes for every scene). Each scene of
+:mod:`handik.synthetic.scenes` is rendered with sensor noise and segmented frame by frame on
+its own (no previous frame); the outcomes are those of :mod:`handik.evaluate.segmentation`.
+``--held-out``: instead, held objects the named scenes do not have (other sizes, grasp motions
+of other seeds, other cameras, another noise seed), to check the held-object test
+(:mod:`handik.preprocess.held`) on what it was not developed on.
 """
 
 from __future__ import annotations
@@ -17,7 +20,41 @@ import numpy as np
 from handik.evaluate.segmentation import OUTCOMES, hand_rate, outcome_counts, score
 from handik.hand.model import HandModel
 from handik.preprocess.segment import SegmentConfig, segment_hand
-from handik.synthetic.scenes import SCENE_NAMES, scene
+from handik.synthetic.scenes import (
+    SCENE_NAMES,
+    Scene,
+    _grasp_motion,
+    _grasp_turn,
+    arm,
+    camera,
+    held_cylinder,
+    held_sphere,
+    scene,
+    torso,
+)  # fmt: skip
+
+
+def held_out(model: HandModel) -> list[Scene]:
+    """Held objects unlike the named scenes': (name, camera, motion, object) variants."""
+
+    def grasp(name, cam, theta, obj, body=False):
+        def objects(i, t):
+            out = arm(t, 0.4, to=(0.15, 0.25, 0.9) if body else None).plus(obj(t))
+            return out.plus(torso(0.05, 0.02, 0.92)) if body else out
+
+        return Scene(name, name, camera(cam), theta, len(theta), objects)
+
+    return [
+        grasp("held-cylinder-3cm", "sr305-640", _grasp_turn(model, 11), lambda t: held_cylinder(t, 0.03, 0.18)),
+        grasp("held-cylinder-4.5cm", "d435-848", _grasp_turn(model, 12), lambda t: held_cylinder(t, 0.045, 0.12)),
+        grasp("held-ball-3.3cm", "sr305-320", _grasp_turn(model, 13), lambda t: held_sphere(t, 0.033)),
+        grasp("held-ball-5cm", "d405-640", _grasp_turn(model, 14), lambda t: held_sphere(t, 0.05)),
+        grasp("held-mug-4.5cm", "sr305-320", _grasp_turn(model, 15),
+              lambda t: held_cylinder(t, 0.045, 0.11, mug=True), body=True),
+        grasp("held-front-4cm", "d405-640", _grasp_motion(model, "front", 16), lambda t: held_cylinder(t, 0.04, 0.15)),
+        grasp("held-ulnar-3.5cm", "sr305-320", _grasp_motion(model, "ulnar", 17),
+              lambda t: held_cylinder(t, 0.035, 0.14), body=True),
+    ]  # fmt: skip
 
 
 def main() -> None:
@@ -27,6 +64,8 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=256)
     parser.add_argument("--colour", action="store_true",
                         help="Give the segmentation a colour image (hand and arm skin, the rest not).")  # fmt: skip
+    parser.add_argument("--held-out", action="store_true",
+                        help="Held objects the named scenes do not have (another noise seed too).")  # fmt: skip
     parser.add_argument("--working-width", type=int, default=SegmentConfig().working_width,
                         help="Segment wider images on every f-th pixel (0: full resolution).")  # fmt: skip
     args = parser.parse_args()
@@ -34,10 +73,11 @@ def main() -> None:
     config = SegmentConfig(n_points=args.points, working_width=args.working_width)
     all_scores, failures = [], Counter()
     print(f"{'scene':<18}{'camera':>10}{'frames':>7}{'hand %':>8}  {'ms':>5}  outcomes")
-    for name in args.scenes.split(","):
-        sc = scene(name, model)
+    chosen = held_out(model) if args.held_out else [scene(name, model) for name in args.scenes.split(",")]
+    for sc in chosen:
+        name = sc.name
         scores, ms = [], []
-        for i, frame in enumerate(sc.render()):
+        for i, frame in enumerate(sc.render(model, seed=1 if args.held_out else 0)):
             if i % args.step:
                 continue
             t0 = time.perf_counter()

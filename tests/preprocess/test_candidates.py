@@ -106,18 +106,20 @@ def test_numba_and_scipy_choose_alike_in_scenes(hand_model, name, i):
 
 
 def test_a_held_ball_is_left_out_by_depth_and_by_colour(hand_model):
-    """grasp-sphere frame 30 (the ball in the grip, palm to the camera): without the crease test
-    the ball is in the mask and most of it (an object in the hand is one piece with it); with
-    it the ball is split off along the creases where it touches the hand and dropped as a
-    held object (a sphere explains it). By depth alone what is left is then mostly forearm
-    (the ball hides the palm); with a colour image the skin test also leaves the ball out,
-    and the hand is what is kept."""
+    """grasp-sphere frame 30 (the ball in the grip, palm to the camera): without the held-object
+    test the ball is in the mask and most of it (an object in the hand is one piece with it);
+    with it (the default) the ball is found as a sphere and left out, and the hand is kept.
+    The crease test (experimental, off) splits the ball off too, but what is left is then
+    mostly forearm (the ball hides the palm); with a colour image the skin test alone leaves
+    the ball out, and the hand is what is kept."""
     sc, frame = _frame(hand_model, "grasp-sphere", 30)
-    old_config = SegmentConfig(n_points=256)
-    config = replace(old_config, crease_m=0.002)
+    old_config = SegmentConfig(n_points=256, held=None)
     old = score(segment_hand(frame.depth_m, sc.camera, old_config), frame, sc.camera)
     assert old.outcome == "other object"
-    s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
+    s = score(segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256)), frame, sc.camera)
+    assert s.outcome == "hand", s
+    assert s.other_share < 0.05, s
+    s = score(segment_hand(frame.depth_m, sc.camera, replace(old_config, crease_m=0.002)), frame, sc.camera)
     assert s.other_share < 0.05, s
     s = score(segment_hand(frame.depth_m, sc.camera, old_config, frame.colour()), frame, sc.camera)
     assert s.outcome == "hand", s
@@ -127,15 +129,16 @@ def test_a_held_ball_is_left_out_by_depth_and_by_colour(hand_model):
 @pytest.mark.parametrize(("name", "i"), [("grasp-cylinder", 48), ("grasp-cylinder", 56), ("grasp-cylinder", 112)])
 def test_a_held_cylinder_is_left_out_by_depth_alone(hand_model, name, i):
     """A cylinder in the grip touches the hand: one depth-continuous piece with it, and without
-    the crease test (off by default) the larger part of the mask. With it, it is dropped and the hand kept."""
+    the held-object test the larger part of the mask. With it (and with the crease test,
+    experimental, off), it is dropped and the hand kept."""
     sc, frame = _frame(hand_model, name, i)
-    old_config = SegmentConfig(n_points=256)
-    config = replace(old_config, crease_m=0.002)
+    old_config = SegmentConfig(n_points=256, held=None)
     old = score(segment_hand(frame.depth_m, sc.camera, old_config), frame, sc.camera)
     assert old.outcome == "other object"
-    s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
-    assert s.outcome == "hand", s
-    assert s.other_share < 0.05, s
+    for config in (SegmentConfig(n_points=256), replace(old_config, crease_m=0.002)):
+        s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
+        assert s.outcome == "hand", s
+        assert s.other_share < 0.05, s
 
 
 def _cylinder_points(radius, rng, length=0.12, arc_deg=140.0, noise=0.0003):

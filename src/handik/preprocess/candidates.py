@@ -18,6 +18,10 @@
    that sticks out farthest (:func:`protrusion`). Nothing sticks out: a wall, a table or a
    body. Based on a wide part and on the border, far apart: a limb between them (an arm
    hanging down), no hand.
+   A candidate holding an object (a sphere or a cylinder its surface fits:
+   :mod:`handik.preprocess.held`) is the rest of it within the grip's reach of the object,
+   with other objects' pieces beside the object (a wrist behind an object that hides the
+   palm, split from it by a depth jump).
 5. **The hand**: the nearest candidate with at least ``min_blob_area_m2`` of area whose base
    (where it meets the border, a wide part or the rest of its object) is at most
    ``max_base_m`` across; else the nearest candidate cut wider (more likely the scene beyond
@@ -181,14 +185,16 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
         # by the image border is the limb the candidate sticks out on (an arm leaving), no
         # object in the hand
         goes_on = np.zeros_like(mask)
-        goes_on[v0 - at[0] : v1 - at[0], u0 - at[1] : u1 - at[1]] = (whole & ~crop) | _image_border(crop.shape, window, (H, W))
+        goes_on[v0 - at[0] : v1 - at[0], u0 - at[1] : u1 - at[1]] = (whole & ~crop) | _image_border(
+            crop.shape, window, (H, W)
+        )
         if primitive.kind == "cylinder" and (ops.dilate(obj, iterations=2) & goes_on).any():
             continue
         piece = labels[big]
         others = eligible[piece] & ~own[piece]
         added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
         extra = others & np.isin(piece, added)
-        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held)
+        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label)
         if found is not None:
             break
     else:

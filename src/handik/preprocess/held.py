@@ -30,35 +30,43 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handik.preprocess.regions import distance_beyond
 from handik.sensor.camera import CameraIntrinsics
 
 
 @dataclass(frozen=True)
 class HeldConfig:
-    """Settings of :func:`held_object` (metres, radians as cosines where named so).
+    """Settings of :func:`fit_held`, :func:`seen_through` and :func:`grip` (metres; angles as
+    cosines).
 
-    ``min_radius_m``, ``max_radius_m``: the sphere or cylinder radii held in one hand (a finger
-    is thinner; a ball larger than a football is not held in one hand). ``fit_m``: a point on
-    the surface is within this of it (sensor noise and the object's own roundness).
-    ``normal_cos``: and its measured normal within this cosine of the primitive's (37
-    degrees: normals from neighbouring pixels are noisy). ``min_area_m2``: the patch explained
-    at least this large (the object must be what hides the hand; a smaller one hides little).
-    ``min_spread_cos``: its normals must turn (the 80th percentile of their angles from their
-    mean at least this far: 25 degrees): a palm or a wall is explained by a large sphere too,
-    with normals that hardly turn. ``inside_m``: what lies within the solid or this far
-    outside it is the object. ``grip_reach_m``: on the arm's side, the hand ends this far
-    beyond the object (the wrist about 5-6 cm from a gripped object's surface, the palm
-    touching it, and then about ``forearm_keep_m`` of the forearm, as the model has a stub). ``max_beyond_ends``: a cylinder
-    with more than this share of the hand near it (within ``grip_reach_m``) beyond its ends
-    along its axis is the forearm, the hand going on from it.
-    ``hypotheses``: RANSAC pairs per primitive; ``sample``: at most this many points fitted;
-    ``tries``: at most this many primitives, each explaining other points, tried in turn.
-    ``min_sphere_aspect``: a sphere's normals turn both ways, the lesser spread of theirs at
-    least this share of the greater (their covariance's two larger eigenvalues).
-    ``max_seen_inside``: at most this share of the points in or on the solid may lie more than
-    ``inside_m`` inside it (a camera sees no point inside a solid object); ``min_smooth``: at
-    least this share of the points within ``inside_m`` of its surface lie on it (as above).
+    The primitive: ``min_radius_m``, ``max_radius_m``, the radii of spheres and cylinders held
+    in one hand (a finger is thinner; a ball larger than a football is not gripped).
+    ``fit_m``: a point on its surface lies within this of it (sensor noise, the object's own
+    roundness), ``normal_cos``: its measured normal within this cosine of the surface's (37
+    degrees: normals from neighbouring pixels are noisy). ``hypotheses``: RANSAC pairs;
+    ``sample``: at most this many of the candidate's pixels fitted; ``tries``: at most this
+    many primitives, each explaining other points than the ones before, handed on in turn.
+
+    What makes it an object: ``min_area_m2``, at least this much of its surface seen (a
+    smaller object hides little of the hand); ``min_spread_cos``, its normals turn (the 80th
+    percentile of their angles from their mean at least 25 degrees: a palm or a wall is also
+    explained by a large sphere, with normals that hardly turn); ``min_sphere_aspect``, a
+    sphere's normals turn both ways (the lesser of their two spreads at least this share of
+    the greater: a sphere laid along a band of a forearm turns one way);
+    ``max_seen_inside``, at most this share of the points in or on the solid lie more than
+    ``inside_m`` inside it (a camera sees no point inside a solid); ``min_smooth``, at least
+    this share of the points within ``smooth_band_m`` of the surface lie on it (an object's
+    surface ends abruptly where fingers lie on it; the back of a fist, nearly a sphere, is
+    ridged by its fingers, and a palm that bends near a cylinder leaves it slowly); ``max_seen_through``, at most this share of
+    the rays through the middle of the solid (all but its outer ``rim`` of the radius, which
+    a sensor loses at grazing angles) see nothing or something behind it (a sphere fitted to
+    part of a hand reaches beyond the hand).
+
+    The hand around it: what lies within the solid or ``inside_m`` outside it is the object;
+    ``grip_reach_m``, on the arm's side the hand ends this far from the object (the wrist is
+    about 5-6 cm from a gripped object's surface, the palm touching it, and then about
+    ``forearm_keep_m`` of the forearm, as the model has a stub); ``max_beyond_ends``, a
+    cylinder with more than this share of the hand near it beyond its ends along its axis is
+    the forearm, the hand going on from it.
     """
 
     min_radius_m: float = 0.025
@@ -74,7 +82,8 @@ class HeldConfig:
     sample: int = 300
     tries: int = 3
     max_seen_inside: float = 0.1
-    min_smooth: float = 0.65
+    min_smooth: float = 0.6
+    smooth_band_m: float = 0.01
     min_sphere_aspect: float = 0.35
     rim: float = 0.2
     max_seen_through: float = 0.15
@@ -145,7 +154,9 @@ def fit_held(crop, depth, origin, camera: CameraIntrinsics, cfg: HeldConfig, ima
     if len(rows) < 40:
         return []
     rng = np.random.default_rng(seed)
-    pick = np.arange(len(rows)) if len(rows) <= cfg.sample else np.sort(rng.choice(len(rows), cfg.sample, replace=False))
+    pick = (
+        np.arange(len(rows)) if len(rows) <= cfg.sample else np.sort(rng.choice(len(rows), cfg.sample, replace=False))
+    )
     normals, ok = pixel_normals(crop, depth, rows[pick], cols[pick], points[pick], origin, camera)
     sample, p, normals = points[pick], points[pick[ok]], normals[ok]
     if len(p) < 20:
@@ -157,7 +168,10 @@ def fit_held(crop, depth, origin, camera: CameraIntrinsics, cfg: HeldConfig, ima
     # ends: a capsule-shaped object is explained whole), best first by the points on them
     hypotheses = _ransac(p, normals, cfg, rng)
     spheres = [(centre, radius) for kind, centre, _, radius in hypotheses if kind == "sphere"]
-    solids = [_solid(kind, centre, axis, radius, p, normals, cfg) for kind, centre, axis, radius in hypotheses[: 3 * cfg.tries]]
+    solids = [
+        _solid(kind, centre, axis, radius, p, normals, cfg)
+        for kind, centre, axis, radius in hypotheses[: 3 * cfg.tries]
+    ]
     solids = [(int(x[1].sum()), i, *x) for i, x in enumerate(solids) if x is not None]
     solids.sort(key=lambda x: (-x[0], x[1]))
     found, taken = [], np.zeros(len(p), dtype=bool)
@@ -188,8 +202,8 @@ def fit_held(crop, depth, origin, camera: CameraIntrinsics, cfg: HeldConfig, ima
         if np.sum(gap < -cfg.inside_m) > cfg.max_seen_inside * np.sum(gap <= cfg.inside_m):
             continue
         # and its surface is smooth: of the points near it most lie on it (the back of a fist,
-        # nearly a sphere, is ridged by its fingers)
-        if on.sum() < cfg.min_smooth * np.sum(np.abs(gap) <= cfg.inside_m):
+        # nearly a sphere, is ridged by its fingers; a palm leaves a cylinder slowly)
+        if on.sum() < cfg.min_smooth * np.sum(np.abs(gap) <= cfg.smooth_band_m):
             continue
         if seen_through(primitive, image, camera, cfg) > cfg.max_seen_through:
             continue  # (no solid object: the camera sees what lies behind it)
@@ -324,14 +338,15 @@ def _front_depth(primitive: Primitive, rays, core: float) -> np.ndarray:
     return np.where(inside, t * unit[:, 2], np.inf)
 
 
-def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primitive, cfg: HeldConfig):
+def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primitive, cfg: HeldConfig, label):
     """The hand around the held ``primitive``: a :class:`HeldObject`, or None (a cylinder
     along the limb: the forearm itself; nothing left).
 
     ``mask`` (h, w) bool is the candidate the object was found in, ``extra`` (h, w) bool
     pixels of other pieces beside it (the wrist behind an object that hides the palm, split
     from it by a depth jump): of those only what lies within ``grip_reach_m`` of the object
-    is hand. ``depth`` (h, w) m, the crop at ``origin`` (v, u)."""
+    is hand. ``depth`` (h, w) m, the crop at ``origin`` (v, u); ``label`` labels a mask's
+    8-connected components (:attr:`~handik.preprocess.morphology.Morphology.label`)."""
     rows, cols, points = crop_points(mask | extra, depth, origin, camera)
     added = extra[rows, cols] & ~mask[rows, cols]
     gap = primitive.distance(points)
@@ -350,10 +365,15 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
         beyond = (t < -primitive.radius) | (t > length + primitive.radius)
         if len(t) and beyond.mean() > cfg.max_beyond_ends:
             return None
-    # the arm's side: where the far pixels are
-    towards = points[rest[far]].mean(axis=0) - centre if far.any() else np.zeros(3)
-    if far.any():  # (beyond the grip's reach on the arm's side: the arm; fingers beyond the object stay)
-        rest = rest[(gap[rest] <= cfg.grip_reach_m) | ((points[rest] - centre) @ towards <= 0)]
+    if far.any():
+        # beyond the grip's reach: the arm is the largest piece there; fingers beyond the
+        # object (smaller pieces, on its other side) stay
+        beyond = np.zeros_like(mask)
+        beyond[rows[rest[far]], cols[rest[far]]] = True
+        pieces, n = label(beyond)
+        piece = pieces[rows[rest], cols[rest]]
+        arm = int(np.argmax(np.bincount(piece[far], minlength=n + 1)[1:])) + 1
+        rest = rest[piece != arm]
     if len(rest) == 0:
         return None
     hand, obj = np.zeros_like(mask), np.zeros_like(mask)
@@ -424,7 +444,9 @@ def _ransac(p, n, cfg: HeldConfig, rng):
         length = np.linalg.norm(q, axis=2)
         facing = np.einsum("hmc,mc->hm", q, n) >= cfg.normal_cos * length
         count = np.sum((np.abs(length - radii[:, None]) <= cfg.fit_m) & facing, axis=1)
-        out += [(int(c), kind, centres[i], None if axes is None else axes[i], float(radii[i])) for i, c in enumerate(count)]
+        out += [
+            (int(c), kind, centres[i], None if axes is None else axes[i], float(radii[i])) for i, c in enumerate(count)
+        ]
     out.sort(key=lambda h: -h[0])
     return [h[1:] for h in out]
 
@@ -509,5 +531,3 @@ def _refit_cylinder(points, normals, axis):
     if r2 <= 0:
         return None
     return origin + c[0] * e1 + c[1] * e2, axis, r2**0.5
-
-

@@ -15,7 +15,10 @@ Steps, each of which can end the frame with a reason:
    between a body and the image border`` or ``too far``.
 3. **Skin colour** (optional, with a colour image): keep pixels inside the YCrCb skin box of
    Chai & Ngan (1999), ``Cr in [133, 173]``, ``Cb in [77, 127]``.
-4. **Forearm removal**: with an arm attached (the blob meets the image border, or its object
+   An object held in the hand, one depth-continuous piece with it, is found by the shape of
+   its surface (a sphere or a cylinder, :mod:`handik.preprocess.held`) and left out; the hand
+   is then what lies within the grip's reach of it, the forearm cut there.
+4. **Forearm removal** (where no held object cut it already): with an arm attached (the blob meets the image border, or its object
    goes on beyond it), the hand is the far end: within ``hand_length_m`` of the tip, cut
    ``forearm_keep_m`` past the palm (the widest place within ``palm_search_m`` of the tip)
    but never nearer the tip than ``min_hand_length_m``. Without, the palm centre is the
@@ -59,8 +62,11 @@ class SegmentConfig:
     ``crease_m`` (0: off, the default): split the pieces also along creases (a valley more than
     this deep over ``crease_step_m``) and drop held objects (pieces wider than ``wide_piece_m``
     that a sphere or a cylinder explains; :func:`handik.preprocess.candidates._held_objects`).
-    Experimental: 0.002 leaves most held objects out, but the crease splits also cost hands
-    elsewhere (docs/recovery.md).
+    Experimental, superseded by ``held``: 0.002 leaves most held objects out, but the crease
+    splits also cost hands elsewhere (docs/recovery.md). ``held``: an object held in the hand
+    (a ball, a bottle, a mug), found in the hand's candidate as a sphere or a cylinder its
+    surface fits (:mod:`handik.preprocess.held`), is left out, and the hand is what lies within
+    the grip's reach of it (the forearm cut there); None: not looked for.
     ``palm_hint_radius_m``: with a hand hint (:func:`segment_hand`), how near its palm centre
     the palm centre of a blob without an arm attached is looked for (0: the hint is not used).
     """
@@ -100,7 +106,7 @@ class SegmentConfig:
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     palm_hint_radius_m: float = 0.05
-    held: HeldConfig | None = HeldConfig()
+    held: HeldConfig | None = field(default_factory=HeldConfig)
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
