@@ -57,9 +57,9 @@ class HeldConfig:
     this share of the points within ``smooth_band_m`` of the surface lie on it (an object's
     surface ends abruptly where fingers lie on it; the back of a fist, nearly a sphere, is
     ridged by its fingers, and a palm that bends near a cylinder leaves it slowly);
-    ``max_seen_through``, at most this share of the rays through the middle of the solid (all but its outer ``rim`` of the radius, which
-    a sensor loses at grazing angles) see nothing or something behind it (a sphere fitted to
-    part of a hand reaches beyond the hand).
+    ``max_seen_through``, at most this share of the rays through the middle of the solid (all
+    but its outer ``rim`` of the radius, which a sensor loses at grazing angles) see nothing
+    or something behind it (a sphere fitted to part of a hand reaches beyond the hand).
 
     The hand around it: what lies within the solid or ``inside_m`` outside it is the object;
     ``grip_reach_m``, on the arm's side the hand ends this far from the object (the wrist is
