@@ -20,17 +20,17 @@ Steps, each of which can end the frame with a reason:
    is then what lies within the grip's reach of it, the forearm cut there.
 4. **Forearm removal** (where no held object cut it already): with an arm attached (the blob
    meets the image border, or its object goes on beyond it), the hand is the far end: within
-   ``hand_length_m`` of the tip, cut ``forearm_keep_m`` past the palm (the widest place
-   within ``palm_search_m`` of the tip) but never nearer the tip than ``min_hand_length_m``.
-   Without, the palm centre is the blob's widest place (a metric distance transform) and the forearm the widest piece of the
-   blob outside the palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
-   ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the palm's edge; given where
-   the hand was in an earlier frame (``hand_hint_m``, the tracker's), the widest place within
-   ``palm_hint_radius_m`` of the palm's centre then (a palm seen edge on is narrower than the
-   forearm), and the forearm a piece on the wrist's side of it. The hand
-   model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized pieces
-   of other objects in the hand's depth range within ``finger_reach_m`` of the palm centre
-   are added: a fingertip cut off by a depth gap.
+   ``hand_length_m`` of the tip, cut ``forearm_keep_m`` past the palm (the widest place within
+   ``palm_search_m`` of the tip) but never nearer the tip than ``min_hand_length_m``. Without,
+   the palm centre is the blob's widest place (a metric distance transform) and the forearm the
+   widest piece of the blob outside the palm disc (at least ``min_forearm_radius_m`` in
+   inscribed radius and ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the
+   palm's edge; given where the hand was in an earlier frame (``hand_hint_m``, the tracker's),
+   the widest place within ``palm_hint_radius_m`` of the palm's centre then (a palm seen edge
+   on is narrower than the forearm), and the forearm a piece on the wrist's side of it. The
+   hand model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized
+   pieces of other objects in the hand's depth range within ``finger_reach_m`` of the palm
+   centre are added: a fingertip cut off by a depth gap.
 5. **Uniform subsampling** to ``n_points`` pixels (seeded), with a normal per point estimated
    from the depth image's neighbours.
 """
