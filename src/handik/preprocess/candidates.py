@@ -188,13 +188,14 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
         goes_on[v0 - at[0] : v1 - at[0], u0 - at[1] : u1 - at[1]] = (whole & ~crop) | _image_border(
             crop.shape, window, (H, W)
         )
-        if primitive.kind == "cylinder" and (ops.dilate(obj, iterations=2) & goes_on).any():
+        goes_on = ops.dilate(goes_on, iterations=2) & mask
+        if primitive.kind == "cylinder" and (obj & goes_on).any():
             continue
         piece = labels[big]
         others = eligible[piece] & ~own[piece]
         added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
         extra = others & np.isin(piece, added)
-        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label)
+        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label, goes_on)
         if found is not None:
             break
     else:

@@ -338,7 +338,8 @@ def _front_depth(primitive: Primitive, rays, core: float) -> np.ndarray:
     return np.where(inside, t * unit[:, 2], np.inf)
 
 
-def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primitive, cfg: HeldConfig, label):
+def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primitive, cfg: HeldConfig, label,
+         goes_on=None):  # fmt: skip
     """The hand around the held ``primitive``: a :class:`HeldObject`, or None (a cylinder
     along the limb: the forearm itself; nothing left).
 
@@ -346,7 +347,9 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
     pixels of other pieces beside it (the wrist behind an object that hides the palm, split
     from it by a depth jump): of those only what lies within ``grip_reach_m`` of the object
     is hand. ``depth`` (h, w) m, the crop at ``origin`` (v, u); ``label`` labels a mask's
-    8-connected components (:attr:`~handik.preprocess.morphology.Morphology.label`)."""
+    8-connected components (:attr:`~handik.preprocess.morphology.Morphology.label`);
+    ``goes_on`` (h, w) bool, optional: where the candidate goes on (the image border, the rest
+    of its object: where its arm leaves)."""
     rows, cols, points = crop_points(mask | extra, depth, origin, camera)
     added = extra[rows, cols] & ~mask[rows, cols]
     gap = primitive.distance(points)
@@ -366,14 +369,19 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
         if len(t) and beyond.mean() > cfg.max_beyond_ends:
             return None
     if far.any():
-        # beyond the grip's reach: the arm is the largest piece there; fingers beyond the
-        # object (smaller pieces, on its other side) stay
+        # beyond the grip's reach: the arm is the largest piece there that goes on where the
+        # candidate does (``goes_on``), else the largest; fingers beyond the object stay
         beyond = np.zeros_like(mask)
         beyond[rows[rest[far]], cols[rest[far]]] = True
         pieces, n = label(beyond)
         piece = pieces[rows[rest], cols[rest]]
-        arm = int(np.argmax(np.bincount(piece[far], minlength=n + 1)[1:])) + 1
-        rest = rest[piece != arm]
+        size = np.bincount(piece[far], minlength=n + 1)
+        size[0] = 0
+        if goes_on is not None:  # (the arm is a piece that goes on where the candidate does)
+            going = np.zeros(n + 1, dtype=bool)
+            going[piece[far & goes_on[rows[rest], cols[rest]]]] = True
+            size = np.where(going, size, 0) if going[1:].any() else size
+        rest = rest[piece != int(np.argmax(size))]
     if len(rest) == 0:
         return None
     hand, obj = np.zeros_like(mask), np.zeros_like(mask)
