@@ -181,15 +181,15 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
         inside = primitive.distance(points) <= cfg.held.inside_m
         obj = np.zeros_like(mask)
         obj[rows[inside], cols[inside]] = True
-        # a cylinder that goes on where the candidate was cut from the rest of its object or
-        # by the image border is the limb the candidate sticks out on (an arm leaving), no
-        # object in the hand
+        # a primitive that goes on where the candidate was cut from the rest of its object or
+        # by the image border is the limb the candidate sticks out on (an arm leaving, the
+        # bulge of a wrist), no object in the hand (the hand holds that, at the other end)
         goes_on = np.zeros_like(mask)
         goes_on[v0 - at[0] : v1 - at[0], u0 - at[1] : u1 - at[1]] = (whole & ~crop) | _image_border(
             crop.shape, window, (H, W)
         )
         goes_on = ops.dilate(goes_on, iterations=2) & mask
-        if primitive.kind == "cylinder" and (obj & goes_on).any():
+        if (obj & goes_on).any():
             continue
         piece = labels[big]
         others = eligible[piece] & ~own[piece]

@@ -370,7 +370,7 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
             return None
     if far.any():
         # beyond the grip's reach: the arm is the largest piece there that goes on where the
-        # candidate does (``goes_on``), else the largest; fingers beyond the object stay
+        # candidate does (``goes_on``; without it, the largest); fingers beyond the object stay
         beyond = np.zeros_like(mask)
         beyond[rows[rest[far]], cols[rest[far]]] = True
         pieces, n = label(beyond)
@@ -380,8 +380,9 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
         if goes_on is not None:  # (the arm is a piece that goes on where the candidate does)
             going = np.zeros(n + 1, dtype=bool)
             going[piece[far & goes_on[rows[rest], cols[rest]]]] = True
-            size = np.where(going, size, 0) if going[1:].any() else size
-        rest = rest[piece != int(np.argmax(size))]
+            size = np.where(going, size, 0)  # (none: the candidate was cut before the arm)
+        if size.any():
+            rest = rest[piece != int(np.argmax(size))]
     if len(rest) == 0:
         return None
     hand, obj = np.zeros_like(mask), np.zeros_like(mask)
