@@ -19,6 +19,7 @@ import numpy as np
 
 from handik.evaluate.segmentation import OUTCOMES, hand_rate, outcome_counts, score
 from handik.hand.model import HandModel
+from handik.preprocess.held import HeldConfig
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.synthetic.scenes import (
     SCENE_NAMES,
@@ -64,13 +65,16 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=256)
     parser.add_argument("--colour", action="store_true",
                         help="Give the segmentation a colour image (hand and arm skin, the rest not).")  # fmt: skip
+    parser.add_argument("--held", action="store_true",
+                        help="Look for objects held in the hand (SegmentConfig.held, off by default).")  # fmt: skip
     parser.add_argument("--held-out", action="store_true",
                         help="Held objects the named scenes do not have (another noise seed too).")  # fmt: skip
     parser.add_argument("--working-width", type=int, default=SegmentConfig().working_width,
                         help="Segment wider images on every f-th pixel (0: full resolution).")  # fmt: skip
     args = parser.parse_args()
     model = HandModel.default()
-    config = SegmentConfig(n_points=args.points, working_width=args.working_width)
+    config = SegmentConfig(n_points=args.points, working_width=args.working_width,
+                           held=HeldConfig() if args.held else None)  # fmt: skip
     all_scores, failures = [], Counter()
     print(f"{'scene':<18}{'camera':>10}{'frames':>7}{'hand %':>8}  {'ms':>5}  outcomes")
     chosen = held_out(model) if args.held_out else [scene(name, model) for name in args.scenes.split(",")]

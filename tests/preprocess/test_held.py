@@ -43,7 +43,7 @@ def test_a_held_object_is_left_out_and_the_hand_kept(hand_model, name, i, object
     is kept is the hand: not the forearm (the cut where the hand grips the object), not a
     fragment (the wrist behind an object that hides the palm is taken in)."""
     sc, frame = _render(hand_model, name, i, objects, seed=3)
-    config = SegmentConfig(n_points=256)
+    config = SegmentConfig(n_points=256, held=HeldConfig())
     old = score(segment_hand(frame.depth_m, sc.camera, replace(config, held=None)), frame, sc.camera)
     assert old.other_share > 0.25, old  # (the object in the mask)
     s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)
@@ -61,8 +61,8 @@ def test_no_held_object_in_a_hand_alone_or_a_fist_seen_from_the_back(hand_model,
     theta = sc.theta[i]
     frame = render_scene(sc.camera, hand_model, theta, sc.objects(i, theta), np.random.default_rng(0), None,
                          sc.specks, sc.flying)  # fmt: skip
-    with_held = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256))
-    without = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=None))
+    with_held = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=HeldConfig()))
+    without = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256))
     assert score(with_held, frame, sc.camera).outcome == "hand"
     assert (with_held.mask & ~without.mask).sum() <= 0.02 * without.mask.sum()
     assert (without.mask & ~with_held.mask).sum() <= 0.05 * without.mask.sum()
@@ -125,3 +125,17 @@ def test_a_solid_hides_what_lies_behind_it():
     assert seen_through(ball, wall, cam, cfg) == 0.0
     larger = Primitive("sphere", np.array([0.0, 0.0, 0.47]), 0.06)
     assert seen_through(larger, depth, cam, cfg) > 0.4
+
+
+@pytest.mark.xfail(strict=True, reason="known: a cylinder on the real hand taken for a held object (why it is off)")
+def test_no_held_object_on_the_real_open_hand(shared_data):
+    """sr305-open-hand 90.png: with the held-object test a cylinder of 4.6 cm fitted to the
+    hand passes every gate and 4000 of its 10800 pixels are left out."""
+    from handik.sensor.recording import Recording
+
+    rec = Recording(shared_data / "depth" / "sr305-open-hand")
+    i = [f.name for f in rec.depth_files].index("90.png")
+    depth = rec.depth(i)
+    a = segment_hand(depth, rec.camera, SegmentConfig(held=HeldConfig()))
+    b = segment_hand(depth, rec.camera)
+    assert a.mask.sum() >= 0.95 * b.mask.sum()

@@ -63,10 +63,13 @@ class SegmentConfig:
     this deep over ``crease_step_m``) and drop held objects (pieces wider than ``wide_piece_m``
     that a sphere or a cylinder explains; :func:`handik.preprocess.candidates._held_objects`).
     Experimental, superseded by ``held``: 0.002 leaves most held objects out, but the crease
-    splits also cost hands elsewhere (docs/recovery.md). ``held``: an object held in the hand
-    (a ball, a bottle, a mug), found in the hand's candidate as a sphere or a cylinder its
-    surface fits (:mod:`handik.preprocess.held`), is left out, and the hand is what lies within
-    the grip's reach of it (the forearm cut there); None: not looked for.
+    splits also cost hands elsewhere (docs/recovery.md). ``held`` (a
+    :class:`~handik.preprocess.held.HeldConfig`; None, the default: not looked for): an object
+    held in the hand (a ball, a bottle, a mug), found in the hand's candidate as a sphere or a
+    cylinder its surface fits (:mod:`handik.preprocess.held`), is left out, and the hand is
+    what lies within the grip's reach of it (the forearm cut there). Off by default: on a
+    real SR305 frame (open hand, 90.png) it took a cylinder on the hand for an object, and on
+    a rendered forearm ending in mid-air its round end for a ball (docs/recovery.md).
     ``palm_hint_radius_m``: with a hand hint (:func:`segment_hand`), how near its palm centre
     the palm centre of a blob without an arm attached is looked for (0: the hint is not used).
     """
@@ -106,7 +109,7 @@ class SegmentConfig:
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     palm_hint_radius_m: float = 0.05
-    held: HeldConfig | None = field(default_factory=HeldConfig)
+    held: HeldConfig | None = None
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
