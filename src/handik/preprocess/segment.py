@@ -15,19 +15,22 @@ Steps, each of which can end the frame with a reason:
    between a body and the image border`` or ``too far``.
 3. **Skin colour** (optional, with a colour image): keep pixels inside the YCrCb skin box of
    Chai & Ngan (1999), ``Cr in [133, 173]``, ``Cb in [77, 127]``.
-4. **Forearm removal**: with an arm attached (the blob meets the image border, or its object
-   goes on beyond it), the hand is the far end: within ``hand_length_m`` of the tip, cut
-   ``forearm_keep_m`` past the palm (the widest place within ``palm_search_m`` of the tip)
-   but never nearer the tip than ``min_hand_length_m``. Without, the palm centre is the
-   blob's widest place (a metric distance transform) and the forearm the widest piece of the
-   blob outside the palm disc (at least ``min_forearm_radius_m`` in inscribed radius and
-   ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the palm's edge; given where
-   the hand was in an earlier frame (``hand_hint_m``, the tracker's), the widest place within
-   ``palm_hint_radius_m`` of the palm's centre then (a palm seen edge on is narrower than the
-   forearm), and the forearm a piece on the wrist's side of it. The hand
-   model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized pieces
-   of other objects in the hand's depth range within ``finger_reach_m`` of the palm centre
-   are added: a fingertip cut off by a depth gap.
+   An object held in the hand, one depth-continuous piece with it, is found by the shape of
+   its surface (a sphere or a cylinder, :mod:`handik.preprocess.held`) and left out; the hand
+   is then what lies within the grip's reach of it, the forearm cut there.
+4. **Forearm removal** (where no held object cut it already): with an arm attached (the blob
+   meets the image border, or its object goes on beyond it), the hand is the far end: within
+   ``hand_length_m`` of the tip, cut ``forearm_keep_m`` past the palm (the widest place within
+   ``palm_search_m`` of the tip) but never nearer the tip than ``min_hand_length_m``. Without,
+   the palm centre is the blob's widest place (a metric distance transform) and the forearm the
+   widest piece of the blob outside the palm disc (at least ``min_forearm_radius_m`` in
+   inscribed radius and ``min_forearm_area_m2`` in area), cut ``forearm_keep_m`` past the
+   palm's edge; given where the hand was in an earlier frame (``hand_hint_m``, the tracker's),
+   the widest place within ``palm_hint_radius_m`` of the palm's centre then (a palm seen edge
+   on is narrower than the forearm), and the forearm a piece on the wrist's side of it. The
+   hand model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized
+   pieces of other objects in the hand's depth range within ``finger_reach_m`` of the palm
+   centre are added: a fingertip cut off by a depth gap.
 5. **Uniform subsampling** to ``n_points`` pixels (seeded), with a normal per point estimated
    from the depth image's neighbours.
 """
@@ -40,6 +43,7 @@ import numba
 import numpy as np
 
 from handik.preprocess.candidates import choose_hand, nearby_pieces
+from handik.preprocess.held import HeldConfig
 from handik.preprocess.inputs import check_colour, check_depth_image, check_instance, check_mask
 from handik.preprocess.morphology import NUMBA, Morphology
 from handik.preprocess.regions import distance_beyond
@@ -59,8 +63,14 @@ class SegmentConfig:
     ``crease_m`` (0: off, the default): split the pieces also along creases (a valley more than
     this deep over ``crease_step_m``) and drop held objects (pieces wider than ``wide_piece_m``
     that a sphere or a cylinder explains; :func:`handik.preprocess.candidates._held_objects`).
-    Experimental: 0.002 leaves most held objects out, but the crease splits also cost hands
-    elsewhere (docs/recovery.md).
+    Experimental, superseded by ``held``: 0.002 leaves most held objects out, but the crease
+    splits also cost hands elsewhere (docs/recovery.md). ``held`` (a
+    :class:`~handik.preprocess.held.HeldConfig`; None, the default: not looked for): an object
+    held in the hand (a ball, a bottle, a mug), found in the hand's candidate as a sphere or a
+    cylinder its surface fits (:mod:`handik.preprocess.held`), is left out, and the hand is
+    what lies within the grip's reach of it (the forearm cut there). Off by default: on a
+    real SR305 frame (open hand, 90.png) it took a cylinder on the hand for an object, and on
+    a rendered forearm ending in mid-air its round end for a ball (docs/recovery.md).
     ``palm_hint_radius_m``: with a hand hint (:func:`segment_hand`), how near its palm centre
     the palm centre of a blob without an arm attached is looked for (0: the hint is not used).
     """
@@ -100,6 +110,7 @@ class SegmentConfig:
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     palm_hint_radius_m: float = 0.05
+    held: HeldConfig | None = None
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
@@ -264,12 +275,23 @@ def segment_hand(
         colour = colour[window]
     area = _pixel_area_m2(camera, depth)
     blob = band & morphology.dilate(region.pieces[window], iterations=2)
+    if region.held is not None:  # (the object held in the hand, its rims too)
+        blob &= ~region.held[window]
     if colour is not None and cfg.use_skin:
         blob &= skin_mask(colour)
         if not blob.any() or area[blob].sum() < cfg.min_blob_area_m2:
             return Segmentation("too small", _uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
-    if cfg.remove_forearm:
+    if cfg.remove_forearm and region.held is not None:
+        # the forearm was cut where the hand grips the object (handik.preprocess.held); the
+        # palm holds it: the hand's pixel nearest the one nearest the object's centre
+        rows, cols = np.nonzero(blob)
+        if len(rows) == 0:
+            return Segmentation("too small", _uncrop(blob, full_shape, origin))
+        pv, pu = region.palm_px[0] - origin[0], region.palm_px[1] - origin[1]
+        k = int(np.argmin((rows - pv) ** 2 + (cols - pu) ** 2))
+        centre = (int(rows[k]), int(cols[k]))
+    elif cfg.remove_forearm:
         # where the hand's object goes on beyond its depth range: an arm attached at that end
         # (looked for in the window grown by join_px: the object beyond may lie just outside it)
         r = cfg.join_px
@@ -287,6 +309,7 @@ def segment_hand(
             blob, depth, camera, area, cfg, morphology, origin, attached, full_shape, region.pieces[window], region.tip,
             hint,
         )  # fmt: skip
+    if cfg.remove_forearm:
         centre = (centre[0] + origin[0], centre[1] + origin[1])
         # a fingertip cut off from the hand by a depth gap: another piece within reach of the palm
         cv, cu = centre
