@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from handik.preprocess.held import crop_points, fit_held, grip
+from handik.preprocess.held import circle_across, crop_points, fit_held, grip
 from handik.preprocess.morphology import Morphology
 from handik.preprocess.regions import AREA, FAR, NEAR, U0, U1, V0, V1, distance_beyond, groups, regions
 from handik.preprocess.surfaces import find_surface
@@ -284,18 +284,10 @@ def _sphere_distance(q: np.ndarray):
 def _cylinder_distance(q: np.ndarray, axis: np.ndarray):
     """The least-squares cylinder along ``axis`` (3,) through ``q`` (n, 3) (a circle fitted to
     the points projected across the axis), as :func:`_sphere_distance`."""
-    e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
-    basis = np.stack([e1, e2], axis=1)
-    flat = q @ basis
-    A = np.column_stack([flat, np.ones(len(flat))])
-    sol, *_ = np.linalg.lstsq(A, -np.sum(flat**2, axis=1), rcond=None)
-    c = -0.5 * sol[:2]
-    r2 = float(c @ c - sol[2])
-    if r2 <= 0:
+    circle = circle_across(q, axis)
+    if circle is None:
         return None
-    r = r2**0.5
+    basis, c, r = circle
     return lambda p: (np.abs(np.linalg.norm(p @ basis - c, axis=1) - r), r)
 
 

@@ -528,15 +528,24 @@ def _refit_cylinder(points, normals, axis):
     fitted = vectors[:, 0]
     if values[0] < 0.5 * values[1]:  # (a clear direction the normals avoid)
         axis = fitted * (1.0 if fitted @ axis >= 0 else -1.0)
+    origin = points.mean(axis=0)
+    circle = circle_across(points - origin, axis)
+    if circle is None:
+        return None
+    basis, c, r = circle
+    return origin + basis @ c, axis, r
+
+
+def circle_across(q: np.ndarray, axis: np.ndarray):
+    """The least-squares circle through ``q`` (n, 3) projected across the unit ``axis`` (3,):
+    ``(basis (3, 2) of the plane across it, centre (2,) in that basis, radius)``, or None where
+    the fit is degenerate (an algebraic fit: ``|x|^2 + a.x + b = 0``, linear in ``a, b``)."""
     e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
-    origin = points.mean(axis=0)
-    flat = (points - origin) @ np.stack([e1, e2], axis=1)
+    basis = np.stack([e1, np.cross(axis, e1)], axis=1)
+    flat = q @ basis
     A = np.column_stack([flat, np.ones(len(flat))])
     sol, *_ = np.linalg.lstsq(A, -np.sum(flat**2, axis=1), rcond=None)
     c = -0.5 * sol[:2]
     r2 = float(c @ c - sol[2])
-    if r2 <= 0:
-        return None
-    return origin + c[0] * e1 + c[1] * e2, axis, r2**0.5
+    return None if r2 <= 0 else (basis, c, r2**0.5)
