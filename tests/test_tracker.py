@@ -432,6 +432,23 @@ def test_pipelined_track_stops_cleanly(model, sequence):
     assert not [p for p in multiprocessing.active_children() if p.name == "handik-segment"]
 
 
+def test_pipelined_track_keeps_the_frames_read_before_the_source_fails(model, sequence):
+    """With two threads a source that raises (Ctrl-C, a camera gone) after 3 frames: those 3
+    are tracked and handed out, then the error reaches the caller."""
+    camera, truth, depth = sequence
+
+    def source():
+        yield from depth[:3]
+        raise KeyboardInterrupt
+
+    tracker = Tracker(model, camera, config=TrackerConfig(n_points=128), initial_theta=truth[0])
+    tracked = []
+    with pytest.raises(KeyboardInterrupt):
+        for result in tracker.track(source(), threads=2):
+            tracked.append(result.frame)
+    assert tracked == [0, 1, 2]
+
+
 def test_inconsistent_keypoints_literal_cases():
     """A keypoint is inconsistent where the camera measured nothing within 3 px of its
     projection, or only surfaces more than 20 mm behind it."""

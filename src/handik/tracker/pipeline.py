@@ -265,7 +265,16 @@ class Tracker:
         with _one_numba_thread(), SegmentWorker(self.camera, self._segment_config, morphology) as worker:
             # per frame not handed out: (its item, None), or (None, its Frame) while the worker has it
             waiting: list = []
-            for i, item in enumerate(frames):
+            numbered = enumerate(frames)
+            while True:
+                try:
+                    i, item = next(numbered)
+                except StopIteration:
+                    break
+                except BaseException:  # (Ctrl-C, a camera gone): the frames read before it are tracked first
+                    for entry in waiting:
+                        yield _answered(*entry, worker)
+                    raise
                 ready = [_answered(*entry, worker) for entry in waiting]
                 frame = item if isinstance(item, Frame) else None if isinstance(item, Segmentation) else Frame(i, item)
                 if frame is None or not frame.ok:

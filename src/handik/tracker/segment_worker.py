@@ -115,8 +115,13 @@ class SegmentWorker:
 
 def _serve(conn: Connection, shared, camera: CameraIntrinsics, config: SegmentConfig, morphology: str) -> None:
     """The worker's loop: segment each request until ``None`` (or the caller is gone)."""
+    import signal
+
     import numba
 
+    # Ctrl-C goes to the whole process group: the caller stops this worker (a KeyboardInterrupt
+    # here would lose the frame it segments, and print a traceback)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     numba.set_num_threads(1)  # (the second core is this process; the tracker has the first)
     ops = _MORPHOLOGY[morphology]
     slot = np.frombuffer(shared, dtype=np.float64).reshape(camera.height, camera.width)
