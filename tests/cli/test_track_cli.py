@@ -109,6 +109,8 @@ def test_a_camera_that_stops_delivering_ends_the_run_with_an_error(folder, folde
 
     source = Interrupted(folder, 2, True, OSError("realsense://: no frame within 5 s"))
     monkeypatch.setattr(handik.sensor.sources, "open_source", lambda spec, gt=None: source)
+    # (the camera is a stand-in: pyrealsense2 and the system libusb are not needed for it)
+    monkeypatch.setattr(handik.sensor.sources, "check_source", lambda spec: None)
     out, summary = tmp_path / "r.csv", tmp_path / "s.json"
     assert main(["track", "realsense://", "--out", str(out), "--summary", str(summary), *TRACK]) == 2
     assert rows(out) == rows(folder_csv)[:2]
