@@ -280,14 +280,14 @@ def segment_hand(
     if colour is not None and cfg.use_skin:
         blob &= skin_mask(colour)
         if not blob.any() or area[blob].sum() < cfg.min_blob_area_m2:
-            return Segmentation("too small", _uncrop(blob, full_shape, origin))
+            return Segmentation("too small", uncrop(blob, full_shape, origin))
     centre, forearm = (None, 0)
     if cfg.remove_forearm and region.held is not None:
         # the forearm was cut where the hand grips the object (handik.preprocess.held); the
         # palm holds it: the hand's pixel nearest the one nearest the object's centre
         rows, cols = np.nonzero(blob)
         if len(rows) == 0:
-            return Segmentation("too small", _uncrop(blob, full_shape, origin))
+            return Segmentation("too small", uncrop(blob, full_shape, origin))
         pv, pu = region.palm_px[0] - origin[0], region.palm_px[1] - origin[1]
         k = int(np.argmin((rows - pv) ** 2 + (cols - pu) ** 2))
         centre = (int(rows[k]), int(cols[k]))
@@ -316,7 +316,7 @@ def segment_hand(
         palm = camera.backproject_pixels(np.array([cu]), np.array([cv]), np.array([full_depth[cv, cu]]))[0]
         tips = nearby_pieces(region, full_depth, camera, palm, cfg.finger_reach_m, cfg)
         if tips.any():  # (they may lie outside the hand's window: added in the whole image)
-            blob = _uncrop(blob, full_shape, origin)
+            blob = uncrop(blob, full_shape, origin)
             v0, v1, u0, u1 = morphology.window(tips)
             tip_band = valid[v0:v1, u0:u1] & ~region.far[v0:v1, u0:u1]
             tip_band &= full_depth[v0:v1, u0:u1] <= region.far_m
@@ -324,9 +324,9 @@ def segment_hand(
             v0, v1, u0, u1 = morphology.window(blob)
             origin, blob, depth = (v0, u0), blob[v0:v1, u0:u1], full_depth[v0:v1, u0:u1]
     if int(blob.sum()) < cfg.min_points:
-        return Segmentation("too few points", _uncrop(blob, full_shape, origin), palm_centre_px=centre,
+        return Segmentation("too few points", uncrop(blob, full_shape, origin), palm_centre_px=centre,
                             forearm_pixels=forearm)  # fmt: skip
-    result = Segmentation("", _uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm,
+    result = Segmentation("", uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm,
                           depth_m=full_depth)  # fmt: skip
     result.pixels, result.points, result.normals = subsample(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
@@ -363,7 +363,7 @@ def _decimated(
                         inner.forearm_pixels * f * f, None if inner.depth_m is None else depth)  # fmt: skip
 
 
-def _uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -> np.ndarray:
+def uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -> np.ndarray:
     """``mask`` of a crop at ``origin`` ``(v, u)`` pasted into an all-False image of ``shape``."""
     if mask.shape == shape:
         return mask

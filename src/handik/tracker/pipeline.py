@@ -246,9 +246,9 @@ class Tracker:
     def _segmented(self, index: int, item, hint=None) -> tuple[tuple[int, int], Segmentation | None, float, str]:
         """``((frame index, source frame), segmentation or None if unreadable, milliseconds, why
         unreadable)``; ``hint``: :meth:`preprocess`'s ``hand_hint``."""
-        if isinstance(item, Segmentation):
+        frame = _as_frame(index, item)
+        if frame is None:
             return (index, index), item, 0.0, ""
-        frame = item if isinstance(item, Frame) else Frame(index, item)
         if not frame.ok:
             return (frame.index, frame.source_frame), None, 0.0, str(frame.depth)
         segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask, hint)
@@ -263,29 +263,30 @@ class Tracker:
         not go to the worker."""
         morphology = self.backend.morphology.name
         with _one_numba_thread(), SegmentWorker(self.camera, self._segment_config, morphology) as worker:
-            # per frame not handed out: (its item, None), or (None, its Frame) while the worker has it
-            waiting: list = []
+            # the frame not handed out yet: (its item, None), or (None, its Frame) while the worker has it
+            pending = None
             numbered = enumerate(frames)
             while True:
                 try:
                     i, item = next(numbered)
                 except StopIteration:
                     break
-                except BaseException:  # (Ctrl-C, a camera gone): the frames read before it are tracked first
-                    for entry in waiting:
-                        yield _answered(*entry, worker)
+                except BaseException:  # (Ctrl-C, a camera gone): the frame read before it is tracked first
+                    if pending is not None:
+                        yield _answered(*pending, worker)
                     raise
-                ready = [_answered(*entry, worker) for entry in waiting]
-                frame = item if isinstance(item, Frame) else None if isinstance(item, Segmentation) else Frame(i, item)
+                ready = None if pending is None else _answered(*pending, worker)
+                hint, frame = hints.pop(i - 2, None), _as_frame(i, item)
                 if frame is None or not frame.ok:
-                    waiting = [(self._segmented(i, item), None)]
+                    pending = (self._segmented(i, item), None)
                 else:
                     colour = frame.colour if self._segment_config.use_skin else None
-                    worker.submit(frame.depth, colour, frame.mask, hints.pop(i - 2, None))
-                    waiting = [(None, frame)]
-                yield from ready
-            for entry in waiting:
-                yield _answered(*entry, worker)
+                    worker.submit(frame.depth, colour, frame.mask, hint)
+                    pending = (None, frame)
+                if ready is not None:
+                    yield ready
+            if pending is not None:
+                yield _answered(*pending, worker)
 
     # -- one frame ------------------------------------------------------------------------------
 
@@ -768,6 +769,13 @@ def auto_threads(n_frames: int | None = None) -> int:
     if n_frames is not None and n_frames < AUTO_MIN_FRAMES:
         return 1
     return 2 if available_cores() >= 2 else 1
+
+
+def _as_frame(index: int, item) -> Frame | None:
+    """``item`` of :meth:`Tracker.track`'s frames as a :class:`Frame` (None: already segmented)."""
+    if isinstance(item, Segmentation):
+        return None
+    return item if isinstance(item, Frame) else Frame(index, item)
 
 
 def _answered(item, frame: Frame | None, worker: SegmentWorker):

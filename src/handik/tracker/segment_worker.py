@@ -12,7 +12,7 @@ Each request is a frame's metric depth (H, W) with its colour, mask and hand hin
 :func:`handik.preprocess.segment.segment_hand` takes them); the answer is its
 :class:`~handik.preprocess.segment.Segmentation` and the milliseconds it took, or the error it
 raised, which :meth:`SegmentWorker.result` raises again in the caller. Answers come in the order
-of the requests. A frame's depth goes to the worker through shared memory (a float64 image of
+of the requests (one at a time). A frame's depth goes to the worker through shared memory (a float64 image of
 the camera's size; any other array is pickled, and segmented, or rejected, as in one process);
 it does not travel back where the segmentation kept the array it was given (a frame without
 NaN): the caller's own array is put in its place. The mask travels as the window that holds it.
@@ -28,8 +28,8 @@ import numpy as np
 
 from handik.hand.keypoints import hand_hint
 from handik.hand.model import HandModel
-from handik.preprocess.morphology import NUMBA, SCIPY
-from handik.preprocess.segment import Segmentation, SegmentConfig, segment_hand
+from handik.preprocess.morphology import NUMBA, SCIPY, band_window
+from handik.preprocess.segment import Segmentation, SegmentConfig, segment_hand, uncrop
 from handik.sensor.camera import CameraIntrinsics
 from handik.synthetic.render import render_hand
 
@@ -57,7 +57,7 @@ class SegmentWorker:
         )
         self._process.start()
         child.close()
-        self._sent: list[np.ndarray] = []  # the depth of each request not yet answered
+        self._sent: np.ndarray | None = None  # the depth of the frame the worker has
         if not self._conn.poll(START_TIMEOUT_S) or self._receive() != "ready":
             self.close()
             raise RuntimeError(f"the segmentation worker did not start within {START_TIMEOUT_S:.0f} s")
@@ -65,23 +65,24 @@ class SegmentWorker:
     def submit(self, depth_m: np.ndarray, colour=None, mask=None, hand_hint_m=None) -> None:
         """Send a frame to be segmented (its answer comes back by :meth:`result`; send the next
         one only after that: the frame's depth is in the one shared slot)."""
-        if self._sent:
+        if self._sent is not None:
             raise RuntimeError("the segmentation worker has a frame already: take its result first")
         fits = isinstance(depth_m, np.ndarray) and depth_m.dtype == np.float64 and depth_m.shape == self._shape
         if fits:
             np.copyto(self._slot, depth_m)
         # (any other array goes as it is: the segmentation converts or rejects it, as in one process)
         self._conn.send((None if fits else depth_m, colour, mask, hand_hint_m))
-        self._sent.append(depth_m)
+        self._sent = depth_m
 
     def result(self) -> tuple[Segmentation, float]:
         """The answer to the frame sent: ``(segmentation, milliseconds)``; raises the error the
         segmentation raised."""
-        depth = self._sent.pop(0)
+        depth, self._sent = self._sent, None
         kind, value, ms, same_depth = self._receive()
         if kind == "error":
             raise value
-        value.mask = _uncropped(*value.mask, self._shape)
+        window, corner = value.mask
+        value.mask = uncrop(window, self._shape, corner)
         if same_depth:
             value.depth_m = depth
         return value, ms
@@ -149,28 +150,19 @@ def _serve(conn: Connection, shared, camera: CameraIntrinsics, config: SegmentCo
             conn.send(("error", error, 0.0, False))
             continue
         ms = (time.perf_counter() - t0) * 1e3
-        same = seg.depth_m is depth  # (the caller has this array: it does not travel back)
+        # the segmentation keeps the array it was given unless it held NaN (then a copy): the
+        # caller has it, it does not travel back
+        same = seg.depth_m is depth
         if same:
             seg.depth_m = None
-        elif seg.depth_m is not None and seg.depth_m.base is slot:
-            seg.depth_m = seg.depth_m.copy()  # (the slot is the next frame's soon)
         seg.mask = _cropped(seg.mask)
         conn.send(("ok", seg, ms, same))
 
 
 def _cropped(mask: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
-    """``(the window of mask (H, W) bool that holds its pixels, (v, u) of its corner)``."""
-    rows, cols = np.any(mask, axis=1), np.any(mask, axis=0)
-    if not rows.any():
+    """``(the window of mask (H, W) bool that holds its pixels, (v, u) of its corner)``, for
+    :func:`~handik.preprocess.segment.uncrop`."""
+    if not mask.any():
         return mask[:0, :0], (0, 0)
-    v0, v1 = np.flatnonzero(rows)[[0, -1]]
-    u0, u1 = np.flatnonzero(cols)[[0, -1]]
-    return mask[v0 : v1 + 1, u0 : u1 + 1].copy(), (int(v0), int(u0))
-
-
-def _uncropped(window: np.ndarray, corner: tuple[int, int], shape: tuple[int, int]) -> np.ndarray:
-    """The mask (``shape``) bool that :func:`_cropped` gave ``(window, corner)`` of."""
-    mask = np.zeros(shape, dtype=bool)
-    v, u = corner
-    mask[v : v + window.shape[0], u : u + window.shape[1]] = window
-    return mask
+    v0, v1, u0, u1 = band_window(mask)
+    return mask[v0:v1, u0:u1].copy(), (v0, u0)
