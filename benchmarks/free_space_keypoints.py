@@ -61,11 +61,16 @@ def main() -> None:
     parser.add_argument("--method", default="full")
     parser.add_argument("--hand-model", type=Path)
     parser.add_argument("--silhouette-weight", type=float)
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="Another TrackerConfig setting (a number), e.g. free_space_weight=0.3; repeatable.")
     parser.add_argument("--all", action="store_true", help="Print every keypoint, not only the inconsistent ones.")
     args = parser.parse_args()
     model = HandModel.load_json(args.hand_model) if args.hand_model else HandModel.default()
     rec = Recording(args.recording)
     extra = {} if args.silhouette_weight is None else {"silhouette_weight": args.silhouette_weight}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        extra[key] = float(value)
     tracker = Tracker(model, rec.camera, config=TrackerConfig(method=args.method, **extra))
     per_keypoint, per_reason, n, n_bad = Counter(), Counter(), 0, 0
     print(f"{'frame':>5} {'status':<8} {'keypoint':<14} {'reason':<8} {'behind mm':>9} {'outside px':>10} {'mm':>6}")

@@ -37,9 +37,16 @@ def keypoints(model: HandModel, theta: np.ndarray, frames: np.ndarray | None = N
     (..., 16, 4, 4): its :func:`forward_kinematics`, where already computed)."""
     theta = np.asarray(theta, dtype=np.float64)
     frames = forward_kinematics(model, theta) if frames is None else frames
-    starts, ends, radii = capsules(model, theta, frames)
+    return keypoints_of_capsules(model, frames, *capsules(model, theta, frames))
+
+
+def keypoints_of_capsules(model: HandModel, frames: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                          radii: np.ndarray) -> np.ndarray:  # fmt: skip
+    """:func:`keypoints` of a pose whose joint ``frames`` (..., 16, 4, 4) and capsules
+    (:func:`handik.hand.kinematics.capsules`: ``starts``, ``ends`` (..., S, 3) m, ``radii``
+    (S,) m) are already computed -> (..., 21, 3)."""
     joint_rows, joints, tip_rows, tips = _layout(tuple(model.segment_names))
-    out = np.empty(theta.shape[:-1] + (N_KEYPOINTS, 3))
+    out = np.empty(frames.shape[:-3] + (N_KEYPOINTS, 3))
     out[..., joint_rows, :] = frames[..., :3, 3][..., joints, :]
     axis = ends[..., tips, :] - starts[..., tips, :]
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)

@@ -122,18 +122,22 @@ class FitMonitor:
     def render(self, model: HandModel, theta: np.ndarray) -> np.ndarray:
         """The model's depth (h, w) on the grid (m; 0 where it is not); the capsule seen at each
         cell (-1 where none) stays in ``self._segment`` for :meth:`check`."""
+        self._render(model, theta)
+        return self._depth.copy()
+
+    def _render(self, model: HandModel, theta: np.ndarray) -> None:
+        """:meth:`render` into ``self._depth`` and ``self._segment``, without the copy."""
         starts, ends, radii = capsules(model, np.asarray(theta, dtype=np.float64))
         starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in (starts, ends, radii))
         g = self.grid
         render_depth_into(starts, ends, radii, capsule_boxes(g, starts, ends, radii), g.fx, g.fy, g.cx, g.cy,
                           self._depth, self._segment)  # fmt: skip
-        return self._depth.copy()
 
     def check(self, model: HandModel, theta: np.ndarray, depth_m: np.ndarray, hand_mask: np.ndarray) -> FitCheck:
         """The verdict on the fit ``theta`` (26,) of ``model`` to the metric ``depth_m`` (H, W)
         (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool."""
         cfg = self.config
-        self.render(model, theta)
+        self._render(model, theta)
         judged = _judged(model.segment_names)
         counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
                         cfg.edge_cells, cfg.free_space_m, cfg.behind_hand, cfg.seen_cells)  # fmt: skip

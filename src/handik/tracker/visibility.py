@@ -34,7 +34,7 @@ import numba
 import numpy as np
 
 from handik.geometry.capsules import closest_points_blocked
-from handik.hand.keypoints import keypoints as hand_keypoints
+from handik.hand.keypoints import keypoints_of_capsules
 from handik.hand.kinematics import capsules, forward_kinematics
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES, PARTS
 from handik.hand.model import HandModel
@@ -134,31 +134,51 @@ def visibility(
     _part_counts(starts, ends, radii, g.fx, g.fy, g.cx, g.cy, parts, rendered, nearest, monitor.on_grid(depth_m),
                  monitor.on_grid(hand_mask), cfg.free_space_m, cfg.behind_hand, cfg.seen_cells,
                  np.zeros(monitor._depth.shape, dtype=np.int64), counts)  # fmt: skip
-    alone, seen, core, confirmed_core = counts
-    visible = np.divide(seen, alone, out=np.zeros(n), where=alone > 0).clip(0.0, 1.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        confirmed = np.where(core > 0, confirmed_core / core, np.nan)
-    confirmed = np.where(seen > 0, confirmed, np.nan)
-    trusted = (visible >= MIN_VISIBLE) & (np.nan_to_num(confirmed) >= 1.0 - cfg.max_free_space)
-    kp_visible = _keypoints_visible(monitor, hand_keypoints(model, theta, frames), parts, radii)
+    visible, confirmed, trusted = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
+    _part_shares(counts, MIN_VISIBLE, 1.0 - cfg.max_free_space, visible, confirmed, trusted)
+    kp = keypoints_of_capsules(model, frames, starts, ends, radii)
+    kp_visible = np.empty(len(KEYPOINT_NAMES), dtype=np.bool_)
+    _keypoints_visible(kp, KEYPOINT_PARTS, parts, radii, rendered, g.fx, g.fy, g.cx, g.cy, KEYPOINT_SLACK_M,
+                       kp_visible)  # fmt: skip
     return Visibility(share, visible, confirmed, trusted, kp_visible, kp_visible & trusted[KEYPOINT_PARTS])
 
 
-def _keypoints_visible(monitor: FitMonitor, kp: np.ndarray, parts: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(21,) bool: at each keypoint's grid cell the rendered model (``monitor._depth``) is no
-    more than its part's largest radius + :data:`KEYPOINT_SLACK_M` in front of it; a keypoint
-    outside the image (or behind the camera) is not visible."""
-    reach = np.zeros(len(PARTS))
-    np.maximum.at(reach, np.maximum(parts, 0), radii)  # (the unjudged forearm stub hangs on the wrist: the palm's)
-    rendered = monitor._depth
+@numba.njit(cache=True, nogil=True)
+def _part_shares(counts, min_visible, min_confirmed, visible, confirmed, trusted):
+    """From :func:`_part_counts`' ``counts`` (4, n): each part's ``visible`` share (seen of its
+    own cells, clipped to 0-1; 0 where it covers none), ``confirmed`` share of its core (NaN
+    where it has no core or is not seen) and ``trusted`` (visible at least ``min_visible`` and
+    confirmed at least ``min_confirmed``; a NaN share is not), into the (n,) outputs. Compiled:
+    six parts, where NumPy's calls cost more than the arithmetic."""
+    for p in range(counts.shape[1]):
+        alone, seen, core, confirmed_core = counts[0, p], counts[1, p], counts[2, p], counts[3, p]
+        visible[p] = min(max(seen / alone, 0.0), 1.0) if alone > 0 else 0.0
+        confirmed[p] = confirmed_core / core if core > 0 and seen > 0 else np.nan
+        trusted[p] = visible[p] >= min_visible and (seen > 0 and core > 0 and confirmed[p] >= min_confirmed)
+
+
+@numba.njit(cache=True, nogil=True)
+def _keypoints_visible(kp, kp_parts, parts, radii, rendered, fx, fy, cx, cy, slack, out):
+    """``out`` (21,) bool: at each keypoint's (``kp`` (21, 3), m) grid cell (the grid camera
+    ``fx, fy, cx, cy``) the rendered model (``rendered`` (h, w), m, 0 = none) is no more than
+    its part's largest radius (``kp_parts`` (21,) and ``parts`` (S,) of the capsules'
+    ``radii`` (S,); the unjudged forearm stub's counts as the palm's) + ``slack`` in front
+    of it; a keypoint outside the grid (or behind the camera) is not visible."""
+    reach = np.zeros(6)
+    for s in range(parts.shape[0]):
+        p = max(parts[s], 0)
+        reach[p] = max(reach[p], radii[s])
     h, w = rendered.shape
-    with np.errstate(invalid="ignore", divide="ignore"):
-        uv = np.rint(monitor.grid.project(kp))
-    inside = np.all(np.isfinite(uv), axis=1) & (kp[:, 2] > 0)
-    inside &= (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
-    u, v = np.where(inside, uv[:, 0], 0).astype(np.int64), np.where(inside, uv[:, 1], 0).astype(np.int64)
-    front = rendered[v, u]
-    return inside & ((front == 0.0) | (front >= kp[:, 2] - reach[KEYPOINT_PARTS] - KEYPOINT_SLACK_M))
+    for k in range(kp.shape[0]):
+        out[k] = False
+        x, y, z = kp[k, 0], kp[k, 1], kp[k, 2]
+        if not z > 0.0:
+            continue
+        u, v = np.rint(fx * x / z + cx), np.rint(fy * y / z + cy)
+        if not (0 <= u < w and 0 <= v < h):
+            continue
+        front = rendered[int(v), int(u)]
+        out[k] = front == 0.0 or front >= z - reach[kp_parts[k]] - slack
 
 
 @numba.njit(cache=True, nogil=True)
