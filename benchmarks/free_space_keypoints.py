@@ -61,8 +61,13 @@ def main() -> None:
     parser.add_argument("--method", default="full")
     parser.add_argument("--hand-model", type=Path)
     parser.add_argument("--silhouette-weight", type=float)
-    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                        help="Another TrackerConfig setting (a number), e.g. free_space_weight=0.3; repeatable.")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="Another TrackerConfig setting (a number), e.g. free_space_weight=0.3; repeatable.",
+    )
     parser.add_argument("--all", action="store_true", help="Print every keypoint, not only the inconsistent ones.")
     args = parser.parse_args()
     model = HandModel.load_json(args.hand_model) if args.hand_model else HandModel.default()
