@@ -93,3 +93,30 @@ def test_dropouts_at_edges_and_grazing_angles(camera):
     assert ((frame.depth_m > 0) & (edges == 0)).sum() > 0
     interior = frame.depth_m[100:140, 100:220] > 0
     assert np.all(edges[100:140, 100:220][interior] > 0)
+
+
+def test_the_coarse_render_that_stops_each_row_early_draws_what_the_full_one_does(model, camera):
+    """render_depth_into stops a row's scan at the first miss after a hit (a capsule wholly in
+    front of the camera has a convex image): the same depth and capsule ids as render_into,
+    which scans every pixel of each box, on random postures and poses (near, far, off-centre,
+    one capsule reaching behind the camera)."""
+    from handik.synthetic.render import render_depth_into, render_into
+
+    rng = np.random.default_rng(7)
+    hits = 0
+    for k in range(40):
+        theta = random_posture(model, rng)
+        theta[:3] = rng.uniform([-0.15, -0.1, 0.15], [0.15, 0.1, 0.8])
+        theta[3:6] = rng.normal(size=3)
+        starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in capsules(model, theta))
+        if k == 0:  # (a capsule through the camera plane: its box is the whole image, scanned in full)
+            starts[5, 2] = -0.05
+        boxes = capsule_boxes(camera, starts, ends, radii)
+        depth, segment = np.empty((camera.height, camera.width)), np.empty((camera.height, camera.width), np.int64)
+        full, ids, normals = np.empty_like(depth), np.empty(depth.shape, np.int16), np.zeros(depth.shape + (3,))
+        c = camera
+        render_depth_into(starts, ends, radii, boxes, c.fx, c.fy, c.cx, c.cy, depth, segment)
+        render_into(starts, ends, radii, boxes, c.fx, c.fy, c.cx, c.cy, full, ids, normals)
+        assert np.array_equal(depth, full) and np.array_equal(segment, ids)
+        hits += int((segment >= 0).sum())
+    assert hits > 40 * 500

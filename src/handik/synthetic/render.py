@@ -108,6 +108,15 @@ def render_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment, norm
                     normals[v, u, 2] = (pz - az - k * ez) / r
 
 
+@numba.njit(cache=True, inline="always")
+def in_front(az, bz, r):
+    """Whether a capsule whose axis ends lie at depths ``az``, ``bz`` (m) with radius ``r`` lies
+    wholly in front of the camera. Its image is then convex (the rays that meet a convex solid
+    the camera is outside of form a convex cone), so the pixels of an image row that its rays
+    hit are one run: a row's scan may stop at the first miss after a hit, with the same image."""
+    return min(az, bz) - r > 1e-6
+
+
 @numba.njit(cache=True, nogil=True)
 def render_depth_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment):
     """:func:`render_into` without the normals, on one thread and without Python's lock: the fit
@@ -120,11 +129,16 @@ def render_depth_into(starts, ends, radii, boxes, fx, fy, cx, cy, depth, segment
         ax, ay, az = starts[s, 0], starts[s, 1], starts[s, 2]
         bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
         r = radii[s]
+        convex = in_front(az, bz, r)
         for v in range(max(boxes[s, 2], 0), min(boxes[s, 3], H - 1) + 1):
+            entered = False
             for u in range(max(boxes[s, 0], 0), min(boxes[s, 1], W - 1) + 1):
                 t, _, _, dz = _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, r)
                 if t <= 0.0:
+                    if entered and convex:
+                        break  # (the row has left the capsule's image: see in_front)
                     continue
+                entered = True
                 z = t * dz
                 if depth[v, u] == 0.0 or z < depth[v, u]:
                     depth[v, u] = z

@@ -38,7 +38,7 @@ from handik.hand.keypoints import keypoints_of_capsules
 from handik.hand.kinematics import capsules, forward_kinematics
 from handik.hand.layout import FINGERS, KEYPOINT_NAMES, PARTS
 from handik.hand.model import HandModel
-from handik.synthetic.render import _pixel_hit, capsule_box
+from handik.synthetic.render import _pixel_hit, capsule_box, in_front
 from handik.tracker.monitor import UNJUDGED_SEGMENTS, FitMonitor, nearest_measured
 
 # a part less visible than this is not trusted: its distal joints were not seen (a curled finger
@@ -202,11 +202,16 @@ def _part_counts(starts, ends, radii, fx, fy, cx, cy, parts, rendered, segments,
         ax, ay, az = starts[s, 0], starts[s, 1], starts[s, 2]
         bx, by, bz = ends[s, 0], ends[s, 1], ends[s, 2]
         u0, u1, v0, v1 = capsule_box(starts, ends, radii, s, fx, fy, cx, cy, w, h)
+        convex = in_front(az, bz, radii[s])
         for v in range(v0, v1 + 1):
+            entered = False
             for u in range(u0, u1 + 1):
                 t, _, _, dz = _pixel_hit(u, v, fx, fy, cx, cy, ax, ay, az, bx, by, bz, radii[s])
                 if t <= 0.0:
+                    if entered and convex:
+                        break  # (past the capsule's image in this row: render.in_front)
                     continue
+                entered = True
                 z = t * dz
                 if rendered[v, u] == 0.0 or z < rendered[v, u]:
                     rendered[v, u] = z
