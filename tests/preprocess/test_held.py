@@ -127,15 +127,87 @@ def test_a_solid_hides_what_lies_behind_it():
     assert seen_through(larger, depth, cam, cfg) > 0.4
 
 
-@pytest.mark.xfail(strict=True, reason="known: a cylinder on the real hand taken for a held object (why it is off)")
-def test_no_held_object_on_the_real_open_hand(shared_data):
-    """sr305-open-hand 90.png: with the held-object test a cylinder of 4.6 cm fitted to the
-    hand passes every gate and 4000 of its 10800 pixels are left out."""
+@pytest.mark.parametrize(
+    ("name", "frame"),
+    [
+        ("sr305-open-hand", "90.png"),
+        ("sr305-spread-fingers", "80.png"),
+        ("sr305-spread-fingers", "200.png"),
+        ("sr305-spread-fingers", "220.png"),
+        pytest.param("sr305-spread-fingers", "100.png", marks=pytest.mark.xfail(
+            strict=True, reason="known: the forearm's cylinder, going back steeply, taken for a held object")),
+    ],
+)  # fmt: skip
+def test_no_held_object_on_the_real_bare_hand(shared_data, name, frame):
+    """Real SR305 frames of a bare hand where a cylinder fitted to the hand passes the surface
+    gates (90.png: 4.6 cm across the palm, 4000 of 10800 pixels left out before the limb and
+    hand tests): the palm with the fingers above it and the thumb and wrist beside is no
+    object. 100.png still fails: a 3 cm cylinder along the forearm (why it stays off)."""
     from handik.sensor.recording import Recording
 
-    rec = Recording(shared_data / "depth" / "sr305-open-hand")
-    i = [f.name for f in rec.depth_files].index("90.png")
+    rec = Recording(shared_data / "depth" / name)
+    i = [f.name for f in rec.depth_files].index(frame)
     depth = rec.depth(i)
     a = segment_hand(depth, rec.camera, SegmentConfig(held=HeldConfig()))
     b = segment_hand(depth, rec.camera)
-    assert a.mask.sum() >= 0.95 * b.mask.sum()
+    assert (a.mask & b.mask).sum() >= 0.95 * b.mask.sum()
+
+
+def _fat(model: HandModel, factor: float) -> HandModel:
+    return replace(model, segment_radii=model.segment_radii * factor)
+
+
+# bare hands thicker than the model, with a rounded palm (a capsule along its middle), forearms
+# ending in mid-air: before the limb and hand tests a cylinder along the forearm into the palm
+# was taken for a held object (cup-front: the palm cut, the fingers left in pieces; fists: only
+# the fingers kept)
+@pytest.mark.parametrize(
+    ("cam_name", "factor", "which", "i", "arm_m", "pad_m"),
+    [
+        ("d405-640", 1.2, "front-grasp", 0, 0.12, 0.02),
+        ("sr305-640", 1.4, "occlusion", 96, 0.08, 0.024),
+        ("d405-640", 1.2, "front-grasp", 56, 0.12, 0.02),
+    ],
+)  # fmt: skip
+def test_a_bare_fat_hand_is_not_cut(hand_model, cam_name, factor, which, i, arm_m, pad_m):
+    from handik.hand.kinematics import capsules
+    from handik.synthetic.scenarios import scenario
+    from handik.synthetic.scenes import HAND, _grasp_motion, capsule_objects
+
+    if which == "occlusion":
+        theta = scenario("occlusion", hand_model, 25).theta[i]
+    else:
+        theta = _grasp_motion(hand_model, which.split("-")[0], 22)[i]
+    fat = _fat(hand_model, factor)
+    s, e, _ = capsules(fat, theta)
+    k = fat.segment_names.index("palm_middle")
+    objects = arm(theta, arm_m).plus(capsule_objects((s[k], e[k], pad_m), label=HAND))
+    cam = camera(cam_name)
+    frame = render_scene(cam, fat, theta, objects, np.random.default_rng(7))
+    a = segment_hand(frame.depth_m, cam, SegmentConfig(held=HeldConfig()))
+    b = segment_hand(frame.depth_m, cam, SegmentConfig())
+    assert b.found
+    assert (a.mask & b.mask).sum() >= 0.95 * b.mask.sum()
+    assert (a.mask & ~b.mask).sum() <= 0.05 * b.mask.sum()
+
+
+def test_a_forearm_ending_in_mid_air_is_no_ball(hand_model):
+    """test_segment's hand in front of a body: the forearm's round end, in front of the body,
+    was taken for a ball (the forearm cut then skipped); the hand is not at it (the arm is)."""
+    from handik.hand.kinematics import capsules
+    from handik.sensor.camera import CameraIntrinsics
+    from handik.synthetic.render import SensorNoise, render_capsules, render_hand
+
+    cam = CameraIntrinsics.default()
+    theta = hand_model.zero_pose(0.45)
+    hand = render_hand(hand_model, theta, cam)
+    wrist = capsules(hand_model, theta)[0][hand_model.segment_names.index("forearm")]
+    limb = render_capsules(cam, np.array([wrist]), np.array([wrist + [0.0, 0.22, 0.1]]), np.array([0.025]))
+    depth = np.full((cam.height, cam.width), 0.75)
+    for layer in (limb.depth_m, hand.depth_m):
+        depth = np.where((layer > 0) & (layer < depth), layer, depth)
+    depth = SensorNoise().apply(hand._replace(depth_m=depth), cam, np.random.default_rng(0))
+    a = segment_hand(depth, cam, SegmentConfig(n_points=400, held=HeldConfig()))
+    b = segment_hand(depth, cam, SegmentConfig(n_points=400))
+    assert a.forearm_pixels > 0
+    np.testing.assert_array_equal(a.mask, b.mask)

@@ -87,6 +87,9 @@ class HeldConfig:
     min_sphere_aspect: float = 0.35
     rim: float = 0.2
     max_seen_through: float = 0.15
+    max_hand_offset: float = 0.5
+    max_level_piece_m2: float = 5e-4
+    over_m: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -368,6 +371,8 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
         beyond = (t < -primitive.radius) | (t > length + primitive.radius)
         if len(t) and beyond.mean() > cfg.max_beyond_ends:
             return None
+    if limb_or_hand(primitive, mask, rows, cols, points, ~added, gap, camera, cfg, label):
+        return None
     if far.any():
         # beyond the grip's reach: the arm is the largest piece there that goes on where the
         # candidate does (``goes_on``; without it, the largest); fingers beyond the object stay
@@ -385,11 +390,87 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
             rest = rest[piece != int(np.argmax(size))]
     if len(rest) == 0:
         return None
+    # the hand grips the object: most of what is kept lies within the grip's reach of it (a
+    # limb's round end has the arm within reach and the hand far beyond, at the arm's other end)
+    area = points[rest, 2] ** 2
+    if float(area[gap[rest] > cfg.grip_reach_m].sum()) > float(area[gap[rest] <= cfg.grip_reach_m].sum()):
+        return None
     hand, obj = np.zeros_like(mask), np.zeros_like(mask)
     hand[rows[rest], cols[rest]] = True
     obj[rows[inside], cols[inside]] = True
     nearest = rest[int(np.argmin(np.linalg.norm(points[rest] - centre, axis=1)))]
     return HeldObject(hand, obj, primitive, (int(rows[nearest]), int(cols[nearest])))
+
+
+def limb_or_hand(primitive: Primitive, mask, rows, cols, points, own, gap, camera: CameraIntrinsics, cfg: HeldConfig,
+                 label) -> bool:  # fmt: skip
+    """Whether the ``primitive`` is a limb or part of the hand, no held object (see
+    :class:`HeldConfig`): the forearm's cylinder with the hand at its end, or a patch of the
+    hand whose removal leaves a piece of the hand level with it.
+
+    ``mask`` (h, w) bool is the candidate, ``rows, cols`` (n,) the pixels and ``points`` (n, 3)
+    (camera frame, m) of it and the pieces beside it, ``own`` (n,) bool which are the
+    candidate's, ``gap`` (n,) m their distances outside the solid; ``label`` labels a mask's
+    8-connected components."""
+    area = points[:, 2] ** 2 / (camera.fx * camera.fy)  # (m^2 each pixel shows, facing the camera)
+    r = primitive.radius
+    outside = gap > cfg.inside_m
+    near = outside & (gap <= cfg.grip_reach_m)
+    half = 0.0 if primitive.kind == "sphere" else 0.5 * float(np.linalg.norm(primitive.end - primitive.start))
+    if half > r and near.any():
+        # the hand grips a cylinder from its side: the centre of the hand near it lies near
+        # its middle along the axis, not toward an end (the forearm, longer than it is wide,
+        # the hand going on from it)
+        t = (points[near] - primitive.centre) @ primitive.axis
+        if abs(float(t @ area[near]) / float(area[near].sum())) > cfg.max_hand_offset * (half + r):
+            return True
+    # the pieces of the candidate that the object cuts off (from the largest piece of the part
+    # of the candidate they were joined in): each lies over the object or meets it with a step
+    # (the object hides where it joins the hand), not level with it
+    rest = own & outside
+    pieces = np.zeros(mask.shape, dtype=bool)
+    pieces[rows[rest], cols[rest]] = True
+    labels, n = label(pieces)
+    if n < 2:
+        return False
+    piece = labels[rows[rest], cols[rest]]
+    size = np.bincount(piece, weights=area[rest], minlength=n + 1)
+    size[0] = 0.0
+    parts, _ = label(mask)
+    part = np.zeros(n + 1, dtype=np.int64)
+    part[piece] = parts[rows[rest], cols[rest]]
+    largest = np.zeros(part.max() + 1)
+    np.maximum.at(largest, part, size)
+    large = np.flatnonzero((size > cfg.max_level_piece_m2) & (size < largest[part]))
+    if len(large) == 0:
+        return False
+    p = points[rest]
+    front = _front_depth(primitive, p / p[:, 2:3], (1.0 - cfg.rim) * r)
+    over = np.isfinite(front) & (p[:, 2] < front - cfg.over_m)
+    # where a piece meets the object (within a few pixels of it in the image), a step off its
+    # surface: the object hides where the piece joins (or the piece lies on it); the hand's own
+    # surface going on from the primitive leaves it slowly, level with it
+    inside = np.zeros(mask.shape, dtype=bool)
+    inside[rows[~outside], cols[~outside]] = True
+    junction = _grown(inside, 3)[rows[rest], cols[rest]]
+    step = junction & (gap[rest] > cfg.over_m)
+    w = area[rest]
+    held_off = np.bincount(piece, weights=w * over, minlength=n + 1) >= 0.5 * size
+    meets = np.bincount(piece, weights=w * junction, minlength=n + 1)
+    held_off |= np.bincount(piece, weights=w * step, minlength=n + 1) >= 0.5 * meets
+    return bool(np.any(~held_off[large]))
+
+
+def _grown(mask: np.ndarray, k: int) -> np.ndarray:
+    """``mask`` (h, w) bool grown by ``k`` pixels (a square)."""
+    out = mask.copy()
+    h, w = mask.shape
+    for dv in range(-k, k + 1):
+        for du in range(-k, k + 1):
+            out[max(dv, 0) : h + min(dv, 0), max(du, 0) : w + min(du, 0)] |= mask[
+                max(-dv, 0) : h + min(-dv, 0), max(-du, 0) : w + min(-du, 0)
+            ]
+    return out
 
 
 def _on(primitive: Primitive, p, normals, cfg: HeldConfig) -> np.ndarray:
