@@ -67,6 +67,21 @@ class HeldConfig:
     ``forearm_keep_m`` of the forearm, as the model has a stub); ``max_beyond_ends``, a
     cylinder with more than this share of the hand near it beyond its ends along its axis is
     the forearm, the hand going on from it.
+
+    A limb or the hand itself, no object (:func:`limb_or_hand`): ``max_hand_offset``, the hand
+    grips a cylinder from its side, so the centre of the hand near it (area-weighted) lies
+    along its axis within this share of its half-length (and radius) from its middle; toward
+    or beyond an end the cylinder (longer than it is wide) is the forearm the hand goes on from
+    (a forearm's cylinder reaches into the palm, so the fingers are not all beyond its end).
+    ``max_level_piece_m2``: a piece of the hand the object cuts off larger than this (about
+    two finger segments) must lie over it (a finger on it: in its silhouette's core more than
+    ``over_m`` in front of its surface, a finger's thickness) or meet it with a step (where it
+    meets the object in the image, more than ``over_m`` off its surface: the object hides
+    where the piece joins the hand); a piece level with it where they meet, the hand's surface
+    going on from it, means the primitive was part of the hand (the palm with the fingers
+    above it, the thumb and the wrist beside). And :func:`grip` keeps the hand only where most
+    of it lies within ``grip_reach_m`` of the object (a limb's round end has the arm within
+    reach and the hand beyond, at the arm's other end).
     """
 
     min_radius_m: float = 0.025
