@@ -168,8 +168,10 @@ def test_hand_is_reacquired_after_leaving_the_view(model, leaves_and_returns, me
 
 def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_returns, monkeypatch):
     """The search on the first frame back, and on a doubted frame among the ``settle_frames``
-    after it, searches the posture finger by finger (``reacquire_finger_rounds``); no other
-    search does (tracking without a gap searches as before)."""
+    after it, searches the posture finger by finger (``reacquire_finger_rounds``); with
+    ``search_finger_rounds`` 0 no other search does (tracking without a gap searches as
+    before), with it every other search but the first frame's does, only digits the camera
+    sees moving (the ``seen`` guard given)."""
     import handik.tracker.pipeline as pipeline
 
     camera, truth, visible, frames = leaves_and_returns
@@ -177,7 +179,7 @@ def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_r
     original_initialise, original_track = pipeline.initialise, Tracker.track_segmentation
 
     def recorded(*args, **kwargs):
-        calls.append((frame[0], args[6].finger_rounds))
+        calls.append((frame[0], args[6].finger_rounds, args[9] is not None))
         return original_initialise(*args, **kwargs)
 
     def counted(self, seg, *args):
@@ -189,15 +191,22 @@ def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_r
     for settle, rounds in ((5, 3), (2, 0)):
         frame, calls[:] = [-1], []
         config = TrackerConfig(method="full", n_points=128, settle_frames=settle, reacquire_finger_rounds=rounds,
-                               hand_evidence_frames=0)  # fmt: skip
+                               hand_evidence_frames=0, search_finger_rounds=0)  # fmt: skip
         results = track_prepared(Tracker(model, camera, config=config, initial_theta=truth[0]), frames, visible)
-        assert results[70].status == "reinitialised" and (70, rounds) in calls
-        for i, used in calls:
-            assert used == (rounds if 70 <= i <= 70 + settle else 0), (i, used, calls)
+        assert results[70].status == "reinitialised" and (70, rounds, False) in calls
+        for i, used, guarded in calls:
+            assert used == (rounds if 70 <= i <= 70 + settle else 0) and not guarded, (i, used, calls)
     frame, calls[:] = [-1], []
     track_prepared(Tracker(model, camera, config=replace(config, reacquire_finger_rounds=3), initial_theta=truth[0]),
                    frames)  # fmt: skip
-    assert all(used == 0 for _, used in calls), calls
+    assert all(used == 0 for _, used, _ in calls), calls
+    frame, calls[:] = [-1], []
+    track_prepared(Tracker(model, camera, config=replace(config, search_finger_rounds=2), initial_theta=truth[0]),
+                   frames)  # fmt: skip
+    assert calls and all((used, guarded) == (2, True) for _, used, guarded in calls), calls
+    for bad in ({"search_finger_rounds": -1}, {"finger_seen_share": 1.5}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            TrackerConfig(**bad)
     with pytest.raises(ValueError, match="settle_frames"):
         TrackerConfig(settle_frames=-1)
 

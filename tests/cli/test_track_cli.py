@@ -295,6 +295,22 @@ def test_working_width_segments_on_every_other_pixel(folder, tmp_path):
     assert len(statuses) == FRAMES and set(statuses) <= {"ok", "reinitialised"}, statuses
 
 
+def test_finger_search_reaches_the_tracker_of_track_and_batch(folder, tmp_path, monkeypatch):
+    """--finger-search N is TrackerConfig.search_finger_rounds for handik track (the run
+    tracks) and for every recording of handik batch track; 0 by default."""
+    from handik.batch.track import TrackSettings
+    from handik.run import track as run_track
+
+    seen = []
+    original = run_track.tracker_config
+    monkeypatch.setattr(run_track, "tracker_config", lambda *a, **k: seen.append(original(*a, **k)) or seen[-1])
+    out = tmp_path / "r.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--finger-search", "2", "--max-frames", "3"]) == 0
+    assert seen[-1].search_finger_rounds == 2 and len(rows(out)) == 3
+    assert TrackSettings(finger_search=2).config().search_finger_rounds == 2
+    assert TrackSettings().config().search_finger_rounds == 0 == original().search_finger_rounds
+
+
 def test_a_synergy_model_built_elsewhere_is_used_by_track(folder, folder_csv, tmp_path, capsys):
     """``--synergy-model``: the PCA method tracks in the subspace of the model given. A model whose
     mean posture is the flat hand and whose 6 directions are the default's last (least varying)

@@ -10,6 +10,7 @@ from handik.sensor.camera import CameraIntrinsics
 from handik.sensor.recording import Recording
 from handik.solve.initialise import (
     AXES_ONLY,
+    FINGER_VARIANT_DIGITS,
     SearchConfig,
     finger_variants,
     initialise,
@@ -149,6 +150,18 @@ def test_finger_variants_swap_neighbours_and_straighten_digits():
         np.testing.assert_array_equal(v[:6], theta[:6])  # the pose as it was
 
 
+def test_finger_variant_digits_name_the_digits_each_variant_changes():
+    """FINGER_VARIANT_DIGITS (the tracker's guard moves only digits the camera sees): each
+    variant changes the angles of its listed digits and of no other."""
+    theta = np.arange(26, dtype=np.float64) + 1.0  # (every angle distinct and non-zero)
+    variants = finger_variants(theta)
+    assert len(FINGER_VARIANT_DIGITS) == len(variants)
+    for variant, digits in zip(variants, FINGER_VARIANT_DIGITS, strict=True):
+        digit = [slice(6 + 4 * d, 10 + 4 * d) for d in range(5)]
+        changed = {d for d in range(5) if not np.array_equal(variant[digit[d]], theta[digit[d]])}
+        assert changed == set(digits), (changed, digits)
+
+
 def test_finger_search_finds_the_bent_finger(model):
     """The first frame back of docs/recovery.md's single-finger case (the hand left after 100
     frames, back 6 cm away and turned): the ring finger bent, the hand seen from where the
@@ -168,5 +181,13 @@ def test_finger_search_finds_the_bent_finger(model):
         errors[rounds] = keypoint_errors_mm(model, fit.fit.theta, truth[130]).mean()
     assert errors[0] > 20.0, errors  # (the case the search is for)
     assert errors[3] < 5.0, errors
+    # the tracker's guard (only digits the camera sees may move): told that no digit is seen,
+    # the search keeps the fit; told that every one is, it finds the posture as without it
+    for seen, within in ((lambda theta, digits: False, False), (lambda theta, digits: True, True)):
+        search = SearchConfig(finger_rounds=3)
+        fit = initialise(tracker.initialiser, seg.points, postures, search=search, screen=tracker.screener,
+                         score=score, seen=seen)  # fmt: skip
+        error = keypoint_errors_mm(model, fit.fit.theta, truth[130]).mean()
+        assert (error < 5.0) == within, (error, within)
     with pytest.raises(ValueError, match="finger_rounds"):
         SearchConfig(finger_rounds=-1)

@@ -61,7 +61,7 @@ class TrackSettings:
     Attributes
     ----------
     method, components, correctives, points, reinitialise, hand_scale, calibrate_frames, reacquire,
-    monitor, search_every, working_width, hand
+    monitor, search_every, finger_search, working_width, hand
         The tracker's settings, as :func:`handik.run.track.tracker_config` takes them.
     init : {"auto", "ground-truth", "automatic"}
     max_frames : int or None
@@ -81,6 +81,7 @@ class TrackSettings:
     max_frames: int | None = None
     monitor: bool = True
     search_every: int = 0
+    finger_search: int = 0
     working_width: int = 0
     reinitialise: bool = True
     reacquire: bool = True
@@ -99,7 +100,7 @@ class TrackSettings:
                               reinitialise=self.reinitialise, hand_scale=self.hand_scale,
                               calibrate_frames=self.calibrate_frames, reacquire=self.reacquire, monitor=self.monitor,
                               search_every=self.search_every, working_width=self.working_width,
-                              hand=self.hand)  # fmt: skip
+                              hand=self.hand, finger_search=self.finger_search)  # fmt: skip
 
     @property
     def files(self) -> tuple[str, ...]:

@@ -71,6 +71,10 @@ TRACKER_OPTIONS = (
                       "(status suspect when none passes)."),
     click.option("--search-every", default=0, show_default=True, type=click.IntRange(min=0),
                  help="With the monitor: also search every N frames and keep a clearly better fit (0: off)."),
+    click.option("--finger-search", default=0, show_default=True, type=click.IntRange(min=0),
+                 help="With the monitor: N rounds of a finger-by-finger posture search in every search of a "
+                      "doubted frame (for fast motion: better fits after large jumps, each search slower; "
+                      "docs/recovery.md); 0: only on re-acquisition."),
     click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
                  help="Segment images at least twice as wide on every f-th pixel, f = width // N (320: a 640x480 "
                       "camera about twice as fast, docs/recovery.md); 0: full resolution."),
@@ -129,7 +133,8 @@ def tracker_options(command):
                    "tracked (the same results); 1: one core; auto: 2 where this process has two cores or more "
                    "and the source is live or has 60 frames or more (the worker takes a second to start).")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
-          keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, working_width, reinitialise,
+          keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, finger_search, working_width,
+          reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model,
           hand, threads) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
@@ -165,7 +170,8 @@ def track(source, method, out, summary, components, correctives, points, init, g
     # the settings, checked (--hand auto without the monitor, ...) before any output is created
     config = tracker_config(method, components, correctives, points, reinitialise=reinitialise, hand_scale=hand_scale,
                             calibrate_frames=calibrate_frames, reacquire=reacquire, monitor=monitor,
-                            search_every=search_every, working_width=working_width, hand=hand)  # fmt: skip
+                            search_every=search_every, working_width=working_width, hand=hand,
+                            finger_search=finger_search)  # fmt: skip
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
                output_folder("--overlay", overlay), output_file("--video", video)]  # fmt: skip

@@ -47,10 +47,12 @@ def tracker_config(
     search_every: int = 0,
     working_width: int = 0,
     hand: str | None = None,
+    finger_search: int = 0,
 ) -> TrackerConfig:
     """The tracker's settings as ``handik track`` makes them from its options (and ``handik
     batch track`` for every recording): ``components`` None is 6 for the ``pca`` methods, else 3;
-    ``monitor`` the default :class:`MonitorConfig` or off; ``working_width`` the segmentation's
+    ``monitor`` the default :class:`MonitorConfig` or off; ``finger_search``
+    :attr:`TrackerConfig.search_finger_rounds`; ``working_width`` the segmentation's
     (pixels, 0: full resolution); ``hand`` right, left or auto (None: auto with the monitor,
     measured no worse than the right hand on right hands, docs/recovery.md; else the model's own)."""
     if hand is None and monitor:
@@ -63,7 +65,7 @@ def tracker_config(
                          reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
                          reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
                          search_every=search_every, segment=SegmentConfig(working_width=working_width),
-                         hand=hand)  # fmt: skip
+                         hand=hand, search_finger_rounds=finger_search)  # fmt: skip
 
 
 @dataclass

@@ -168,6 +168,7 @@ def initialise(
     search: SearchConfig | None = None,
     screen: IKSolver | None = None,
     score=None,
+    seen=None,
 ) -> Initialisation:
     """Fit the hand to ``points`` from scratch and keep the fit that explains them best.
 
@@ -196,6 +197,9 @@ def initialise(
         (the tracker's fit monitor). The fit kept is then the lowest-scoring of those whose mean
         point distance is within ``SCORED_DISTANCE_SLACK`` of the smallest (a wrong minimum can
         explain the points as well as the right one; the score must not pick one that does not).
+    seen : callable, optional
+        With ``search.finger_rounds``: the finger search's test of the digits a variant moved
+        (see :func:`finger_search`).
     """
     search = SearchConfig() if search is None else search
     points = np.asarray(points, dtype=np.float64)
@@ -243,7 +247,9 @@ def initialise(
         eligible = [f for f in fits if f.mean_distance_m <= limit_m]
         best = min(eligible, key=lambda f: score(f.theta))
         if search.finger_rounds:
-            best = finger_search(solver, points, best, given, score, search.finger_rounds, limit_m, normals, subspace)
+            best = finger_search(
+                solver, points, best, given, score, search.finger_rounds, limit_m, normals, subspace, seen
+            )
     return Initialisation(best, chosen, distances, fits)
 
 
@@ -252,7 +258,7 @@ def finger_variants(theta: np.ndarray) -> list[np.ndarray]:
     fingers (index-middle, middle-ring, ring-pinky) swapped, all four angles and the three
     flexions alone (a bend fitted to the neighbour of the finger that made it), and each digit's
     flexions set to zero (a finger bent where the points are explained by another one);
-    11 thetas (26,)."""
+    11 thetas (26,). The digits each one changes: :data:`FINGER_VARIANT_DIGITS`."""
     theta = np.asarray(theta, dtype=np.float64)
     whole = [slice(N_POSE + 4 * d, N_POSE + 4 * d + 4) for d in range(5)]
     flexion = [slice(N_POSE + 4 * d + 1, N_POSE + 4 * d + 4) for d in range(5)]  # (the thumb's cmc_flex, mcp, ip)
@@ -269,6 +275,10 @@ def finger_variants(theta: np.ndarray) -> list[np.ndarray]:
     return variants
 
 
+FINGER_VARIANT_DIGITS = tuple((d, d + 1) for d in range(1, 4)) * 2 + tuple((d,) for d in range(5))
+"""The digits (0 thumb .. 4 pinky) each start of :func:`finger_variants` changes, in its order."""
+
+
 def finger_search(
     solver: IKSolver,
     points: np.ndarray,
@@ -279,21 +289,28 @@ def finger_search(
     max_distance_m: float,
     first_normals: np.ndarray | None = None,
     subspace: Subspace | None = None,
+    seen=None,
 ) -> IKResult:
     """A greedy search of the posture of ``fit`` finger by finger: each round fits every
     :func:`finger_variants` start as :func:`initialise` fits its starts (with ``first_normals``
     (k, 3), the view rule's, first where given, then with ``normals``) and moves to the one
     ``score(theta) -> float`` rates lowest if it is lower than the current fit's and its mean
     point distance is at most ``max_distance_m`` (m); stops after ``rounds`` rounds or when no
-    variant is better. Returns the fit reached (``fit`` itself if none was better)."""
+    variant is better. Returns the fit reached (``fit`` itself if none was better).
+
+    ``seen(theta (26,), digits) -> bool``, where given, must also hold for a variant's fit and
+    the digits the variant changed (:data:`FINGER_VARIANT_DIGITS`): the tracker's test that
+    the camera sees those digits where the fit put them. A digit the camera does not see
+    leaves the score as it is wherever it lies, so the lowest score may put it anywhere (on
+    the `natural` scenario such moves of hidden fingers cost 1.2 degrees of mean error)."""
     best, best_score = fit, score(fit.theta)
     for _ in range(rounds):
         tried = []
-        for theta in finger_variants(best.theta):
+        for theta, digits in zip(finger_variants(best.theta), FINGER_VARIANT_DIGITS, strict=True):
             candidate = solver.solve(points, theta, first_normals if first_normals is not None else normals, subspace)
             if first_normals is not None and first_normals is not normals:
                 candidate = solver.solve(points, candidate.theta, normals, subspace)
-            if candidate.mean_distance_m <= max_distance_m:
+            if candidate.mean_distance_m <= max_distance_m and (seen is None or seen(candidate.theta, digits)):
                 tried.append((score(candidate.theta), candidate))
         if not tried:
             break

@@ -106,6 +106,19 @@ class TrackerConfig:
         first frame back after frames without a hand and the ``settle_frames`` after it (where
         re-acquisition failed in docs/recovery.md, the search's fit had the pose about right and
         a bend on the wrong finger). 0: off.
+    search_finger_rounds : int
+        With the monitor: the same finger-by-finger search on every other search of a tracked
+        frame the monitor doubts (not the first frame with a hand: there the handedness check's
+        other hand is searched too), its moves restricted to digits the camera sees
+        (``finger_seen_share``). Frames after a large jump (every 20th frame of a motion) and a
+        palm facing the camera with curled fingers are fitted from a guessed posture there too,
+        with the bend on the wrong finger (docs/recovery.md, "Searching finger by finger on
+        every search": better there, mixed on ordinary motion, and one more of the 20
+        re-acquisition cases diverging from its reference later). 0: off (the default).
+    finger_seen_share : float
+        The share of the frame's target points that every digit a ``search_finger_rounds`` move
+        changed must explain where the fit put it (:func:`handik.tracker.visibility.part_point_shares`):
+        a digit the camera does not see leaves the monitor's score as it is wherever it lies.
     hand_scale : float or None
         Global size of the hand model (None: the model's own).
     calibrate_frames : int
@@ -185,6 +198,8 @@ class TrackerConfig:
     search_margin: float = 0.05
     settle_frames: int = 5
     reacquire_finger_rounds: int = 3
+    search_finger_rounds: int = 0
+    finger_seen_share: float = 0.02
     hand_scale: float | None = None
     calibrate_frames: int = 0
     calibration: ScaleConfig = field(default_factory=ScaleConfig)
@@ -227,8 +242,11 @@ class TrackerConfig:
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {value}")
-        if self.reacquire_finger_rounds < 0:
-            raise ValueError(f"reacquire_finger_rounds must be 0 (off) or more, got {self.reacquire_finger_rounds}")
+        for name in ("reacquire_finger_rounds", "search_finger_rounds"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be 0 (off) or more, got {getattr(self, name)}")
+        if not 0.0 <= self.finger_seen_share <= 1.0:
+            raise ValueError(f"finger_seen_share must lie in 0..1, got {self.finger_seen_share}")
         if self.settle_frames < 0:
             raise ValueError(f"settle_frames must be 0 (off) or more, got {self.settle_frames}")
         if self.search_every < 0:

@@ -67,7 +67,7 @@ from handik.tracker.handedness import HANDS, HandEvidence
 from handik.tracker.monitor import FitCheck, FitMonitor
 from handik.tracker.result import FrameResult, Status
 from handik.tracker.segment_worker import SegmentWorker
-from handik.tracker.visibility import visibility
+from handik.tracker.visibility import part_point_shares, visibility
 
 
 class Tracker:
@@ -475,12 +475,18 @@ class Tracker:
         if self.last_good_theta is not None:
             postures.append(self.last_good_theta[N_POSE:])
         score = None if view is None else (lambda theta: self.monitor.check(self.model, theta, *view).score)
-        search = self.config.search
+        search, seen, cfg = self.config.search, None, self.config
         if self._reappearing():  # (a fit from scratch: the posture is a guess; search it finger by finger)
-            search = replace(search, finger_rounds=self.config.reacquire_finger_rounds)
+            search = replace(search, finger_rounds=cfg.reacquire_finger_rounds)
+        elif self.theta is not None and cfg.search_finger_rounds:  # (only digits the camera sees move)
+            search = replace(search, finger_rounds=cfg.search_finger_rounds)
+            seen = lambda theta, digits: bool(  # noqa: E731
+                np.all(part_point_shares(self.model, theta, points, cfg.unexplained_distance_m)[1 + np.array(digits)]
+                       >= cfg.finger_seen_share)
+            )  # fmt: skip
         found = initialise(
             self.initialiser, points, np.array(postures), normals, Subspace.full(), starts, search, self.screener,
-            score,
+            score, seen,
         )  # fmt: skip
         if self._silhouette is not None:  # (the search's fits are of the data term alone)
             polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette)

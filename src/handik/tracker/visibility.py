@@ -119,15 +119,7 @@ def visibility(
     frames = forward_kinematics(model, theta)
     starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in capsules(model, theta, frames))
     n = len(PARTS)
-    share = np.zeros(n)
-    if len(points):
-        k = len(points)
-        segment, distance, surface = np.empty(k, dtype=np.int64), np.empty(k), np.empty((k, 3))
-        # one thread, no parallel launch: this runs beside the segmentation of the next frame
-        closest_points_blocked(np.ascontiguousarray(points, dtype=np.float64), starts, ends, radii, segment, surface,
-                               distance, surface.copy(), surface, -2.0, 1)  # fmt: skip
-        near = (np.abs(distance) <= explained_m) & (parts[segment] >= 0)
-        share = np.bincount(parts[segment[near]], minlength=n)[:n] / len(points)
+    share = _explained_shares(starts, ends, radii, parts, points, explained_m)
     g, cfg = monitor.grid, monitor.config
     rendered, nearest = monitor._depth, monitor._segment  # (rendered into the monitor's grid)
     counts = np.zeros((4, n), dtype=np.int64)
@@ -141,6 +133,27 @@ def visibility(
     _keypoints_visible(kp, KEYPOINT_PARTS, parts, radii, rendered, g.fx, g.fy, g.cx, g.cy, KEYPOINT_SLACK_M,
                        kp_visible)  # fmt: skip
     return Visibility(share, visible, confirmed, trusted, kp_visible, kp_visible & trusted[KEYPOINT_PARTS])
+
+
+def part_point_shares(model: HandModel, theta: np.ndarray, points: np.ndarray, explained_m: float) -> np.ndarray:
+    """:attr:`Visibility.points` alone: (6,) the share of the target ``points`` (k, 3) (m) each
+    part of the fit ``theta`` (26,) explains (its capsule the nearest, within ``explained_m``)."""
+    theta = np.asarray(theta, dtype=np.float64)
+    starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in capsules(model, theta))
+    return _explained_shares(starts, ends, radii, _parts_of(model), points, explained_m)
+
+
+def _explained_shares(starts, ends, radii, parts, points, explained_m) -> np.ndarray:
+    n = len(PARTS)
+    if not len(points):
+        return np.zeros(n)
+    k = len(points)
+    segment, distance, surface = np.empty(k, dtype=np.int64), np.empty(k), np.empty((k, 3))
+    # one thread, no parallel launch: this runs beside the segmentation of the next frame
+    closest_points_blocked(np.ascontiguousarray(points, dtype=np.float64), starts, ends, radii, segment, surface,
+                           distance, surface.copy(), surface, -2.0, 1)  # fmt: skip
+    near = (np.abs(distance) <= explained_m) & (parts[segment] >= 0)
+    return np.bincount(parts[segment[near]], minlength=n)[:n] / k
 
 
 @numba.njit(cache=True, nogil=True)
