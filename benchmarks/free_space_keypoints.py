@@ -1,8 +1,9 @@
 """Which tracked keypoints lie in free space on a recording, and why.
 
 Run: ``python benchmarks/free_space_keypoints.py RECORDING [--method full] [--hand-model H.json]
-[--all]`` (prints; no asserts). The recording is tracked as ``tests/test_real_frames.py`` does
-(the fit monitor on); each keypoint is judged by
+[--set FIELD=VALUE ...] [--all]`` (prints; no asserts; ``--set``: any other numeric
+:class:`~handik.tracker.TrackerConfig` setting, e.g. ``free_space_weight=0.3``). The recording
+is tracked as ``tests/test_real_frames.py`` does (the fit monitor on); each keypoint is judged by
 :func:`handik.tracker.monitor.inconsistent_keypoints` (nothing measured within 3 px, or only
 surfaces more than 20 mm behind it). For every inconsistent keypoint one line: the frame, the
 keypoint, the reason (``nothing`` measured within 3 px, or the surface ``behind`` by how much),
