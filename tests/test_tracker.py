@@ -170,16 +170,23 @@ def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_r
     """The search on the first frame back, and on a doubted frame among the ``settle_frames``
     after it, searches the posture finger by finger (``reacquire_finger_rounds``); with
     ``search_finger_rounds`` 0 no other search does (tracking without a gap searches as
-    before), with it every other search but the first frame's does, only digits the camera
-    sees moving (the ``seen`` guard given)."""
+    before), with it every other search of a fit the monitor failed does (not the first
+    frame's, not one of a fit it passed), only digits the camera sees moving (the ``seen`` guard
+    given)."""
     import handik.tracker.pipeline as pipeline
 
     camera, truth, visible, frames = leaves_and_returns
     calls = []
     original_initialise, original_track = pipeline.initialise, Tracker.track_segmentation
 
+    original_search, failed = Tracker._search, [False]
+
+    def searched(self, *args, **kwargs):
+        failed[0] = kwargs.get("failed", False)
+        return original_search(self, *args, **kwargs)
+
     def recorded(*args, **kwargs):
-        calls.append((frame[0], args[6].finger_rounds, args[9] is not None))
+        calls.append((frame[0], args[6].finger_rounds, args[9] is not None, failed[0]))
         return original_initialise(*args, **kwargs)
 
     def counted(self, seg, *args):
@@ -187,23 +194,35 @@ def test_reacquisition_searches_the_posture_finger_by_finger(model, leaves_and_r
         return original_track(self, seg, *args)
 
     monkeypatch.setattr(pipeline, "initialise", recorded)
+    monkeypatch.setattr(Tracker, "_search", searched)
     monkeypatch.setattr(Tracker, "track_segmentation", counted)
     for settle, rounds in ((5, 3), (2, 0)):
         frame, calls[:] = [-1], []
         config = TrackerConfig(method="full", n_points=128, settle_frames=settle, reacquire_finger_rounds=rounds,
                                hand_evidence_frames=0, search_finger_rounds=0)  # fmt: skip
         results = track_prepared(Tracker(model, camera, config=config, initial_theta=truth[0]), frames, visible)
-        assert results[70].status == "reinitialised" and (70, rounds, False) in calls
-        for i, used, guarded in calls:
+        assert results[70].status == "reinitialised" and any(c[:3] == (70, rounds, False) for c in calls)
+        for i, used, guarded, _ in calls:
             assert used == (rounds if 70 <= i <= 70 + settle else 0) and not guarded, (i, used, calls)
     frame, calls[:] = [-1], []
     track_prepared(Tracker(model, camera, config=replace(config, reacquire_finger_rounds=3), initial_theta=truth[0]),
                    frames)  # fmt: skip
-    assert all(used == 0 for _, used, _ in calls), calls
+    assert all(used == 0 for _, used, _, _ in calls), calls
     frame, calls[:] = [-1], []
-    track_prepared(Tracker(model, camera, config=replace(config, search_finger_rounds=2), initial_theta=truth[0]),
-                   frames)  # fmt: skip
-    assert calls and all((used, guarded) == (2, True) for _, used, guarded in calls), calls
+    tracker = Tracker(model, camera, config=replace(config, search_finger_rounds=2), initial_theta=truth[0])
+    track_prepared(tracker, frames)
+    for _, used, guarded, was_failed in calls:  # (these searches: fits the monitor passed close to its threshold)
+        assert (used, guarded) == ((2, True) if was_failed else (0, False)), calls
+    # a tracked fit the monitor fails (the hand 4 cm off): its search searches finger by finger
+    seg = frames.segmentations[-1]
+    wrong = tracker.theta.copy()
+    wrong[0] += 0.04
+    view = (seg.depth_m, seg.mask)
+    check = tracker.monitor.check(model, wrong, *view)
+    assert not check.passed
+    calls[:] = []
+    tracker._search_instead(pipeline._Hypothesis(wrong, None, 0.0, 0.0, 0, check, 0.0), seg.points, None, view)
+    assert [c[1:] for c in calls] == [(2, True, True)], calls
     for bad in ({"search_finger_rounds": -1}, {"finger_seen_share": 1.5}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             TrackerConfig(**bad)

@@ -72,9 +72,9 @@ TRACKER_OPTIONS = (
     click.option("--search-every", default=0, show_default=True, type=click.IntRange(min=0),
                  help="With the monitor: also search every N frames and keep a clearly better fit (0: off)."),
     click.option("--finger-search", default=0, show_default=True, type=click.IntRange(min=0),
-                 help="With the monitor: N rounds of a finger-by-finger posture search in every search of a "
-                      "doubted frame (for fast motion: better fits after large jumps, each search slower; "
-                      "docs/recovery.md); 0: only on re-acquisition."),
+                 help="With the monitor: N rounds of a finger-by-finger posture search in the search of a frame "
+                      "whose fit failed the monitor (for fast motion: better fits after large jumps, each search "
+                      "slower; docs/recovery.md); 0: only on re-acquisition."),
     click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
                  help="Segment images at least twice as wide on every f-th pixel, f = width // N (320: a 640x480 "
                       "camera about twice as fast, docs/recovery.md); 0: full resolution."),

@@ -107,14 +107,15 @@ class TrackerConfig:
         re-acquisition failed in docs/recovery.md, the search's fit had the pose about right and
         a bend on the wrong finger). 0: off.
     search_finger_rounds : int
-        With the monitor: the same finger-by-finger search on every other search of a tracked
-        frame the monitor doubts (not the first frame with a hand: there the handedness check's
-        other hand is searched too), its moves restricted to digits the camera sees
-        (``finger_seen_share``). Frames after a large jump (every 20th frame of a motion) and a
-        palm facing the camera with curled fingers are fitted from a guessed posture there too,
-        with the bend on the wrong finger (docs/recovery.md, "Searching finger by finger on
-        every search": better there, mixed on ordinary motion, and one more of the 20
-        re-acquisition cases diverging from its reference later). 0: off (the default).
+        With the monitor: the same finger-by-finger search in the search of a tracked frame
+        whose fit failed the monitor (not one it passed close to its threshold, and not the
+        first frame with a hand: there the handedness check's other hand is searched too), its
+        moves restricted to digits the camera sees (``finger_seen_share``). Frames after a
+        large jump (every 20th frame of a motion) and a palm facing the camera with curled
+        fingers are fitted from a guessed posture there too, with the bend on the wrong finger
+        (docs/recovery.md, "Searching finger by finger on every search": better there, about
+        even on ordinary motion, and two more of the 20 re-acquisition cases diverging from
+        their reference run later). 0: off (the default).
     finger_seen_share : float
         The share of the frame's target points that every digit a ``search_finger_rounds`` move
         changed must explain where the fit put it (:func:`handik.tracker.visibility.part_point_shares`):

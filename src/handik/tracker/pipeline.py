@@ -461,7 +461,7 @@ class Tracker:
                 result.timings_ms["calibrate"] = (time.perf_counter() - t0) * 1e3
         return result
 
-    def _search(self, points: np.ndarray, normals: np.ndarray | None, starts=(), view=None) -> list:
+    def _search(self, points: np.ndarray, normals: np.ndarray | None, starts=(), view=None, failed=False) -> list:
         """Fits by the search of :mod:`handik.solve.initialise`: from the posture database's
         mean, the flat hand and the last good posture, plus ``starts`` (26,) fitted as given.
         The search runs in the full space whatever the method (a synergy subspace that cannot
@@ -469,7 +469,8 @@ class Tracker:
         subspace method: ``[the subspace fit from its result, its fit]`` (the second one is
         a hypothesis when the subspace cannot express the posture). With the monitor's ``view``
         the search keeps the fit the monitor scores best among those that explain the points
-        about as well as the closest."""
+        about as well as the closest. ``failed``: the tracked fit failed the monitor (then the
+        finger search of ``search_finger_rounds`` runs too)."""
         guess = self._fixed.mean[N_POSE:].copy() if self._fixed is not None else self.synergy.mean_.copy()
         postures = [guess, np.zeros_like(guess)]
         if self.last_good_theta is not None:
@@ -478,7 +479,7 @@ class Tracker:
         search, seen, cfg = self.config.search, None, self.config
         if self._reappearing():  # (a fit from scratch: the posture is a guess; search it finger by finger)
             search = replace(search, finger_rounds=cfg.reacquire_finger_rounds)
-        elif self.theta is not None and cfg.search_finger_rounds:  # (only digits the camera sees move)
+        elif failed and self.theta is not None and cfg.search_finger_rounds:  # (only digits the camera sees move)
             search = replace(search, finger_rounds=cfg.search_finger_rounds)
             seen = lambda theta, digits: bool(  # noqa: E731
                 np.all(part_point_shares(self.model, theta, points, cfg.unexplained_distance_m)[1 + np.array(digits)]
@@ -625,7 +626,7 @@ class Tracker:
         ``best`` gives way to any that scores lower, a passing one (the background search) only
         to one lower by ``search_margin``. ``(the hypothesis kept, why best gave way)``."""
         starts = [best.theta] + ([self.last_good_theta] if self.last_good_theta is not None else [])
-        fits = self._search(points, normals, starts=starts, view=view)
+        fits = self._search(points, normals, starts=starts, view=view, failed=not best.check.passed)
         again = self._best([self._hypothesis(f, points, normals, view, k > 0) for k, f in enumerate(fits)])
         margin = 0.0 if best.check.doubtful else self.config.search_margin
         if again.check.score >= best.check.score - margin:
