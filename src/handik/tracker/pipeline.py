@@ -481,6 +481,7 @@ class Tracker:
             search = replace(search, finger_rounds=cfg.reacquire_finger_rounds)
         elif failed and self.theta is not None and cfg.search_finger_rounds:  # (only digits the camera sees move)
             search = replace(search, finger_rounds=cfg.search_finger_rounds)
+            # (digit d is part 1 + d of visibility.PARTS: the palm comes first)
             seen = lambda theta, digits: bool(  # noqa: E731
                 np.all(part_point_shares(self.model, theta, points, cfg.unexplained_distance_m)[1 + np.array(digits)]
                        >= cfg.finger_seen_share)
