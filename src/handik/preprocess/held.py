@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handik.preprocess.morphology import dilate
 from handik.sensor.camera import CameraIntrinsics
 
 
@@ -467,25 +468,13 @@ def limb_or_hand(primitive: Primitive, mask, rows, cols, points, own, gap, camer
     # surface going on from the primitive leaves it slowly, level with it
     inside = np.zeros(mask.shape, dtype=bool)
     inside[rows[~outside], cols[~outside]] = True
-    junction = _grown(inside, 3)[rows[rest], cols[rest]]
+    junction = dilate(inside, 3)[rows[rest], cols[rest]]
     step = junction & (gap[rest] > cfg.over_m)
     w = area[rest]
     held_off = np.bincount(piece, weights=w * over, minlength=n + 1) >= 0.5 * size
     meets = np.bincount(piece, weights=w * junction, minlength=n + 1)
     held_off |= np.bincount(piece, weights=w * step, minlength=n + 1) >= 0.5 * meets
     return bool(np.any(~held_off[large]))
-
-
-def _grown(mask: np.ndarray, k: int) -> np.ndarray:
-    """``mask`` (h, w) bool grown by ``k`` pixels (a square)."""
-    out = mask.copy()
-    h, w = mask.shape
-    for dv in range(-k, k + 1):
-        for du in range(-k, k + 1):
-            out[max(dv, 0) : h + min(dv, 0), max(du, 0) : w + min(du, 0)] |= mask[
-                max(-dv, 0) : h + min(-dv, 0), max(-du, 0) : w + min(-du, 0)
-            ]
-    return out
 
 
 def _on(primitive: Primitive, p, normals, cfg: HeldConfig) -> np.ndarray:

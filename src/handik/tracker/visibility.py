@@ -144,6 +144,8 @@ def part_point_shares(model: HandModel, theta: np.ndarray, points: np.ndarray, e
 
 
 def _explained_shares(starts, ends, radii, parts, points, explained_m) -> np.ndarray:
+    """(6,) the share of ``points`` (k, 3) whose nearest capsule (``starts``, ``ends`` (S, 3),
+    ``radii`` (S,), m) is within ``explained_m`` and one of each part's (``parts`` (S,))."""
     n = len(PARTS)
     if not len(points):
         return np.zeros(n)
