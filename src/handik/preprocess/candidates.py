@@ -178,7 +178,8 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
         # other objects' pieces that meet the object in the image (within twice the joining
         # distance: the object's rim and theirs eroded, a dropout between)
         rows, cols, points = crop_points(mask, depth[big], at, camera)
-        inside = primitive.distance(points) <= cfg.held.inside_m
+        gap = primitive.distance(points)
+        inside = gap <= cfg.held.inside_m
         obj = np.zeros_like(mask)
         obj[rows[inside], cols[inside]] = True
         # a primitive that goes on where the candidate was cut from the rest of its object or
@@ -193,9 +194,14 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
             continue
         piece = labels[big]
         others = eligible[piece] & ~own[piece]
-        added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
-        extra = others & np.isin(piece, added)
-        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label, goes_on)
+        if others.any():
+            added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
+            extra = others & np.isin(piece, added)
+        else:
+            added, extra = np.zeros(0, dtype=piece.dtype), others
+        # (without other pieces the grip's pixels are the candidate's, measured above)
+        measured = None if extra.any() else (rows, cols, points, gap)
+        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label, goes_on, measured)
         if found is not None:
             break
     else:

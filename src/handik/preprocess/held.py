@@ -123,11 +123,17 @@ class Primitive:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """How far (m) each of ``points`` (n, 3) lies outside the solid (negative inside)."""
-        return self.surface(points)[0]
+        return np.sqrt(np.sum(self._offsets(points) ** 2, axis=1)) - self.radius
 
     def surface(self, points: np.ndarray):
         """Signed distances (n,) of ``points`` (n, 3) to the surface (positive outside) and the
         outward unit normals (n, 3) there (an unbounded cylinder without ``start``)."""
+        q = self._offsets(points)
+        length = np.linalg.norm(q, axis=1)
+        return length - self.radius, q / np.maximum(length, 1e-12)[:, None]
+
+    def _offsets(self, points: np.ndarray) -> np.ndarray:
+        """(n, 3): each of ``points`` (n, 3) less its nearest point on the axis (or the centre)."""
         if self.kind == "sphere":
             nearest = self.centre[None]
         elif self.start is None:
@@ -136,9 +142,7 @@ class Primitive:
             ab = self.end - self.start
             t = np.clip((points - self.start) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
             nearest = self.start + np.outer(t, ab)
-        q = points - nearest
-        length = np.linalg.norm(q, axis=1)
-        return length - self.radius, q / np.maximum(length, 1e-12)[:, None]
+        return points - nearest
 
 
 @dataclass(frozen=True)
@@ -358,7 +362,7 @@ def _front_depth(primitive: Primitive, rays, core: float) -> np.ndarray:
 
 
 def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primitive, cfg: HeldConfig, label,
-         goes_on=None):  # fmt: skip
+         goes_on=None, measured=None):  # fmt: skip
     """The hand around the held ``primitive``: a :class:`HeldObject`, or None (a cylinder
     along the limb: the forearm itself; nothing left).
 
@@ -368,10 +372,14 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
     is hand. ``depth`` (h, w) m, the crop at ``origin`` (v, u); ``label`` labels a mask's
     8-connected components (:attr:`~handik.preprocess.morphology.Morphology.label`);
     ``goes_on`` (h, w) bool, optional: where the candidate goes on (the image border, the rest
-    of its object: where its arm leaves)."""
-    rows, cols, points = crop_points(mask | extra, depth, origin, camera)
+    of its object: where its arm leaves); ``measured``, optional: ``(rows, cols, points, gap)``
+    of :func:`crop_points` of ``mask | extra`` and the primitive's distances to them, where the
+    caller has them."""
+    if measured is None:
+        rows, cols, points = crop_points(mask | extra, depth, origin, camera)
+        measured = rows, cols, points, primitive.distance(points)
+    rows, cols, points, gap = measured
     added = extra[rows, cols] & ~mask[rows, cols]
-    gap = primitive.distance(points)
     inside = gap <= cfg.inside_m
     rest = np.flatnonzero(~inside & (~added | (gap <= cfg.grip_reach_m)))
     if len(rest) == 0 or not inside.any():
