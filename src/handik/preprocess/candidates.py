@@ -197,6 +197,17 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
         if others.any():
             added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
             extra = others & np.isin(piece, added)
+            if extra.any():
+                # a wrist behind the object lies mostly within the grip's reach of it; a piece
+                # mostly beyond is something else (the body a forearm's cylinder reaches to)
+                e_rows, e_cols, e_points = crop_points(extra, depth[big], at, camera)
+                within = primitive.distance(e_points) <= cfg.held.grip_reach_m
+                label_of = piece[e_rows, e_cols]
+                share = np.bincount(label_of, weights=within, minlength=len(own)) / np.maximum(
+                    np.bincount(label_of, minlength=len(own)), 1
+                )
+                added = added[share[added] >= 0.5]
+                extra = others & np.isin(piece, added)
         else:
             added, extra = np.zeros(0, dtype=piece.dtype), others
         # (without other pieces the grip's pixels are the candidate's, measured above)
