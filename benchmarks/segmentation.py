@@ -1,7 +1,7 @@
 """Segmentation on the real-like scenes: how often the hand is found, and why not.
 
 Run: ``python benchmarks/segmentation.py [--scenes scene-body,...] [--step 1] [--colour]
-[--held-out]`` (prints; no asserts; a few minutes for every scene). Each scene of
+[--no-held] [--held-out]`` (prints; no asserts; a few minutes for every scene). Each scene of
 :mod:`handik.synthetic.scenes` is rendered with sensor noise and segmented frame by frame on
 its own (no previous frame); the outcomes are those of :mod:`handik.evaluate.segmentation`.
 ``--held-out``: instead, held objects the named scenes do not have (other sizes, grasp motions
@@ -19,7 +19,6 @@ import numpy as np
 
 from handik.evaluate.segmentation import OUTCOMES, hand_rate, outcome_counts, score
 from handik.hand.model import HandModel
-from handik.preprocess.held import HeldConfig
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.synthetic.scenes import (
     SCENE_NAMES,
@@ -65,8 +64,8 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=256)
     parser.add_argument("--colour", action="store_true",
                         help="Give the segmentation a colour image (hand and arm skin, the rest not).")  # fmt: skip
-    parser.add_argument("--held", action="store_true",
-                        help="Look for objects held in the hand (SegmentConfig.held, off by default).")  # fmt: skip
+    parser.add_argument("--no-held", dest="held", action="store_false",
+                        help="Look for no object held in the hand (SegmentConfig.held, on by default).")  # fmt: skip
     parser.add_argument("--held-out", action="store_true",
                         help="Held objects the named scenes do not have (another noise seed too).")  # fmt: skip
     parser.add_argument("--working-width", type=int, default=SegmentConfig().working_width,
@@ -74,7 +73,7 @@ def main() -> None:
     args = parser.parse_args()
     model = HandModel.default()
     config = SegmentConfig(n_points=args.points, working_width=args.working_width,
-                           held=HeldConfig() if args.held else None)  # fmt: skip
+                           held=SegmentConfig().held if args.held else None)  # fmt: skip
     all_scores, failures = [], Counter()
     print(f"{'scene':<18}{'camera':>10}{'frames':>7}{'hand %':>8}  {'ms':>5}  outcomes")
     chosen = held_out(model) if args.held_out else [scene(name, model) for name in args.scenes.split(",")]

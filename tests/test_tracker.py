@@ -1,3 +1,4 @@
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -13,6 +14,7 @@ from handik.solve.initialise import SearchConfig
 from handik.synergy.pca import SynergyModel
 from handik.synthetic.render import SensorNoise, render_hand
 from handik.synthetic.scenarios import scenario
+from handik.synthetic.scenes import scene
 from handik.tracker import BACKENDS, METHODS, Status, Tracker, TrackerConfig
 
 
@@ -317,18 +319,20 @@ def test_each_frame_is_segmented_with_where_the_hand_was_two_frames_before(model
     from handik.hand.keypoints import hand_hint
 
     camera, truth, depth = sequence
-    hints = []
+    hints, looks = [], []
     segment = pipeline.segment_hand
 
     def recording(*args):
         hints.append(args[6])
+        looks.append(args[7])
         return segment(*args)
 
     submit = pipeline.SegmentWorker.submit
 
-    def submitting(worker, depth_m, colour=None, mask=None, hand_hint_m=None):
+    def submitting(worker, depth_m, colour=None, mask=None, hand_hint_m=None, look_for_held=True):
         hints.append(hand_hint_m)  # (the worker process segments: its hint is recorded as sent)
-        return submit(worker, depth_m, colour, mask, hand_hint_m)
+        looks.append(look_for_held)
+        return submit(worker, depth_m, colour, mask, hand_hint_m, look_for_held)
 
     if threads == 1:
         monkeypatch.setattr(pipeline, "segment_hand", recording)
@@ -341,6 +345,31 @@ def test_each_frame_is_segmented_with_where_the_hand_was_two_frames_before(model
     assert hints[0] is None and hints[1] is None and hints[7] is None  # (frame 5 had no hand)
     for i in (2, 3, 4, 5, 6):
         np.testing.assert_array_equal(hints[i], hand_hint(model, results[i - 2].theta))
+    # a held object is looked for where no fit two frames before explained a bare hand: the
+    # first two frames, and the one after the frame without a hand
+    assert all(r.check.passed for r in results[:5] + results[6:]) and results[0].check is not None
+    assert looks == [True, True, False, False, False, False, False, True, False]
+
+
+def test_a_held_object_is_looked_for_in_every_frame_while_one_is_held(model, monkeypatch):
+    """Where the segmentation of a frame found an object in the hand, the frame two after it
+    is searched for one too, however well the hand was fitted."""
+    import handik.tracker.pipeline as pipeline
+
+    sc = scene("scene-cylinder", model)
+    frames = [frame.depth_m for frame in itertools.islice(sc.render(model, seed=0), 6)]
+    looks, held = [], []
+    segment = pipeline.segment_hand
+
+    def recording(*args):
+        looks.append(args[7])
+        held.append(segment(*args))
+        return held[-1]
+
+    monkeypatch.setattr(pipeline, "segment_hand", recording)
+    list(Tracker(model, sc.camera, config=TrackerConfig(n_points=128)).track(frames))
+    assert all(s.held_pixels > 0 for s in held)
+    assert looks == [True] * 6
 
 
 @pytest.fixture(scope="module")

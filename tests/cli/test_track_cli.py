@@ -311,6 +311,23 @@ def test_finger_search_reaches_the_tracker_of_track_and_batch(folder, tmp_path, 
     assert TrackSettings().config().search_finger_rounds == 0 == original().search_finger_rounds
 
 
+def test_no_held_switches_the_held_object_test_off_for_track_and_batch(folder, tmp_path, monkeypatch):
+    """--no-held: the segmentation looks for no object held in the hand (SegmentConfig.held
+    None), for handik track and every recording of handik batch track; on by default."""
+    from handik.batch.track import TrackSettings
+    from handik.preprocess.held import HeldConfig
+    from handik.run import track as run_track
+
+    seen = []
+    original = run_track.tracker_config
+    monkeypatch.setattr(run_track, "tracker_config", lambda *a, **k: seen.append(original(*a, **k)) or seen[-1])
+    out = tmp_path / "r.csv"
+    assert main(["track", str(folder), "--out", str(out), *TRACK, "--no-held", "--max-frames", "3"]) == 0
+    assert seen[-1].segment.held is None and len(rows(out)) == 3
+    assert TrackSettings(held=False).config().segment.held is None
+    assert TrackSettings().config().segment.held == HeldConfig() == original().segment.held
+
+
 def test_a_synergy_model_built_elsewhere_is_used_by_track(folder, folder_csv, tmp_path, capsys):
     """``--synergy-model``: the PCA method tracks in the subspace of the model given. A model whose
     mean posture is the flat hand and whose 6 directions are the default's last (least varying)

@@ -8,7 +8,6 @@ import pytest
 from handik.evaluate.segmentation import score
 from handik.hand.model import HandModel
 from handik.preprocess.candidates import NO_FREE_END, _explained_by_primitive
-from handik.preprocess.held import HeldConfig
 from handik.preprocess.morphology import NUMBA, SCIPY
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.synthetic.render import render_hand
@@ -109,15 +108,15 @@ def test_numba_and_scipy_choose_alike_in_scenes(hand_model, name, i):
 def test_a_held_ball_is_left_out_by_depth_and_by_colour(hand_model):
     """grasp-sphere frame 30 (the ball in the grip, palm to the camera): without the held-object
     test the ball is in the mask and most of it (an object in the hand is one piece with it);
-    with it (``SegmentConfig.held``, off by default) the ball is found as a sphere and left out, and the hand is kept.
+    with it (``SegmentConfig.held``, the default) the ball is found as a sphere and left out, and the hand is kept.
     The crease test (experimental, off) splits the ball off too, but what is left is then
     mostly forearm (the ball hides the palm); with a colour image the skin test alone leaves
     the ball out, and the hand is what is kept."""
     sc, frame = _frame(hand_model, "grasp-sphere", 30)
-    old_config = SegmentConfig(n_points=256)
+    old_config = SegmentConfig(n_points=256, held=None)
     old = score(segment_hand(frame.depth_m, sc.camera, old_config), frame, sc.camera)
     assert old.outcome == "other object"
-    s = score(segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=HeldConfig())), frame, sc.camera)
+    s = score(segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256)), frame, sc.camera)
     assert s.outcome == "hand", s
     assert s.other_share < 0.05, s
     s = score(segment_hand(frame.depth_m, sc.camera, replace(old_config, crease_m=0.002)), frame, sc.camera)
@@ -130,16 +129,16 @@ def test_a_held_ball_is_left_out_by_depth_and_by_colour(hand_model):
 @pytest.mark.parametrize(("name", "i"), [("grasp-cylinder", 48), ("grasp-cylinder", 56), ("grasp-cylinder", 112)])
 def test_a_held_cylinder_is_left_out_by_depth_alone(hand_model, name, i):
     """A cylinder in the grip touches the hand: one depth-continuous piece with it, and without
-    the held-object test the larger part of the mask. With it (and with the crease test,
-    experimental, off), it is dropped and the hand kept."""
+    the held-object test the larger part of the mask. With it (the default; and with the crease
+    test, experimental, off), it is dropped and the hand kept."""
     sc, frame = _frame(hand_model, name, i)
-    old_config = SegmentConfig(n_points=256)
+    old_config = SegmentConfig(n_points=256, held=None)
     old = score(segment_hand(frame.depth_m, sc.camera, old_config), frame, sc.camera)
     assert old.outcome == "other object"
     # (the held-object test leaves up to 5-10 % of the mask on the object: its rim beside the
     # fingers, within the rims the pieces' erosion takes back)
     for config, other in (
-        (SegmentConfig(n_points=256, held=HeldConfig()), 0.1),
+        (SegmentConfig(n_points=256), 0.1),
         (replace(old_config, crease_m=0.002), 0.05),
     ):
         s = score(segment_hand(frame.depth_m, sc.camera, config), frame, sc.camera)

@@ -134,22 +134,23 @@ def test_a_solid_hides_what_lies_behind_it():
         ("sr305-spread-fingers", "80.png"),
         ("sr305-spread-fingers", "200.png"),
         ("sr305-spread-fingers", "220.png"),
-        pytest.param("sr305-spread-fingers", "100.png", marks=pytest.mark.xfail(
-            strict=True, reason="known: the forearm's cylinder, going back steeply, taken for a held object")),
+        ("sr305-spread-fingers", "100.png"),
     ],
-)  # fmt: skip
+)
 def test_no_held_object_on_the_real_bare_hand(shared_data, name, frame):
     """Real SR305 frames of a bare hand where a cylinder fitted to the hand passes the surface
     gates (90.png: 4.6 cm across the palm, 4000 of 10800 pixels left out before the limb and
     hand tests): the palm with the fingers above it and the thumb and wrist beside is no
-    object. 100.png still fails: a 3 cm cylinder along the forearm (why it stays off)."""
+    object. 100.png: a 3 cm cylinder along the forearm, with the body beside its far end (a
+    piece mostly beyond the grip's reach: no wrist behind an object), is the forearm."""
     from handik.sensor.recording import Recording
 
     rec = Recording(shared_data / "depth" / name)
     i = [f.name for f in rec.depth_files].index(frame)
     depth = rec.depth(i)
     a = segment_hand(depth, rec.camera, SegmentConfig(held=HeldConfig()))
-    b = segment_hand(depth, rec.camera)
+    b = segment_hand(depth, rec.camera, SegmentConfig(held=None))
+    assert a.held_pixels == 0
     assert (a.mask & b.mask).sum() >= 0.95 * b.mask.sum()
 
 
@@ -211,3 +212,18 @@ def test_a_forearm_ending_in_mid_air_is_no_ball(hand_model):
     b = segment_hand(depth, cam, SegmentConfig(n_points=400))
     assert a.forearm_pixels > 0
     np.testing.assert_array_equal(a.mask, b.mask)
+
+
+def test_not_looking_for_a_held_object_is_segmenting_without_the_test():
+    """``look_for_held=False`` (the tracker's gate) segments as a configuration without
+    ``held``; looking finds the cylinder of the scene, and says how many pixels it left out."""
+    model = HandModel.default()
+    sc = scene("scene-cylinder", model)
+    frame = next(iter(sc.render(model, seed=0)))
+    config = SegmentConfig(n_points=256)
+    looked = segment_hand(frame.depth_m, sc.camera, config)
+    skipped = segment_hand(frame.depth_m, sc.camera, config, look_for_held=False)
+    without = segment_hand(frame.depth_m, sc.camera, replace(config, held=None))
+    assert looked.held_pixels > 100 and skipped.held_pixels == 0
+    assert np.array_equal(skipped.mask, without.mask) and np.array_equal(skipped.points, without.points)
+    assert not np.array_equal(looked.mask, without.mask)

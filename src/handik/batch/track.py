@@ -61,7 +61,7 @@ class TrackSettings:
     Attributes
     ----------
     method, components, correctives, points, reinitialise, hand_scale, calibrate_frames, reacquire,
-    monitor, search_every, finger_search, working_width, hand
+    monitor, search_every, finger_search, working_width, held, hand
         The tracker's settings, as :func:`handik.run.track.tracker_config` takes them.
     init : {"auto", "ground-truth", "automatic"}
     max_frames : int or None
@@ -83,6 +83,7 @@ class TrackSettings:
     search_every: int = 0
     finger_search: int = 0
     working_width: int = 0
+    held: bool = True
     reinitialise: bool = True
     reacquire: bool = True
     hand_scale: float | None = None
@@ -100,7 +101,7 @@ class TrackSettings:
                               reinitialise=self.reinitialise, hand_scale=self.hand_scale,
                               calibrate_frames=self.calibrate_frames, reacquire=self.reacquire, monitor=self.monitor,
                               search_every=self.search_every, working_width=self.working_width,
-                              hand=self.hand, finger_search=self.finger_search)  # fmt: skip
+                              hand=self.hand, finger_search=self.finger_search, held=self.held)  # fmt: skip
 
     @property
     def files(self) -> tuple[str, ...]:

@@ -98,8 +98,8 @@ def batch() -> None:
 @click.option("--keypoints", is_flag=True, help="Also write each recording's 21 keypoints per frame (keypoints.csv).")
 @click.option("--bvh", is_flag=True, help="Also write each recording's motion as BVH (motion.bvh).")
 def track(inputs, out, ray_address, workers, retries, method, components, correctives, points, init, max_frames, fps,
-          monitor, search_every, finger_search, working_width, reinitialise, reacquire, hand_scale, calibrate_frames,
-          hand_model, synergy_model, hand, keypoints, bvh) -> None:  # fmt: skip
+          monitor, search_every, finger_search, working_width, held, reinitialise, reacquire, hand_scale,
+          calibrate_frames, hand_model, synergy_model, hand, keypoints, bvh) -> None:  # fmt: skip
     """Track every recording of INPUTS into --out, one task per recording.
 
     INPUTS are recording folders, .npz depth stacks, RealSense .db3/.bag recordings, glob
@@ -116,7 +116,8 @@ def track(inputs, out, ray_address, workers, retries, method, components, correc
     recordings = find_recordings(inputs)
     settings = TrackSettings(method=method, components=components, correctives=correctives, points=points, init=init,
                              max_frames=max_frames, monitor=monitor, search_every=search_every,
-                             finger_search=finger_search, working_width=working_width, reinitialise=reinitialise,
+                             finger_search=finger_search, working_width=working_width, held=held,
+                             reinitialise=reinitialise,
                              reacquire=reacquire,
                              hand_scale=hand_scale, calibrate_frames=calibrate_frames, hand=hand,
                              hand_model=str(hand_model.resolve()) if hand_model else None,

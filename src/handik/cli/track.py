@@ -78,6 +78,10 @@ TRACKER_OPTIONS = (
     click.option("--working-width", default=0, show_default=True, type=click.IntRange(min=0),
                  help="Segment images at least twice as wide on every f-th pixel, f = width // N (320: a 640x480 "
                       "camera about twice as fast, docs/recovery.md); 0: full resolution."),
+    click.option("--held/--no-held", default=True, show_default=True,
+                 help="Look for an object held in the hand (a ball, a bottle, a mug: a sphere or a cylinder) and "
+                      "leave it out of the hand; looked for only where the fit two frames before did not explain "
+                      "the hand or an object was held then (docs/recovery.md)."),
     click.option("--reinitialise/--no-reinitialise", default=True, show_default=True,
                  help="Without the monitor: refit from scratch when a fit looks lost by its data distance."),
     click.option("--reacquire/--no-reacquire", default=True, show_default=True,
@@ -134,7 +138,7 @@ def tracker_options(command):
                    "and the source is live or has 60 frames or more (the worker takes a second to start).")  # fmt: skip
 def track(source, method, out, summary, components, correctives, points, init, ground_truth, max_frames,
           keypoints_csv, stream, bvh_path, fps, view, save_rrd, monitor, search_every, finger_search, working_width,
-          reinitialise,
+          held, reinitialise,
           reacquire, hand_scale, calibrate_frames, hand_model, overlay, video, synergy_model,
           hand, threads) -> None:  # fmt: skip
     """Track the hand through SOURCE and write --out.
@@ -171,7 +175,7 @@ def track(source, method, out, summary, components, correctives, points, init, g
     config = tracker_config(method, components, correctives, points, reinitialise=reinitialise, hand_scale=hand_scale,
                             calibrate_frames=calibrate_frames, reacquire=reacquire, monitor=monitor,
                             search_every=search_every, working_width=working_width, hand=hand,
-                            finger_search=finger_search)  # fmt: skip
+                            finger_search=finger_search, held=held)  # fmt: skip
     outputs = [output_file("--out", out), output_file("--summary", summary), output_file("--keypoints", keypoints_csv),
                output_file("--bvh", bvh_path), output_file("--save-rrd", save_rrd),
                output_folder("--overlay", overlay), output_file("--video", video)]  # fmt: skip

@@ -65,12 +65,13 @@ class SegmentConfig:
     that a sphere or a cylinder explains; :func:`handik.preprocess.candidates._held_objects`).
     Experimental, superseded by ``held``: 0.002 leaves most held objects out, but the crease
     splits also cost hands elsewhere (docs/recovery.md). ``held`` (a
-    :class:`~handik.preprocess.held.HeldConfig`; None, the default: not looked for): an object
+    :class:`~handik.preprocess.held.HeldConfig`, the default; None: not looked for): an object
     held in the hand (a ball, a bottle, a mug), found in the hand's candidate as a sphere or a
     cylinder its surface fits (:mod:`handik.preprocess.held`), is left out, and the hand is
-    what lies within the grip's reach of it (the forearm cut there). Off by default: on a
-    real SR305 frame (open hand, 90.png) it took a cylinder on the hand for an object, and on
-    a rendered forearm ending in mid-air its round end for a ball (docs/recovery.md).
+    what lies within the grip's reach of it (the forearm cut there). It is the segmentation's
+    costliest step (about as long as the rest on a bare hand); the tracker skips it where its
+    fit of two frames before explained the hand and no object was held then
+    (:func:`segment_hand`'s ``look_for_held``).
     ``palm_hint_radius_m``: with a hand hint (:func:`segment_hand`), how near its palm centre
     the palm centre of a blob without an arm attached is looked for (0: the hint is not used).
     """
@@ -110,7 +111,7 @@ class SegmentConfig:
     min_forearm_area_m2: float = 0.0005
     min_forearm_radius_m: float = 0.014
     palm_hint_radius_m: float = 0.05
-    held: HeldConfig | None = None
+    held: HeldConfig | None = field(default_factory=HeldConfig)
     n_points: int = 512
     min_points: int = 16
     seed: int = 0
@@ -154,6 +155,9 @@ class Segmentation:
     depth_m : ndarray, shape (H, W), or None
         Where a hand was found: the depth image it was found in (m, 0 where nothing was
         measured; the caller's array when it held no NaN), for the fit monitor.
+    held_pixels : int
+        Pixels left out as an object held in the hand (``SegmentConfig.held``; 0: none found,
+        or not looked for).
     """
 
     reason: str
@@ -164,6 +168,7 @@ class Segmentation:
     palm_centre_px: tuple[int, int] | None = None
     forearm_pixels: int = 0
     depth_m: np.ndarray | None = field(default=None, repr=False)
+    held_pixels: int = 0
 
     @property
     def found(self) -> bool:
@@ -217,6 +222,7 @@ def segment_hand(
     mask: np.ndarray | None = None,
     morphology: Morphology = NUMBA,
     hand_hint_m: np.ndarray | None = None,
+    look_for_held: bool = True,
 ) -> Segmentation:
     """Segment the hand in a metric depth image (H, W) and subsample target points.
 
@@ -240,8 +246,13 @@ def segment_hand(
         :func:`handik.hand.keypoints.hand_hint`): a blob without an arm attached has its palm
         looked for within ``palm_hint_radius_m`` of that centre, and its forearm on the wrist's
         side. The frame alone decides everything else.
+    look_for_held : bool
+        False: no held object is looked for, whatever ``config.held`` (the tracker's gate: its
+        fit of two frames before explained the hand, and no object was held then).
     """
     cfg = check_instance(config, SegmentConfig, "config", optional=True) or SegmentConfig()
+    if not look_for_held and cfg.held is not None:
+        cfg = replace(cfg, held=None)
     check_instance(camera, CameraIntrinsics, "camera")
     shape = (camera.height, camera.width)
     depth, colour, mask = check_depth_image(depth_m, shape), check_colour(colour, shape), check_mask(mask, shape)
@@ -326,8 +337,9 @@ def segment_hand(
     if int(blob.sum()) < cfg.min_points:
         return Segmentation("too few points", uncrop(blob, full_shape, origin), palm_centre_px=centre,
                             forearm_pixels=forearm)  # fmt: skip
+    held = 0 if region.held is None else int(region.held.sum())
     result = Segmentation("", uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm,
-                          depth_m=full_depth)  # fmt: skip
+                          depth_m=full_depth, held_pixels=held)  # fmt: skip
     result.pixels, result.points, result.normals = subsample(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )
@@ -360,7 +372,8 @@ def _decimated(
         full[rows, cols] = block[: rows.stop - rows.start, : cols.stop - cols.start] & (depth[rows, cols] > 0)
     centre = None if inner.palm_centre_px is None else (inner.palm_centre_px[0] * f, inner.palm_centre_px[1] * f)
     return Segmentation(inner.reason, full, inner.points, inner.normals, inner.pixels * f, centre,
-                        inner.forearm_pixels * f * f, None if inner.depth_m is None else depth)  # fmt: skip
+                        inner.forearm_pixels * f * f, None if inner.depth_m is None else depth,
+                        inner.held_pixels * f * f)  # fmt: skip
 
 
 def uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -> np.ndarray:

@@ -48,12 +48,14 @@ def tracker_config(
     working_width: int = 0,
     hand: str | None = None,
     finger_search: int = 0,
+    held: bool = True,
 ) -> TrackerConfig:
     """The tracker's settings as ``handik track`` makes them from its options (and ``handik
     batch track`` for every recording): ``components`` None is 6 for the ``pca`` methods, else 3;
     ``monitor`` the default :class:`MonitorConfig` or off; ``finger_search``
     :attr:`TrackerConfig.search_finger_rounds`; ``working_width`` the segmentation's
-    (pixels, 0: full resolution); ``hand`` right, left or auto (None: auto with the monitor,
+    (pixels, 0: full resolution); ``held`` whether it looks for objects held in the hand
+    (:attr:`SegmentConfig.held`); ``hand`` right, left or auto (None: auto with the monitor,
     measured no worse than the right hand on right hands, docs/recovery.md; else the model's own)."""
     if hand is None and monitor:
         hand = "auto"
@@ -61,10 +63,12 @@ def tracker_config(
         raise ValueError("--hand auto picks the hand by the fit monitor; it cannot run with --no-monitor")
     if components is None:
         components = 6 if method in ("pca", "pca-refine") else 3
+    segment = SegmentConfig(working_width=working_width)
+    segment = segment if held else replace(segment, held=None)
     return TrackerConfig(method=method, n_components=components, n_correctives=correctives, n_points=points,
                          reinitialise=reinitialise, hand_scale=hand_scale, calibrate_frames=calibrate_frames,
                          reacquire=reacquire, monitor=MonitorConfig() if monitor else None,
-                         search_every=search_every, segment=SegmentConfig(working_width=working_width),
+                         search_every=search_every, segment=segment,
                          hand=hand, search_finger_rounds=finger_search)  # fmt: skip
 
 

@@ -69,6 +69,10 @@ from handik.tracker.result import FrameResult, Status
 from handik.tracker.segment_worker import SegmentWorker
 from handik.tracker.visibility import part_point_shares, visibility
 
+# what the segmentation of a frame is told without a fit two frames before: (no hand hint, look
+# for a held object); Tracker._segment_hint gives it after one
+_NO_HINT = (None, True)
+
 
 class Tracker:
     """Tracks a hand through a sequence of frames.
@@ -225,10 +229,13 @@ class Tracker:
         # `fast` test run), for the segmentation of a frame: with two threads the frame before
         # is still being tracked while this one is segmented, so two frames with either, and
         # the results are the same
-        hints: dict[int, np.ndarray] = {}
-        hinting = self._segment_config.palm_hint_radius_m > 0
+        # and whether to look for an object held in the hand (the segmentation's costliest test,
+        # SegmentConfig.held): not where the fit of two frames before was ok (the model
+        # explained the hand) and no object was held then; a hand that takes hold of one is
+        # then fitted badly for a frame or two (the object in its mask), and looked at again
+        hints: dict[int, tuple[np.ndarray | None, bool]] = {}
         if threads == 1:
-            prepared = (self._segmented(i, item, hints.pop(i - 2, None)) for i, item in enumerate(frames))
+            prepared = (self._segmented(i, item, hints.pop(i - 2, _NO_HINT)) for i, item in enumerate(frames))
         else:
             prepared = self._segmented_aside(frames, hints)
         try:
@@ -237,21 +244,32 @@ class Tracker:
                 result.frame, result.source_frame = index, number
                 if segmentation is not None and segmentation.found:
                     result.points = segmentation.points
-                if hinting and result.status == Status.OK and result.check is not None:  # (ok: it passed)
-                    hints[index] = hand_hint(self.model, result.theta)
+                hints[index] = self._segment_hint(result, segmentation)
                 yield result
         finally:  # an early stop (close, Ctrl-C) ends the worker now, not when collected
             prepared.close()
 
-    def _segmented(self, index: int, item, hint=None) -> tuple[tuple[int, int], Segmentation | None, float, str]:
+    def _segment_hint(self, result: FrameResult, segmentation: Segmentation | None) -> tuple[np.ndarray | None, bool]:
+        """What the segmentation of the frame two after ``result``'s is told: :meth:`preprocess`'s
+        ``hand_hint`` (where a fit the monitor passed put the hand; None without one) and
+        ``look_for_held`` (False where the fit explained the hand, passed by the monitor, or
+        without it not lost, and its frame held no object)."""
+        ok = result.status == Status.OK
+        hint = None
+        if ok and result.check is not None and self._segment_config.palm_hint_radius_m > 0:  # (ok: it passed)
+            hint = hand_hint(self.model, result.theta)
+        explained = result.check.passed if result.check is not None else ok
+        return hint, not explained or (segmentation is not None and segmentation.held_pixels > 0)
+
+    def _segmented(self, index: int, item, hint=_NO_HINT) -> tuple[tuple[int, int], Segmentation | None, float, str]:
         """``((frame index, source frame), segmentation or None if unreadable, milliseconds, why
-        unreadable)``; ``hint``: :meth:`preprocess`'s ``hand_hint``."""
+        unreadable)``; ``hint``: :meth:`preprocess`'s ``(hand_hint, look_for_held)``."""
         frame = _as_frame(index, item)
         if frame is None:
             return (index, index), item, 0.0, ""
         if not frame.ok:
             return (frame.index, frame.source_frame), None, 0.0, str(frame.depth)
-        segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask, hint)
+        segmentation, ms = self.preprocess(frame.depth, frame.colour, frame.mask, *hint)
         return (frame.index, frame.source_frame), segmentation, ms, ""
 
     def _segmented_aside(self, frames: Iterable, hints: dict) -> Iterator:
@@ -276,12 +294,12 @@ class Tracker:
                         yield _answered(*pending, worker)
                     raise
                 ready = None if pending is None else _answered(*pending, worker)
-                hint, frame = hints.pop(i - 2, None), _as_frame(i, item)
+                hint, frame = hints.pop(i - 2, _NO_HINT), _as_frame(i, item)
                 if frame is None or not frame.ok:
                     pending = (self._segmented(i, item), None)
                 else:
                     colour = frame.colour if self._segment_config.use_skin else None
-                    worker.submit(frame.depth, colour, frame.mask, hint)
+                    worker.submit(frame.depth, colour, frame.mask, *hint)
                     pending = (None, frame)
                 if ready is not None:
                     yield ready
@@ -296,15 +314,15 @@ class Tracker:
 
     def preprocess(
         self, depth_m: np.ndarray, colour: np.ndarray | None = None, mask: np.ndarray | None = None,
-        hand_hint: np.ndarray | None = None,
+        hand_hint: np.ndarray | None = None, look_for_held: bool = True,
     ) -> tuple[Segmentation, float]:  # fmt: skip
         """Segment a metric depth frame (H, W), optionally within a hand ``mask`` (H, W) bool:
         ``(segmentation, milliseconds)``. Depends on the frame alone (no tracker state) and on
-        ``hand_hint`` (2, 3), where the hand was in an earlier frame (:func:`segment_hand`'s;
-        :meth:`track` gives the fit's of two frames before)."""
+        ``hand_hint`` (2, 3), where the hand was in an earlier frame, and ``look_for_held``
+        (:func:`segment_hand`'s; :meth:`track` gives them from the fit of two frames before)."""
         t0 = time.perf_counter()
         seg = segment_hand(depth_m, self.camera, self._segment_config, colour, mask, self.backend.morphology,
-                           hand_hint)  # fmt: skip
+                           hand_hint, look_for_held)  # fmt: skip
         return seg, (time.perf_counter() - t0) * 1e3
 
     def track_segmentation(self, seg: Segmentation, segment_ms: float = 0.0) -> FrameResult:

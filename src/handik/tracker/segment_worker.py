@@ -8,7 +8,8 @@ worker is started with ``spawn`` (on every platform: a forked child of a process
 numba's threads may deadlock), so a script that tracks with two threads needs the usual
 ``if __name__ == "__main__":`` guard of any multiprocessing script.
 
-Each request is a frame's metric depth (H, W) with its colour, mask and hand hint (all as
+Each request is a frame's metric depth (H, W) with its colour, mask, hand hint and whether to
+look for a held object (all as
 :func:`handik.preprocess.segment.segment_hand` takes them); the answer is its
 :class:`~handik.preprocess.segment.Segmentation` and the milliseconds it took, or the error it
 raised, which :meth:`SegmentWorker.result` raises again in the caller. Answers come in the order
@@ -62,7 +63,7 @@ class SegmentWorker:
             self.close()
             raise RuntimeError(f"the segmentation worker did not start within {START_TIMEOUT_S:.0f} s")
 
-    def submit(self, depth_m: np.ndarray, colour=None, mask=None, hand_hint_m=None) -> None:
+    def submit(self, depth_m: np.ndarray, colour=None, mask=None, hand_hint_m=None, look_for_held=True) -> None:
         """Send a frame to be segmented (its answer comes back by :meth:`result`; send the next
         one only after that: the frame's depth is in the one shared slot)."""
         if self._sent is not None:
@@ -71,7 +72,7 @@ class SegmentWorker:
         if fits:
             np.copyto(self._slot, depth_m)
         # (any other array goes as it is: the segmentation converts or rejects it, as in one process)
-        self._conn.send((None if fits else depth_m, colour, mask, hand_hint_m))
+        self._conn.send((None if fits else depth_m, colour, mask, hand_hint_m, look_for_held))
         self._sent = depth_m
 
     def result(self) -> tuple[Segmentation, float]:
@@ -141,11 +142,11 @@ def _serve(conn: Connection, shared, camera: CameraIntrinsics, config: SegmentCo
             return
         if request is None:
             return
-        depth, colour, mask, hint = request
+        depth, colour, mask, hint, look_for_held = request
         depth = slot if depth is None else depth
         t0 = time.perf_counter()
         try:
-            seg = segment_hand(depth, camera, config, colour, mask, ops, hint)
+            seg = segment_hand(depth, camera, config, colour, mask, ops, hint, look_for_held)
         except Exception as error:  # (raised again in the caller, in the frame's turn)
             conn.send(("error", error, 0.0, False))
             continue
