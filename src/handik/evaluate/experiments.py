@@ -92,6 +92,17 @@ def scenario_truth(name: str, model: HandModel, step: int = 1, scenario_seed: in
     return scenario(name, model, scenario_seed).theta[::step]
 
 
+def comparison_segmentation(n_points: int, seed: int) -> SegmentConfig:
+    """How the comparison segments its frames: each once, on its own, for every method (they
+    differ only in their optimisation), with ``n_points`` target points drawn with ``seed``,
+    and without the held-object test (``SegmentConfig.held``). The tracker looks for a held
+    object only where its fit of two frames before did not explain the hand; a frame
+    segmented on its own would be looked at every time, and on the bare hands of the paper's
+    scenarios that only adds the test's false alarms (1 of the benchmark's 619 frames, which
+    moves the tracked error by a tenth of a degree; docs/recovery.md)."""
+    return SegmentConfig(n_points=n_points, seed=seed, held=None)
+
+
 def prepare_synthetic(
     truth: np.ndarray,
     model: HandModel,
@@ -106,7 +117,7 @@ def prepare_synthetic(
     their numbers in the scenario, :class:`PreparedFrames`); ``progress(1)`` after each frame."""
     noise = SensorNoise() if noise is None else noise
     rng = np.random.default_rng(seed)
-    config = SegmentConfig(n_points=n_points, seed=seed)
+    config = comparison_segmentation(n_points, seed)
     out = PreparedFrames(np.asarray(truth), [], [], camera, source_frames)
     for pose in out.truth:
         depth = noise.apply(render_hand(model, pose, camera), camera, rng)
@@ -124,7 +135,7 @@ def prepare_scene(scene, model: HandModel, noise: SensorNoise | None = None, n_p
     stand-in colour image for the skin test (``colour``) or depth alone."""
     if scene.theta is None:
         raise ValueError(f"scene {scene.name!r} has no hand to evaluate")
-    config = SegmentConfig(n_points=n_points, seed=seed)
+    config = comparison_segmentation(n_points, seed)
     out = PreparedFrames(np.asarray(scene.theta), [], [], scene.camera)
     for i, frame in enumerate(scene.render(model, seed, noise)):
         rgb = frame.colour(i + 1000 * seed) if colour else None  # (seed 0: the colour `handik synth` writes)
@@ -146,7 +157,7 @@ def prepare_recording(recording, truth: np.ndarray, n_points: int = 256, seed: i
         raise ValueError(
             f"{recording.path}: ground truth has shape {truth.shape}, the recording {len(recording)} frames"
         )
-    config = SegmentConfig(n_points=n_points, seed=seed)
+    config = comparison_segmentation(n_points, seed)
     used = np.arange(0, len(recording), step)
     out = PreparedFrames(truth[used], [], [], recording.camera, used)
     shape = (recording.camera.height, recording.camera.width)
