@@ -230,9 +230,10 @@ class Tracker:
         # is still being tracked while this one is segmented, so two frames with either, and
         # the results are the same
         # and whether to look for an object held in the hand (the segmentation's costliest test,
-        # SegmentConfig.held): not where the fit of two frames before was ok (the model
-        # explained the hand) and no object was held then; a hand that takes hold of one is
-        # then fitted badly for a frame or two (the object in its mask), and looked at again
+        # SegmentConfig.held): not where the fit of two frames before explained the hand (the
+        # monitor passed it; without the monitor, it was not lost) and no object was held then;
+        # a hand that takes hold of one is then fitted badly for a frame or two (the object in
+        # its mask), and looked at again
         hints: dict[int, tuple[np.ndarray | None, bool]] = {}
         if threads == 1:
             prepared = (self._segmented(i, item, hints.pop(i - 2, _NO_HINT)) for i, item in enumerate(frames))
