@@ -69,9 +69,9 @@ class SegmentConfig:
     held in the hand (a ball, a bottle, a mug), found in the hand's candidate as a sphere or a
     cylinder its surface fits (:mod:`handik.preprocess.held`), is left out, and the hand is
     what lies within the grip's reach of it (the forearm cut there). It is the segmentation's
-    costliest step (about as long as the rest on a bare hand); the tracker skips it where its
-    fit of two frames before explained the hand and no object was held then
-    (:func:`segment_hand`'s ``look_for_held``).
+    costliest step (a bare hand's segmentation takes 2.3 times as long with it); the tracker
+    skips it where its fit of two frames before explained the hand and no object was held
+    then (:func:`segment_hand`'s ``look_for_held``).
     ``palm_hint_radius_m``: with a hand hint (:func:`segment_hand`), how near its palm centre
     the palm centre of a blob without an arm attached is looked for (0: the hint is not used).
     """
