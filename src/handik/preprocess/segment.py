@@ -37,6 +37,7 @@ Steps, each of which can end the frame with a reason:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numba
@@ -252,7 +253,7 @@ def segment_hand(
     """
     cfg = check_instance(config, SegmentConfig, "config", optional=True) or SegmentConfig()
     if not look_for_held and cfg.held is not None:
-        cfg = replace(cfg, held=None)
+        cfg = _without_held(cfg)
     check_instance(camera, CameraIntrinsics, "camera")
     shape = (camera.height, camera.width)
     depth, colour, mask = check_depth_image(depth_m, shape), check_colour(colour, shape), check_mask(mask, shape)
@@ -344,6 +345,13 @@ def segment_hand(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )
     return result
+
+
+@functools.lru_cache(maxsize=8)
+def _without_held(cfg: SegmentConfig) -> SegmentConfig:
+    """``cfg`` without the held-object test (the tracker asks for it on most frames: a copy of
+    the dataclass each time took 20 us, the cached one takes 7, for its hash)."""
+    return replace(cfg, held=None)
 
 
 def _decimated(
