@@ -194,25 +194,24 @@ def _without_held(crop, whole, window, labels, eligible, own, depth, camera: Cam
             continue
         piece = labels[big]
         others = eligible[piece] & ~own[piece]
+        added = np.zeros(0, dtype=piece.dtype)
         if others.any():
             added = np.unique(piece[ops.dilate(obj, iterations=2 * cfg.join_px) & others])
+        extra = others & np.isin(piece, added)
+        if extra.any():  # (the grip's pixels are the candidate's and theirs: measured once)
+            rows, cols, points = crop_points(mask | extra, depth[big], at, camera)
+            gap = primitive.distance(points)
+            # a wrist behind the object lies mostly within the grip's reach of it; a piece
+            # mostly beyond is something else (the body a forearm's cylinder reaches to)
+            of = np.where(extra[rows, cols], piece[rows, cols], 0)
+            within = np.bincount(of, weights=gap <= cfg.held.grip_reach_m, minlength=len(own))
+            added = added[within[added] >= 0.5 * np.bincount(of, minlength=len(own))[added]]
+            kept = ~extra[rows, cols] | mask[rows, cols] | np.isin(piece[rows, cols], added)
+            rows, cols, points, gap = rows[kept], cols[kept], points[kept], gap[kept]
             extra = others & np.isin(piece, added)
-            if extra.any():
-                # a wrist behind the object lies mostly within the grip's reach of it; a piece
-                # mostly beyond is something else (the body a forearm's cylinder reaches to)
-                e_rows, e_cols, e_points = crop_points(extra, depth[big], at, camera)
-                within = primitive.distance(e_points) <= cfg.held.grip_reach_m
-                label_of = piece[e_rows, e_cols]
-                share = np.bincount(label_of, weights=within, minlength=len(own)) / np.maximum(
-                    np.bincount(label_of, minlength=len(own)), 1
-                )
-                added = added[share[added] >= 0.5]
-                extra = others & np.isin(piece, added)
-        else:
-            added, extra = np.zeros(0, dtype=piece.dtype), others
-        # (without other pieces the grip's pixels are the candidate's, measured above)
-        measured = None if extra.any() else (rows, cols, points, gap)
-        found = grip(mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label, goes_on, measured)
+        found = grip(
+            mask, extra, depth[big], at, camera, primitive, cfg.held, ops.label, goes_on, (rows, cols, points, gap)
+        )
         if found is not None:
             break
     else:

@@ -253,7 +253,7 @@ def segment_hand(
     """
     cfg = check_instance(config, SegmentConfig, "config", optional=True) or SegmentConfig()
     if not look_for_held and cfg.held is not None:
-        cfg = _without_held(cfg)
+        cfg = _no_held_test(cfg)
     check_instance(camera, CameraIntrinsics, "camera")
     shape = (camera.height, camera.width)
     depth, colour, mask = check_depth_image(depth_m, shape), check_colour(colour, shape), check_mask(mask, shape)
@@ -348,7 +348,7 @@ def segment_hand(
 
 
 @functools.lru_cache(maxsize=8)
-def _without_held(cfg: SegmentConfig) -> SegmentConfig:
+def _no_held_test(cfg: SegmentConfig) -> SegmentConfig:
     """``cfg`` without the held-object test (the tracker asks for it on most frames: a copy of
     the dataclass each time took 20 us, the cached one takes 7, for its hash)."""
     return replace(cfg, held=None)
