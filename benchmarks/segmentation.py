@@ -29,6 +29,7 @@ from handik.synthetic.scenes import (
     camera,
     held_cylinder,
     held_sphere,
+    holding,
     scene,
     torso,
 )  # fmt: skip
@@ -38,8 +39,10 @@ def held_out(model: HandModel) -> list[Scene]:
     """Held objects unlike the named scenes': (name, camera, motion, object) variants."""
 
     def grasp(name, cam, theta, obj, body=False):
+        theta, held = holding(model, theta, obj)  # (the hand closed on the object, not through it)
+
         def objects(i, t):
-            out = arm(t, 0.4, to=(0.15, 0.25, 0.9) if body else None).plus(obj(t))
+            out = arm(t, 0.4, to=(0.15, 0.25, 0.9) if body else None).plus(held(i, t))
             return out.plus(torso(0.05, 0.02, 0.92)) if body else out
 
         return Scene(name, name, camera(cam), theta, len(theta), objects)

@@ -21,8 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handik.geometry.capsules import segment_distances
 from handik.geometry.rotations import rotvec_to_matrix
 from handik.hand.kinematics import capsules
+from handik.hand.layout import FINGERS, N_POSE, POSTURE_NAMES
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
 from handik.synthetic.render import DepthFrame, SensorNoise, capsule_boxes, render_into
@@ -255,6 +257,86 @@ def held_sphere(theta: np.ndarray, radius_m: float = 0.04):
     return capsule_objects((centre - [0.0, 5e-4, 0.0], centre + [0.0, 5e-4, 0.0], radius_m))  # (a capsule this short)
 
 
+def shifted(objects: SceneObjects, by: np.ndarray) -> SceneObjects:
+    """``objects``' capsules moved by ``by`` (3,) m (their planes as they are)."""
+    return SceneObjects(objects.starts + by, objects.ends + by, objects.radii, objects.labels, objects.planes)
+
+
+def penetration(model: HandModel, theta: np.ndarray, objects, parts: np.ndarray | None = None) -> np.ndarray:
+    """How deep (m) the hand at ``theta`` (..., 26) reaches into objects' capsules (its forearm
+    stub left out): ``objects`` is a :class:`SceneObjects` or ``(starts, ends, radii)`` with
+    starts and ends (..., K, 3), one set per pose. Per pose (...,): the largest overlap of a
+    hand capsule (of ``parts``, a bool mask over the model's segments, when given) and an
+    object capsule, negative where they are apart."""
+    if isinstance(objects, SceneObjects):
+        objects = (objects.starts, objects.ends, objects.radii)
+    o_starts, o_ends, o_radii = (np.asarray(x, dtype=np.float64) for x in objects)
+    starts, ends, radii = capsules(model, theta)
+    keep = np.array([not name.startswith("forearm") for name in model.segment_names])
+    if parts is not None:
+        keep &= parts
+    starts, ends, radii = starts[..., keep, :], ends[..., keep, :], radii[keep]
+    out = np.full(starts.shape[:-2], -np.inf)
+    for a in range(len(o_radii)):
+        gap = segment_distances(starts, ends, o_starts[..., a, None, :], o_ends[..., a, None, :])
+        out = np.maximum(out, np.max(o_radii[a] + radii - gap, axis=-1))
+    return out
+
+
+def holding(model: HandModel, theta: np.ndarray, hold, clearance_m: float = 0.001):
+    """The motion ``theta`` (n, 26) holding the object ``hold(t)`` (a callable: a pose (26,)
+    -> :class:`SceneObjects` of capsules in front of its palm) without passing through it, as
+    a hand closes around what it grasps.
+
+    In each frame the object is first moved along the palm's normal until the hand with every
+    digit straightened (the frame's abductions and pose) is ``clearance_m`` clear of it; then
+    each digit's flexion angles are scaled back together (bisection on a factor in [0, 1])
+    until the digit only touches the object. A posture scripted to close further (a fist
+    around a cylinder) stops on its surface: the fingers wrap the object, in front of it and
+    seen, where a hand passing through it would have them hidden inside.
+
+    Returns ``(theta (n, 26), objects)``: the closed motion and a callable ``(frame index,
+    pose) -> SceneObjects`` of the object as moved in that frame.
+    """
+    theta = np.array(theta, dtype=np.float64)
+    n = len(theta)
+    held = [hold(t) for t in theta]
+    o_starts, o_ends = np.stack([h.starts for h in held]), np.stack([h.ends for h in held])
+    o_radii = held[0].radii
+    normals = -np.stack([rotvec_to_matrix(t[3:6])[:, 2] for t in theta])  # the palm's side of the hand
+    flexion = np.array(["flex" in name for name in POSTURE_NAMES])
+    straight = theta.copy()
+    straight[:, N_POSE:][:, flexion] = 0.0
+    push = np.zeros(n)
+    for _ in range(20):  # (the overlap falls by about the move: a few rounds)
+        moved = (push[:, None] * normals)[:, None, :]
+        deep = penetration(model, straight, (o_starts + moved, o_ends + moved, o_radii))
+        if np.all(deep <= -0.5 * clearance_m):
+            break
+        push += np.maximum(deep + clearance_m, 0.0)
+    moved = (push[:, None] * normals)[:, None, :]
+    placed = (o_starts + moved, o_ends + moved, o_radii)
+    segment_digit = np.array([name.split("_")[0] for name in model.segment_names])
+    for digit in FINGERS:
+        dofs = N_POSE + np.flatnonzero(flexion & np.array([name.startswith(digit + "_") for name in POSTURE_NAMES]))
+        parts = segment_digit == digit
+        closed = theta[:, dofs].copy()
+        trial = theta.copy()
+        low, high = np.zeros(n), np.ones(n)
+        low[penetration(model, theta, placed, parts) <= 0.0] = 1.0
+        for _ in range(14):
+            mid = np.where(low < 1.0, 0.5 * (low + high), 1.0)
+            trial[:, dofs] = closed * mid[:, None]
+            ok = penetration(model, trial, placed, parts) <= 0.0
+            low, high = np.where(ok, mid, low), np.where(ok, high, mid)
+        theta[:, dofs] = closed * low[:, None]
+
+    def objects(i: int, t: np.ndarray) -> SceneObjects:
+        return shifted(hold(t), normals[i] * push[i])
+
+    return theta, objects
+
+
 # -- the named scenes --------------------------------------------------------------------------------
 
 SCENE_DESCRIPTIONS = {
@@ -345,7 +427,10 @@ def _grasp_turn(model: HandModel, seed: int) -> np.ndarray:
     return keyframe_sequence(model, keys, seed)
 
 
-def _scenes(model: HandModel) -> dict[str, Scene]:
+def _scenes(model: HandModel, names=None) -> dict[str, Scene]:
+    """The named scenes (of ``names``, a set, where given: the held objects' grasps are
+    closed only for the scenes asked for)."""
+
     def motion(name: str, seed: int = 0) -> np.ndarray:
         return scenario(name, model, seed=seed).theta
 
@@ -365,9 +450,15 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
     def on_table(i, t):
         return arm(t, 0.7).plus(SceneObjects(planes=((table(t[1] + 0.11, t[2] - 0.15), OTHER),)))
 
-    def with_mug(i, t):
-        return arm(t, 0.35, to=(0.15, 0.25, 0.9)).plus(held_cylinder(t, 0.04, 0.1, mug=True)).plus(
-            torso(0.05, 0.02, 0.92))  # fmt: skip
+    def held(name, cam, theta, hold, around):
+        # the hand closes on the object, not through it (:func:`holding`)
+        if names is not None and name not in names:
+            return
+        theta, objects = holding(model, theta, hold)
+        add(name, cam, theta, lambda i, t: around(i, t).plus(objects(i, t)))
+
+    def mug_scene(i, t):
+        return arm(t, 0.35, to=(0.15, 0.25, 0.9)).plus(torso(0.05, 0.02, 0.92))
 
     def planes(*items):
         return lambda i, t: SceneObjects(planes=tuple((p, OTHER) for p in items))
@@ -381,8 +472,9 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
         specks=25, flying=0.5)  # fmt: skip
     # (turned so that the forearm comes in level from the side, above the table, not through it)
     add("scene-table", d848, _placed(_grasp_motion(model, "ulnar", 1), roll_deg=90.0), on_table)
-    add("scene-cylinder", sr305, _grasp_motion(model, "front", 2), lambda i, t: arm(t, 0.4).plus(held_cylinder(t)))
-    add("scene-mug", d1280, _grasp_motion(model, "ulnar", 3), with_mug)
+    held("scene-cylinder", sr305, _grasp_motion(model, "front", 2), held_cylinder, arm_only(0.4))
+    held("scene-mug", d1280, _grasp_motion(model, "ulnar", 3), lambda t: held_cylinder(t, 0.04, 0.1, mug=True),
+         mug_scene)  # fmt: skip
     add("scene-partial", sr305, _placed(motion("fast"), offset=(0.17, -0.14, 0.0)), arm_only(0.5))
     add("scene-curled", sr640, _placed(motion("occlusion"), offset=(0.0, 0.02, 0.05)), arm_only(0.5), flying=0.3)
 
@@ -396,10 +488,9 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
     add("scene-jumps", sr305, motion("benchmark")[::20], body((0.1, 0.15, 0.8), (0.0, 0.0, 0.82)))
     add("scene-close", d405, _placed(motion("thumb-touch"), scale_z=0.62), arm_only(0.5))
     # the grasp family (issue 16): the object turns with the hand, hiding its fingers
-    add("grasp-cylinder", sr305, _grasp_turn(model, 4), lambda i, t: arm(t, 0.4).plus(held_cylinder(t)))
-    add("grasp-mug", d405, _grasp_turn(model, 5),
-        lambda i, t: arm(t, 0.4).plus(held_cylinder(t, 0.04, 0.1, mug=True)))  # fmt: skip
-    add("grasp-sphere", d848, _grasp_turn(model, 6), lambda i, t: arm(t, 0.4).plus(held_sphere(t)))
+    held("grasp-cylinder", sr305, _grasp_turn(model, 4), held_cylinder, arm_only(0.4))
+    held("grasp-mug", d405, _grasp_turn(model, 5), lambda t: held_cylinder(t, 0.04, 0.1, mug=True), arm_only(0.4))
+    held("grasp-sphere", d848, _grasp_turn(model, 6), held_sphere, arm_only(0.4))
     # scenes without a hand: nothing there must be reported as one
     walls = [Plane((0.0, 0.0, 0.3 + 0.2 * i / 59), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), 2.0, 2.0) for i in range(60)]
     add("no-hand-wall", sr305, None, lambda i, t: planes(walls[i])(i, t), frames=60)
@@ -426,10 +517,9 @@ def _scenes(model: HandModel) -> dict[str, Scene]:
 def scene(name: str, model: HandModel | None = None) -> Scene:
     """The named scene (see :data:`SCENE_DESCRIPTIONS`) for ``model`` (default hand)."""
     model = model or HandModel.default()
-    scenes = _scenes(model)
-    if name not in scenes:
-        raise ValueError(f"unknown scene {name!r}; choose one of {', '.join(scenes)}")
-    return scenes[name]
+    if name not in SCENE_NAMES:
+        raise ValueError(f"unknown scene {name!r}; choose one of {', '.join(SCENE_NAMES)}")
+    return _scenes(model, {name})[name]
 
 
 def scenes(model: HandModel | None = None) -> Iterator[Scene]:
