@@ -356,7 +356,7 @@ def test_a_held_object_is_looked_for_in_every_frame_while_one_is_held(model, mon
     is searched for one too, however well the hand was fitted."""
     import handik.tracker.pipeline as pipeline
 
-    sc = scene("grasp-cylinder", model)
+    sc = scene("scene-cylinder", model)
     frames = [frame.depth_m for frame in itertools.islice(sc.render(model, seed=0), 6)]
     looks, held = [], []
     segment = pipeline.segment_hand

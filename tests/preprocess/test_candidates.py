@@ -126,7 +126,7 @@ def test_a_held_ball_is_left_out_by_depth_and_by_colour(hand_model):
     assert s.other_share < 0.05
 
 
-@pytest.mark.parametrize(("name", "i"), [("grasp-cylinder", 24), ("grasp-cylinder", 40), ("grasp-cylinder", 112)])
+@pytest.mark.parametrize(("name", "i"), [("grasp-cylinder", 48), ("grasp-cylinder", 56), ("grasp-cylinder", 112)])
 def test_a_held_cylinder_is_left_out_by_depth_alone(hand_model, name, i):
     """A cylinder in the grip touches the hand: one depth-continuous piece with it, and without
     the held-object test the larger part of the mask. With it (the default; and with the crease

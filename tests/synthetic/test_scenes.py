@@ -40,8 +40,10 @@ def test_no_scene_has_the_hand_inside_its_object(model, name):
 
 def test_a_fist_closes_on_a_cylinder_and_stops_at_its_surface(model):
     """A fist scripted around a cylinder: each finger's flexion is scaled back to where it
-    touches the object (within 0.5 mm), the abductions and the pose as scripted; a flat hand,
-    clear of it, is left as it was; the object is moved only along the palm's normal."""
+    touches the object (within 0.5 mm), the fingers' abductions and the pose as scripted; a
+    flat hand's fingers, clear of it, are left as they were (its thumb is laid back); the
+    object is moved only along the palm's normal, and stays near the palm (the thumb laid back
+    makes room: within 6 mm)."""
     theta = np.zeros((2, 26))
     theta[:, 2] = 0.5
     theta[:, 3:6] = [0.3, -0.2, 0.1]
@@ -49,9 +51,10 @@ def test_a_fist_closes_on_a_cylinder_and_stops_at_its_surface(model):
     theta[1, N_POSE:] = POSTURES["flat"]
     closed, objects = holding(model, theta, held_cylinder)
     np.testing.assert_array_equal(closed[:, :N_POSE], theta[:, :N_POSE])
-    abduction = [N_POSE + k for k, name in enumerate(POSTURE_NAMES) if "flex" not in name]
+    abduction = [N_POSE + k for k, name in enumerate(POSTURE_NAMES) if "flex" not in name and "thumb" not in name]
     np.testing.assert_array_equal(closed[:, abduction], theta[:, abduction])
-    np.testing.assert_allclose(closed[1], theta[1])
+    fingers = [N_POSE + k for k, name in enumerate(POSTURE_NAMES) if not name.startswith("thumb")]
+    np.testing.assert_allclose(closed[1, fingers], theta[1, fingers])
     segment_digit = np.array([name.split("_")[0] for name in model.segment_names])
     for digit in ("index", "middle", "ring", "pinky"):
         dofs = [N_POSE + k for k, name in enumerate(POSTURE_NAMES) if name.startswith(digit) and "flex" in name]
@@ -63,3 +66,5 @@ def test_a_fist_closes_on_a_cylinder_and_stops_at_its_surface(model):
     moved = objects(0, closed[0]).starts - held_cylinder(closed[0]).starts
     np.testing.assert_allclose(moved, np.outer(np.full(len(moved), moved[0] @ normal), normal), atol=1e-12)
     assert moved[0] @ normal >= 0.0
+    palm = np.array([name.startswith("palm") for name in model.segment_names])
+    assert -penetration(model, closed[0], objects(0, closed[0]), palm) < 0.006

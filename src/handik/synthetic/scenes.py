@@ -24,7 +24,7 @@ import numpy as np
 from handik.geometry.capsules import segment_distances
 from handik.geometry.rotations import rotvec_to_matrix
 from handik.hand.kinematics import capsules
-from handik.hand.layout import FINGERS, N_POSE, POSTURE_NAMES
+from handik.hand.layout import FINGERS, N_POSE, PARAM_NAMES, POSTURE_NAMES
 from handik.hand.model import HandModel
 from handik.sensor.camera import CameraIntrinsics
 from handik.synthetic.render import DepthFrame, SensorNoise, capsule_boxes, render_into
@@ -285,15 +285,17 @@ def penetration(model: HandModel, theta: np.ndarray, objects, parts: np.ndarray 
 
 def holding(model: HandModel, theta: np.ndarray, hold, clearance_m: float = 0.001):
     """The motion ``theta`` (n, 26) holding the object ``hold(t)`` (a callable: a pose (26,)
-    -> :class:`SceneObjects` of capsules in front of its palm) without passing through it, as
-    a hand closes around what it grasps.
+    -> :class:`SceneObjects` of capsules in front of its palm, placed by the pose ``t[:6]``
+    alone) without passing through it, as a hand closes around what it grasps.
 
-    In each frame the object is first moved along the palm's normal until the hand with every
-    digit straightened (the frame's abductions and pose) is ``clearance_m`` clear of it; then
-    each digit's flexion angles are scaled back together (bisection on a factor in [0, 1])
-    until the digit only touches the object. A posture scripted to close further (a fist
-    around a cylinder) stops on its surface: the fingers wrap the object, in front of it and
-    seen, where a hand passing through it would have them hidden inside.
+    In each frame the object is first moved along the palm's normal until the hand with its
+    digits open is ``clearance_m`` clear of it: the fingers straight (their abductions as
+    scripted) and the thumb straight and laid back to the palm's side (its CMC abduction at
+    its lower limit, where the thumb's metacarpal leaves room for a cylinder across the palm).
+    Then each digit goes from open towards its scripted posture (bisection on the fraction of
+    the way) until it touches the object, not enters it. A posture scripted to close further
+    (a fist around a cylinder) stops on its surface: the fingers wrap the object, in front of
+    it and seen, where a hand passing through it would have them hidden inside.
 
     Returns ``(theta (n, 26), objects)``: the closed motion and a callable ``(frame index,
     pose) -> SceneObjects`` of the object as moved in that frame.
@@ -304,32 +306,53 @@ def holding(model: HandModel, theta: np.ndarray, hold, clearance_m: float = 0.00
     o_starts, o_ends = np.stack([h.starts for h in held]), np.stack([h.ends for h in held])
     o_radii = held[0].radii
     normals = -np.stack([rotvec_to_matrix(t[3:6])[:, 2] for t in theta])  # the palm's side of the hand
-    flexion = np.array(["flex" in name for name in POSTURE_NAMES])
-    straight = theta.copy()
-    straight[:, N_POSE:][:, flexion] = 0.0
+    opened = theta.copy()
+    moving = np.array(["flex" in name for name in POSTURE_NAMES])  # (the fingers' flexions, ...)
+    moving[POSTURE_NAMES.index("thumb_cmc_abd")] = True  # (... and the thumb's abduction)
+    opened[:, N_POSE:][:, moving] = 0.0
+    abduction = PARAM_NAMES.index("thumb_cmc_abd")
+    opened[:, abduction] = model.lower[abduction]
     push = np.zeros(n)
     for _ in range(20):  # (the overlap falls by about the move: a few rounds)
         moved = (push[:, None] * normals)[:, None, :]
-        deep = penetration(model, straight, (o_starts + moved, o_ends + moved, o_radii))
+        deep = penetration(model, opened, (o_starts + moved, o_ends + moved, o_radii))
         if np.all(deep <= -0.5 * clearance_m):
             break
         push += np.maximum(deep + clearance_m, 0.0)
     moved = (push[:, None] * normals)[:, None, :]
     placed = (o_starts + moved, o_ends + moved, o_radii)
     segment_digit = np.array([name.split("_")[0] for name in model.segment_names])
-    for digit in FINGERS:
-        dofs = N_POSE + np.flatnonzero(flexion & np.array([name.startswith(digit + "_") for name in POSTURE_NAMES]))
-        parts = segment_digit == digit
-        closed = theta[:, dofs].copy()
-        trial = theta.copy()
+
+    def closed(digit, start):
+        # the fraction of the way from ``start`` to the scripted posture where the digit touches
+        # the object (bisection), per frame; -1 where it overlaps the object already at the start
+        dofs = N_POSE + np.flatnonzero(moving & np.array([name.startswith(digit + "_") for name in POSTURE_NAMES]))
+        parts, scripted, trial = segment_digit == digit, theta[:, dofs], theta.copy()
         low, high = np.zeros(n), np.ones(n)
         low[penetration(model, theta, placed, parts) <= 0.0] = 1.0
         for _ in range(14):
             mid = np.where(low < 1.0, 0.5 * (low + high), 1.0)
-            trial[:, dofs] = closed * mid[:, None]
+            trial[:, dofs] = start[:, dofs] + (scripted - start[:, dofs]) * mid[:, None]
             ok = penetration(model, trial, placed, parts) <= 0.0
             low, high = np.where(ok, mid, low), np.where(ok, high, mid)
-        theta[:, dofs] = closed * low[:, None]
+        trial[:, dofs] = start[:, dofs]
+        low[(low == 0.0) & (penetration(model, trial, placed, parts) > 0.0)] = -1.0
+        return dofs, start[:, dofs] + (scripted - start[:, dofs]) * np.maximum(low, 0.0)[:, None], low
+
+    out = theta.copy()
+    for digit in FINGERS:
+        dofs, posture, reached = closed(digit, opened)
+        if digit == "thumb":
+            # the thumb closes from its scripted abduction instead where that start is clear of
+            # the object in every frame and gets it further on average (a ball, not a cylinder
+            # across the palm): the same way in every frame, so that it does not jump
+            own = opened.copy()
+            own[:, abduction] = theta[:, abduction]
+            _, own_posture, own_reached = closed(digit, own)
+            if np.all(own_reached >= 0.0) and own_reached.mean() > reached.mean():
+                posture = own_posture
+        out[:, dofs] = posture
+    theta = out
 
     def objects(i: int, t: np.ndarray) -> SceneObjects:
         return shifted(hold(t), normals[i] * push[i])
