@@ -6,10 +6,21 @@ import numpy as np
 import pytest
 
 from handik.evaluate.segmentation import score
+from handik.geometry.rotations import rotvec_to_matrix
 from handik.hand.model import HandModel
 from handik.preprocess.held import HeldConfig, Primitive, fit_held, seen_through
 from handik.preprocess.segment import SegmentConfig, segment_hand
-from handik.synthetic.scenes import arm, camera, held_cylinder, held_sphere, holding, render_scene, scene
+from handik.synthetic.scenes import (
+    arm,
+    camera,
+    held_cylinder,
+    held_sphere,
+    holding,
+    penetration,
+    render_scene,
+    scene,
+    shifted,
+)
 
 
 @pytest.fixture(scope="module")
@@ -236,3 +247,18 @@ def test_not_looking_for_a_held_object_is_segmenting_without_the_test():
     assert looked.held_pixels > 100 and skipped.held_pixels == 0
     assert np.array_equal(skipped.mask, without.mask) and np.array_equal(skipped.points, without.points)
     assert not np.array_equal(looked.mask, without.mask)
+
+
+@pytest.mark.xfail(strict=True, reason="an object in front of a hand that does not hold it is taken for the hand")
+def test_an_object_in_front_of_an_open_hand_is_not_the_hand(hand_model):
+    """A cylinder 3 cm further out than a grip would hold it (27 mm clear of the hand, open in
+    scene-cylinder's frame 4): the nearest candidate is the object, the hand's pieces behind
+    and around it are apart; the mask should still be the hand's, not the object's."""
+    sc = scene("scene-cylinder", hand_model)
+    theta = sc.theta[4]
+    away = -rotvec_to_matrix(theta[3:6])[:, 2] * 0.03  # (along the palm's normal)
+    objects = arm(theta, 0.4).plus(shifted(held_cylinder(theta), away))
+    assert penetration(hand_model, theta, objects) < -0.02
+    frame = render_scene(sc.camera, hand_model, theta, objects, np.random.default_rng(0), None, 0, 0.0)
+    s = score(segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256)), frame, sc.camera)
+    assert s.outcome == "hand" and s.other_share < 0.05, s
