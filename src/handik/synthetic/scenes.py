@@ -293,7 +293,9 @@ def holding(model: HandModel, theta: np.ndarray, hold, clearance_m: float = 0.00
     scripted) and the thumb straight and laid back to the palm's side (its CMC abduction at
     its lower limit, where the thumb's metacarpal leaves room for a cylinder across the palm).
     Then each digit goes from open towards its scripted posture (bisection on the fraction of
-    the way) until it touches the object, not enters it. A posture scripted to close further
+    the way) until it touches the object, not enters it; the thumb from its scripted abduction
+    instead where that start is clear of the object in every frame and takes it further (it
+    wraps a ball, and lies back beside a cylinder). A posture scripted to close further
     (a fist around a cylinder) stops on its surface: the fingers wrap the object, in front of
     it and seen, where a hand passing through it would have them hidden inside.
 
@@ -307,7 +309,7 @@ def holding(model: HandModel, theta: np.ndarray, hold, clearance_m: float = 0.00
     o_radii = held[0].radii
     normals = -np.stack([rotvec_to_matrix(t[3:6])[:, 2] for t in theta])  # the palm's side of the hand
     opened = theta.copy()
-    moving = np.array(["flex" in name for name in POSTURE_NAMES])  # (the fingers' flexions, ...)
+    moving = np.array(["flex" in name for name in POSTURE_NAMES])  # (every digit's flexions, ...)
     moving[POSTURE_NAMES.index("thumb_cmc_abd")] = True  # (... and the thumb's abduction)
     opened[:, N_POSE:][:, moving] = 0.0
     abduction = PARAM_NAMES.index("thumb_cmc_abd")
