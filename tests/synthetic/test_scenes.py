@@ -17,8 +17,9 @@ def model():
     return HandModel.default()
 
 
-def _held_only(objects):
-    """The objects' held capsules (label OTHER), without the arm and the body."""
+def _not_the_arm(objects):
+    """The objects' capsules other than the arm's (label OTHER: the held object, and in
+    scene-mug the body far behind it)."""
     keep = objects.labels == OTHER
     return objects.starts[keep], objects.ends[keep], objects.radii[keep]
 
@@ -27,14 +28,12 @@ def _held_only(objects):
 def test_no_scene_has_the_hand_inside_its_object(model, name):
     """In every frame the hand's capsules stay out of the held object's (the truth a tracker
     is scored against is a hand that could hold it: before, the fingers and the thumb's base
-    reached 22-35 mm into it, hidden inside)."""
+    reached 22-35 mm into it, hidden inside). The arm, which the forearm stub lies in, is not
+    judged."""
     sc = scene(name, model)
     deep = []
     for i in range(sc.frames):
-        objects = sc.objects(i, sc.theta[i])
-        if name == "scene-mug":  # (its torso is far behind the hand; only the mug is held)
-            objects = _held_only(objects)
-        deep.append(penetration(model, sc.theta[i], objects))
+        deep.append(penetration(model, sc.theta[i], _not_the_arm(sc.objects(i, sc.theta[i]))))
     assert max(deep) <= 1e-6, max(deep)
 
 
