@@ -314,15 +314,18 @@ def holding(model: HandModel, theta: np.ndarray, hold, clearance_m: float = 0.00
     opened[:, N_POSE:][:, moving] = 0.0
     abduction = PARAM_NAMES.index("thumb_cmc_abd")
     opened[:, abduction] = model.lower[abduction]
+
+    def pushed(push):  # the objects' capsules moved out along the palm's normal by push (n,) m
+        moved = (push[:, None] * normals)[:, None, :]
+        return o_starts + moved, o_ends + moved, o_radii
+
     push = np.zeros(n)
     for _ in range(20):  # (the overlap falls by about the move: a few rounds)
-        moved = (push[:, None] * normals)[:, None, :]
-        deep = penetration(model, opened, (o_starts + moved, o_ends + moved, o_radii))
+        deep = penetration(model, opened, pushed(push))
         if np.all(deep <= -0.5 * clearance_m):
             break
         push += np.maximum(deep + clearance_m, 0.0)
-    moved = (push[:, None] * normals)[:, None, :]
-    placed = (o_starts + moved, o_ends + moved, o_radii)
+    placed = pushed(push)
     segment_digit = np.array([name.split("_")[0] for name in model.segment_names])
 
     def closed(digit, start):
