@@ -8,6 +8,12 @@ the smallest threshold whose false alarms stay within ``--max-false`` on the cal
 is chosen and then measured on the held-out scenes. Each scene is rendered with hands of the
 ``--scales`` given and fitted with the default hand: a user's hand is never exactly the model.
 
+The depth the model may reach into a held object (``MonitorConfig.max_inside_m``) is calibrated
+the same way on ``--held-calibration``, the grasp scenes (the calibration scenes hold nothing,
+and the held-out ones are not looked at before it is chosen): the smallest of
+:data:`INSIDE` that adds at most ``--max-false`` false alarms there to those of the free space
+chosen before (the grasp scenes' edge-on views have more of them than the calibration scenes).
+
 "wrong": the fit's worst keypoint is more than 30 mm off the truth; "right": within 10 mm.
 Precision depends on the mix of fits (here the perturbations make most of them wrong).
 """
@@ -26,6 +32,8 @@ from handik.tracker.monitor import MonitorConfig
 
 CALIBRATION = "scene-body,scene-arm-left,scene-curled,scene-jumps,scene-table,scene-close"
 HELD_OUT = "scene-arm-bottom,scene-arm-top,scene-arm-right,scene-specks,scene-partial,scene-cylinder,scene-mug"
+HELD_CALIBRATION = "grasp-cylinder,grasp-mug,grasp-sphere"
+INSIDE = (0.005, 0.0075, 0.01, 0.015, 0.02, 0.03)
 THRESHOLDS = (0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.06, 0.08, 0.1, 0.12, 0.15, 0.2)
 
 
@@ -39,14 +47,15 @@ def examples(names: str, scales: list[float], step: int, config: MonitorConfig, 
     return out
 
 
-def table(title: str, ex: MonitorExamples, thresholds, max_unexplained: float) -> list:
+def table(title: str, ex: MonitorExamples, thresholds, max_unexplained: float, max_inside: float = 0.0) -> list:
     worst, free, unexplained = ex.arrays()
+    inside = np.array(ex.inside_m)
     print(f"\n{title}: {len(worst)} fits, {(worst > WRONG_MM).sum()} wrong (> {WRONG_MM:.0f} mm), "
           f"{(worst <= RIGHT_MM).sum()} right (<= {RIGHT_MM:.0f} mm)")  # fmt: skip
     print(f"{'free space >':>14}{'recall':>9}{'false alarms':>14}{'precision':>11}")
     rows = []
     for t in thresholds:
-        r = flag_rates(worst, free, unexplained, t, max_unexplained)
+        r = flag_rates(worst, free, unexplained, t, max_unexplained, inside, max_inside)
         rows.append((t, r))
         print(f"{t:>14.3f}{r.recall:>9.1%}{r.false_alarms:>14.1%}{r.precision:>11.1%}")
     return rows
@@ -56,6 +65,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calibration", default=CALIBRATION)
     parser.add_argument("--held-out", default=HELD_OUT)
+    parser.add_argument("--held-calibration", default=HELD_CALIBRATION,
+                        help="Held-object scenes for the inside threshold ('': not judged).")  # fmt: skip
     parser.add_argument("--step", type=int, default=12)
     parser.add_argument("--scales", default="0.95,1,1.05", help="Scales of the rendered hands.")
     parser.add_argument("--edge", type=int, default=MonitorConfig().edge_cells)
@@ -73,15 +84,45 @@ def main() -> None:
     calibration = examples(args.calibration, scales, args.step, config, not args.no_search)
     rows = table(f"calibration ({args.calibration})", calibration, THRESHOLDS, args.max_unexplained)
     chosen = next((t for t, r in rows if r.false_alarms <= args.max_false), THRESHOLDS[-1])
+    max_inside = 0.0
+    if args.held_calibration:
+        grasps = examples(args.held_calibration, scales, args.step, config, not args.no_search)
+        worst, free, unexplained = grasps.arrays()
+        print(f"\nheld-object calibration ({args.held_calibration}), free space > {chosen:.3f}: {len(worst)} fits")
+        print(f"{'inside >':>14}{'recall':>9}{'false alarms':>14}{'precision':>11}")
+        base = flag_rates(worst, free, unexplained, chosen, args.max_unexplained).false_alarms
+        for t in (0.0, *INSIDE):
+            r = flag_rates(worst, free, unexplained, chosen, args.max_unexplained, grasps.inside_m, t)
+            print(f"{t * 1e3:>11.1f} mm{r.recall:>9.1%}{r.false_alarms:>14.1%}{r.precision:>11.1%}")
+            if t > 0 and not max_inside and r.false_alarms <= base + args.max_false:
+                max_inside = t
     held = examples(args.held_out, scales, args.step, config, not args.no_search)
-    table(f"held out ({args.held_out})", held, THRESHOLDS, args.max_unexplained)
+    table(f"held out ({args.held_out})", held, THRESHOLDS, args.max_unexplained, max_inside)
     worst, free, unexplained = held.arrays()
-    r = flag_rates(worst, free, unexplained, chosen, args.max_unexplained)
+    inside = np.array(held.inside_m)
+    without = flag_rates(worst, free, unexplained, chosen, args.max_unexplained)
+    r = flag_rates(worst, free, unexplained, chosen, args.max_unexplained, inside, max_inside)
     print(f"\nchosen on calibration: free space > {chosen:.3f} (edge {args.edge} cells, unexplained > "
-          f"{args.max_unexplained:.2f}); held out: recall {r.recall:.1%} of {r.n_wrong} wrong fits, false "
-          f"alarms {r.false_alarms:.1%} of {r.n_right} right fits, precision {r.precision:.1%}")  # fmt: skip
+          f"{args.max_unexplained:.2f}), inside a held object > {max_inside * 1e3:.1f} mm (0: not judged); held "
+          f"out: recall {r.recall:.1%} of {r.n_wrong} wrong fits, false alarms {r.false_alarms:.1%} of {r.n_right} "
+          f"right fits, precision {r.precision:.1%} (without the held object: recall {without.recall:.1%}, false "
+          f"alarms {without.false_alarms:.1%})")  # fmt: skip
+    view = np.array(held.worst_in_view)
+    seen, unseen = (flag_rates(worst[k], free[k], unexplained[k], chosen, args.max_unexplained, inside[k], max_inside)
+                    for k in (view, ~view))  # fmt: skip
+    print(f"held out, by where the worst keypoint truly is: in the image, recall {seen.recall:.1%} of {seen.n_wrong} "
+          f"wrong fits; outside it, {unseen.recall:.1%} of {unseen.n_wrong}")  # fmt: skip
+    scene_names = np.array(held.scene)
+    print("held out by scene (wrong / flagged of the wrong, right / flagged of the right):")
+    for name in args.held_out.split(","):
+        k = scene_names == name
+        s = flag_rates(worst[k], free[k], unexplained[k], chosen, args.max_unexplained, inside[k], max_inside)
+        print(f"  {name:>16}: {s.n_wrong:4d} wrong, recall {s.recall:6.1%};  {s.n_right:4d} right, "
+              f"false alarms {s.false_alarms:5.1%}")  # fmt: skip
     how = np.array(held.how)
     flagged = (free > chosen) | (unexplained > args.max_unexplained)
+    if max_inside:
+        flagged |= inside > max_inside
     print("held out by kind of fit (wrong / flagged of the wrong, right / flagged of the right):")
     for kind in sorted(set(held.how)):
         k = how == kind

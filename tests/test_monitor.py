@@ -69,3 +69,49 @@ def test_a_missing_pixel_beside_measured_surface_is_no_free_space(model):
     near = [[nearest_measured(grid, v, u, 1) for u in range(4)] for v in range(3)]
     np.testing.assert_array_equal(near, [[0.5, 0.5, 0.5, 0.0], [0.5, 0.5, 0.5, 0.9], [0.7, 0.7, 0.9, 0.9]])
     assert nearest_measured(grid, 1, 3, 0) == 0.0 and nearest_measured(grid, 2, 3, 0) == 0.9
+
+
+def test_a_hand_through_the_object_it_holds_is_flagged(model):
+    """scene-cylinder frame 20 (SR305 320x240, the palm to the camera): the hand closed on the
+    cylinder (:func:`~handik.synthetic.scenes.holding`) passes, its capsules on the object's
+    fitted surface; the fingers curled 0.3 rad further at each joint, through the object,
+    fail on the held object alone (behind it, they leave no trace in the image)."""
+    from handik.hand.layout import N_POSE, POSTURE_NAMES
+    from handik.synthetic.scenes import render_scene, scene
+    from handik.tracker.monitor import inside_held
+
+    sc = scene("scene-cylinder", model)
+    theta = sc.theta[20]
+    frame = render_scene(sc.camera, model, theta, sc.objects(20, theta), np.random.default_rng(0))
+    seg = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256))
+    assert seg.held_object is not None and seg.held_object.kind == "cylinder"
+    monitor = FitMonitor(sc.camera)
+    right = monitor.check(model, theta, frame.depth_m, seg.mask, seg.held_object)
+    assert right.passed and right.inside_m < 0.005, right
+    through = theta.copy()
+    flex = [N_POSE + k for k, name in enumerate(POSTURE_NAMES) if "flex" in name and not name.startswith("thumb")]
+    through[flex] = np.minimum(theta[flex] + 0.3, model.upper[flex])
+    wrong = monitor.check(model, through, frame.depth_m, seg.mask, seg.held_object)
+    assert not wrong.passed and wrong.inside_m > 0.015 and "inside the held cylinder" in wrong.reason, wrong
+    assert wrong.score > right.score
+    blind = monitor.check(model, through, frame.depth_m, seg.mask)  # (without the object: no evidence)
+    assert blind.passed and blind.inside_m == 0.0, blind
+    assert inside_held(model, through, seg.held_object) == wrong.inside_m
+    off = FitMonitor(sc.camera, MonitorConfig(max_inside_m=0.0)).check(model, through, frame.depth_m, seg.mask,
+                                                                       seg.held_object)  # fmt: skip
+    assert off.passed and off.inside_m == 0.0
+
+
+def test_the_flag_rates_count_a_fit_inside_the_held_object():
+    """:func:`~handik.evaluate.monitor.flag_rates` on four literal fits: two wrong (40 mm), one
+    in free space, one inside the held object; two right (5 mm), one inside it."""
+    from handik.evaluate.monitor import flag_rates
+
+    worst, free, unexplained = [40.0, 40.0, 5.0, 5.0], [0.2, 0.0, 0.0, 0.0], [0.0] * 4
+    inside = [0.0, 0.02, 0.0, 0.02]
+    without = flag_rates(worst, free, unexplained, 0.12, 0.2)
+    assert (without.recall, without.false_alarms, without.precision) == (0.5, 0.0, 1.0)
+    assert flag_rates(worst, free, unexplained, 0.12, 0.2, inside, 0.0) == without  # (0: not judged)
+    held = flag_rates(worst, free, unexplained, 0.12, 0.2, inside, 0.015)
+    assert (held.recall, held.false_alarms, held.n_flagged) == (1.0, 0.5, 3)
+    assert held.precision == 2 / 3

@@ -97,6 +97,24 @@ def _depth_of(primitive: Primitive, cam) -> np.ndarray:
     return np.where(np.isfinite(z), z, 0.0).reshape(cam.height, cam.width)
 
 
+def test_the_solid_with_flat_ends_is_measured_exactly():
+    """:meth:`Primitive.flat_distance`: a cylinder cut square at its ends (radius 3 cm, 10 cm
+    long along z), literal distances inside (to the nearest face), beyond an end on the axis
+    (the rounded solid would hold it) and beyond the rim (to the edge); a sphere as
+    :meth:`Primitive.distance`."""
+    z = np.array([0.0, 0.0, 1.0])
+    cyl = Primitive("cylinder", np.array([0.0, 0.0, 0.05]), 0.03, z, np.zeros(3), np.array([0.0, 0.0, 0.1]))
+    points = np.array([[0, 0, 0.05], [0.01, 0, 0.05], [0, 0, 0.005], [0, 0.05, 0.05], [0, 0, 0.12], [0.04, 0, 0.11],
+                       [0, 0.03, 0.1]])  # fmt: skip
+    np.testing.assert_allclose(cyl.flat_distance(points), [-0.03, -0.02, -0.005, 0.02, 0.02, np.sqrt(2e-4), 0.0],
+                               atol=1e-12)  # fmt: skip
+    assert cyl.distance(points[4:5])[0] < 0  # (inside the rounded end)
+    ball = Primitive("sphere", np.array([0.0, 0.0, 0.5]), 0.04)
+    q = np.array([[0.0, 0.0, 0.5], [0.1, 0.0, 0.5]])
+    np.testing.assert_allclose(ball.flat_distance(q), [-0.04, 0.06])
+    np.testing.assert_allclose(ball.flat_distance(q), ball.distance(q))
+
+
 def test_a_sphere_and_a_cylinder_are_fitted_with_their_radius():
     cam = camera("sr305-320")
     cfg = HeldConfig()

@@ -18,6 +18,7 @@ import numpy as np
 
 from handik.evaluate.metrics import keypoint_errors_mm
 from handik.geometry.rotations import matrix_to_rotvec, rotvec_to_matrix
+from handik.hand.keypoints import keypoints
 from handik.hand.model import HandModel
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.solve.initialise import initialise
@@ -46,7 +47,10 @@ PERTURBATIONS = (
 @dataclass
 class MonitorExamples:
     """Per fit: the scene and frame, how it was made (``"truth"``, ``"search"`` or a
-    perturbation's index as text), the worst keypoint error (mm) and the monitor's two shares."""
+    perturbation's index as text), the worst keypoint error (mm), the monitor's two shares,
+    how deep the model reaches into the held object (m; 0 without one) and whether the worst
+    keypoint's true position lies in the image (outside it, no evidence of the camera's shows
+    where it is)."""
 
     scene: list[str]
     frame: list[int]
@@ -54,10 +58,12 @@ class MonitorExamples:
     worst_mm: list[float]
     free_space: list[float]
     unexplained: list[float]
+    inside_m: list[float]
+    worst_in_view: list[bool]
 
     @classmethod
     def empty(cls) -> MonitorExamples:
-        return cls([], [], [], [], [], [])
+        return cls([], [], [], [], [], [], [], [])
 
     def extend(self, other: MonitorExamples) -> None:
         for name in self.__dataclass_fields__:
@@ -94,6 +100,8 @@ def monitor_examples(
         seg = segment_hand(frame.depth_m, scene.camera, SegmentConfig(n_points=n_points, seed=seed))
         if not seg.found:
             continue
+        u, v = scene.camera.project(keypoints(truth_model, theta)).T
+        in_view = (u >= 0) & (u < scene.camera.width) & (v >= 0) & (v < scene.camera.height)
         fits = [("truth", tracker.solver.solve(seg.points, theta, seg.normals).theta)]
         for k, start in enumerate(_perturbed(theta, rng)):
             fits.append((str(k), tracker.solver.solve(seg.points, start, seg.normals).theta))
@@ -102,13 +110,16 @@ def monitor_examples(
                                tracker.config.search, tracker.screener)  # fmt: skip
             fits.append(("search", found.fit.theta))
         for how, fitted in fits:
-            check = monitor.check(model, fitted, frame.depth_m, seg.mask)
+            check = monitor.check(model, fitted, frame.depth_m, seg.mask, seg.held_object)
             out.scene.append(scene.name)
             out.frame.append(i)
             out.how.append(how)
-            out.worst_mm.append(float(keypoint_errors_mm(model, fitted, theta, truth_model).max()))
+            errors = keypoint_errors_mm(model, fitted, theta, truth_model)
+            out.worst_mm.append(float(errors.max()))
+            out.worst_in_view.append(bool(in_view[np.argmax(errors)]))
             out.free_space.append(check.free_space)
             out.unexplained.append(check.unexplained)
+            out.inside_m.append(check.inside_m)
     return out
 
 
@@ -142,11 +153,17 @@ class FlagRates:
     n_flagged: int
 
 
-def flag_rates(worst_mm, free_space, unexplained, max_free_space: float, max_unexplained: float) -> FlagRates:
+def flag_rates(
+    worst_mm, free_space, unexplained, max_free_space: float, max_unexplained: float, inside_m=None,
+    max_inside_m: float = 0.0,
+) -> FlagRates:  # fmt: skip
     """The :class:`FlagRates` of thresholds on fits with worst keypoint errors ``worst_mm`` (n,)
-    and monitor shares ``free_space`` and ``unexplained`` (n,)."""
+    and monitor shares ``free_space`` and ``unexplained`` (n,); with ``inside_m`` (n,) and
+    ``max_inside_m`` > 0 a fit reaching deeper than that into the held object is flagged too."""
     worst_mm, free_space, unexplained = (np.asarray(x) for x in (worst_mm, free_space, unexplained))
     flagged = (free_space > max_free_space) | (unexplained > max_unexplained)
+    if inside_m is not None and max_inside_m > 0:
+        flagged |= np.asarray(inside_m) > max_inside_m
     wrong, right = worst_mm > WRONG_MM, worst_mm <= RIGHT_MM
     recall = float(flagged[wrong].mean()) if wrong.any() else float("nan")
     false = float(flagged[right].mean()) if right.any() else float("nan")

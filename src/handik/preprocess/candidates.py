@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from handik.preprocess.held import circle_across, crop_points, fit_held, grip
+from handik.preprocess.held import Primitive, circle_across, crop_points, fit_held, grip
 from handik.preprocess.morphology import Morphology
 from handik.preprocess.regions import AREA, FAR, NEAR, U0, U1, V0, V1, distance_beyond, groups, regions
 from handik.preprocess.surfaces import find_surface
@@ -57,8 +57,9 @@ class HandRegion:
     frame (m): the hand's far end from the border or the body it sticks out of (None where the
     hand is the near part of its object). With an object held in the hand
     (:mod:`handik.preprocess.held`): its pixels ``held`` (H, W) bool (with their rims), the
-    pieces the hand without it and without the arm beyond it (the forearm already cut), and
-    ``palm_px`` (v, u) the hand's pixel nearest the object's centre (the palm grips it)."""
+    pieces the hand without it and without the arm beyond it (the forearm already cut),
+    ``palm_px`` (v, u) the hand's pixel nearest the object's centre (the palm grips it) and the
+    object's shape ``held_object`` (a :class:`~handik.preprocess.held.Primitive`)."""
 
     pieces: np.ndarray
     near_m: float
@@ -71,6 +72,7 @@ class HandRegion:
     tip: np.ndarray | None = None
     held: np.ndarray | None = None
     palm_px: tuple[int, int] | None = None
+    held_object: Primitive | None = None
 
 
 def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, cfg, ops: Morphology):
@@ -119,7 +121,7 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
             crop, near_m, far_m, base_m, tip, stub = found
             pieces, whole = np.zeros(labels.shape, dtype=bool), np.zeros(labels.shape, dtype=bool)
             pieces[window], whole[window] = crop, obj
-            held, palm_px, mine = None, None, own
+            held, palm_px, mine, shape = None, None, own, None
             found_held = _without_held(crop, obj, window, labels, eligible, own, depth, camera, cfg, ops)
             if found_held is not None:
                 found_held, big, added = found_held
@@ -129,7 +131,8 @@ def choose_hand(depth: np.ndarray, valid: np.ndarray, camera: CameraIntrinsics, 
                 mine = own.copy()
                 mine[added] = True
                 far_m = max(far_m, float(depth[big][found_held.hand].max()) + cfg.jump_m)
-            region = HandRegion(pieces, near_m, far_m, far, labels, stats, mine, whole, tip, held, palm_px)
+                shape = found_held.primitive
+            region = HandRegion(pieces, near_m, far_m, far, labels, stats, mine, whole, tip, held, palm_px, shape)
             if base_m <= cfg.max_base_m:
                 # the nearest candidate, not the one of the nearest object: an object's near
                 # surface (the other arm reaching out of the image, joined to the body) may lie

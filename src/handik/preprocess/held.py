@@ -125,6 +125,22 @@ class Primitive:
         """How far (m) each of ``points`` (n, 3) lies outside the solid (negative inside)."""
         return np.sqrt(np.sum(self._offsets(points) ** 2, axis=1)) - self.radius
 
+    def flat_distance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distances (n,) of ``points`` (n, 3) to the solid with flat ends (positive
+        outside, m): a sphere as :meth:`distance`, a cylinder cut square at ``start`` and
+        ``end``, exactly (a rectangle in each point's plane through the axis). Where fingers
+        lie on a held cylinder's end (a thumb on a bottle's top) this is the solid they lie
+        on; the rounded ends of :meth:`distance` would reach a radius beyond it."""
+        if self.kind == "sphere" or self.start is None:
+            return self.distance(points)
+        length = float(np.linalg.norm(self.end - self.start))
+        q = points - self.start
+        along = q @ self.axis
+        across = np.sqrt(np.maximum(np.sum(q * q, axis=1) - along**2, 0.0)) - self.radius
+        beyond = np.maximum(-along, along - length)  # (how far past the nearer end, negative between them)
+        outside = np.sqrt(np.maximum(across, 0.0) ** 2 + np.maximum(beyond, 0.0) ** 2)
+        return np.where((across > 0) | (beyond > 0), outside, np.maximum(across, beyond))
+
     def surface(self, points: np.ndarray):
         """Signed distances (n,) of ``points`` (n, 3) to the surface (positive outside) and the
         outward unit normals (n, 3) there (an unbounded cylinder without ``start``)."""

@@ -44,7 +44,7 @@ import numba
 import numpy as np
 
 from handik.preprocess.candidates import choose_hand, nearby_pieces
-from handik.preprocess.held import HeldConfig
+from handik.preprocess.held import HeldConfig, Primitive
 from handik.preprocess.inputs import check_colour, check_depth_image, check_instance, check_mask
 from handik.preprocess.morphology import NUMBA, Morphology
 from handik.preprocess.regions import distance_beyond
@@ -159,6 +159,9 @@ class Segmentation:
     held_pixels : int
         Pixels left out as an object held in the hand (``SegmentConfig.held``; 0: none found,
         or not looked for).
+    held_object : Primitive or None
+        That object's shape (a sphere or a cylinder, camera frame), for the fit monitor (a
+        right fit does not reach into it).
     """
 
     reason: str
@@ -170,6 +173,7 @@ class Segmentation:
     forearm_pixels: int = 0
     depth_m: np.ndarray | None = field(default=None, repr=False)
     held_pixels: int = 0
+    held_object: Primitive | None = None
 
     @property
     def found(self) -> bool:
@@ -340,7 +344,7 @@ def segment_hand(
                             forearm_pixels=forearm)  # fmt: skip
     held = 0 if region.held is None else int(region.held.sum())
     result = Segmentation("", uncrop(blob, full_shape, origin), palm_centre_px=centre, forearm_pixels=forearm,
-                          depth_m=full_depth, held_pixels=held)  # fmt: skip
+                          depth_m=full_depth, held_pixels=held, held_object=region.held_object)  # fmt: skip
     result.pixels, result.points, result.normals = subsample(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )
@@ -381,7 +385,7 @@ def _decimated(
     centre = None if inner.palm_centre_px is None else (inner.palm_centre_px[0] * f, inner.palm_centre_px[1] * f)
     return Segmentation(inner.reason, full, inner.points, inner.normals, inner.pixels * f, centre,
                         inner.forearm_pixels * f * f, None if inner.depth_m is None else depth,
-                        inner.held_pixels * f * f)  # fmt: skip
+                        inner.held_pixels * f * f, inner.held_object)  # fmt: skip
 
 
 def uncrop(mask: np.ndarray, shape: tuple[int, int], origin: tuple[int, int]) -> np.ndarray:

@@ -12,8 +12,14 @@ compare it with what the camera measured there.
 - **unexplained**: the share of the segmented hand's pixels the model does not cover (its
   silhouette grown by one grid cell).
 - **overlap**: the intersection over union of the two silhouettes (reported, not judged).
+- **inside the held object**: where the segmentation found an object held in the hand (a
+  sphere or a cylinder fitted to its surface, :mod:`handik.preprocess.held`), how deep the
+  model's capsules reach into its solid. A finger hidden behind the object leaves no trace in
+  the image, but a hand that holds an object does not pass through it: a finger fitted
+  straight through the object where the real one curls round it is wrong.
 
-A fit passes when both shares are at most ``max_free_space`` and ``max_unexplained``; the
+A fit passes when both shares are at most ``max_free_space`` and ``max_unexplained`` and the
+model reaches at most ``max_inside_m`` into a held object; the
 thresholds are calibrated on synthetic sequences with ground truth (``benchmarks/monitor.py``,
 ``docs/recovery.md``). The grid has a cell every ``width / 160`` pixels (2 at 320x240, 4 at
 640x480): about 19 200 rays whatever the camera, a fraction of a millisecond.
@@ -29,6 +35,7 @@ import numpy as np
 
 from handik.hand.kinematics import capsules
 from handik.hand.model import HandModel
+from handik.preprocess.held import Primitive
 from handik.sensor.camera import CameraIntrinsics
 from handik.synthetic.render import capsule_boxes, render_depth_into
 
@@ -60,6 +67,11 @@ class MonitorConfig:
     the thresholds are 0.025 / 0.015 (``MonitorConfig.nearest_measured_defaults``,
     docs/recovery.md); not the default yet: fewer searches then, and the re-acquisition
     benchmark fell from 19 to 15 of 20 cases.
+    ``max_inside_m``: a fit whose capsules reach more than this into the held object fails (0:
+    not judged). A right fit's fingers lie on the object's surface, but the fitted primitive
+    is only near the real one (a mug, a short fat cylinder, fitted as a ball 1.2 cm too large
+    puts a right fit 10-15 mm inside it). 15 mm is the smallest of 5-30 mm that adds at most
+    2 % false alarms on the grasp scenes (``python benchmarks/monitor.py``, docs/recovery.md).
     """
 
     max_free_space: float = 0.12
@@ -70,6 +82,7 @@ class MonitorConfig:
     edge_cells: int = 1
     behind_hand: bool = True
     seen_cells: int = 0
+    max_inside_m: float = 0.015
 
     @classmethod
     def nearest_measured_defaults(cls) -> MonitorConfig:
@@ -84,7 +97,8 @@ class FitCheck:
     """The monitor's verdict on one fit: the shares in free space and unexplained, the
     silhouettes' ``overlap`` (IoU), the model's and the hand's pixels on the grid, ``passed``
     and, where it did not, ``reason``; ``doubtful``: failed, or passed close to the threshold
-    (worth a search)."""
+    (worth a search); ``inside_m``: how deep (m) the model reaches into the object held in
+    the hand (0 where it does not, or none was found)."""
 
     free_space: float
     unexplained: float
@@ -94,11 +108,15 @@ class FitCheck:
     passed: bool
     reason: str = ""
     doubtful: bool = False
+    inside_m: float = 0.0
+    inside_share: float = 0.0
 
     @property
     def score(self) -> float:
-        """Lower is better: the two shares added (how hypotheses of one frame are compared)."""
-        return self.free_space + self.unexplained
+        """Lower is better: the two shares added (how hypotheses of one frame are compared) and
+        ``inside_share``, the depth inside a held object as a share (``MonitorConfig``'s
+        ``max_inside_m`` counts as much as ``max_free_space`` of the model in free space)."""
+        return self.free_space + self.unexplained + self.inside_share
 
 
 class FitMonitor:
@@ -133,10 +151,15 @@ class FitMonitor:
         render_depth_into(starts, ends, radii, capsule_boxes(g, starts, ends, radii), g.fx, g.fy, g.cx, g.cy,
                           self._depth, self._segment)  # fmt: skip
 
-    def check(self, model: HandModel, theta: np.ndarray, depth_m: np.ndarray, hand_mask: np.ndarray) -> FitCheck:
+    def check(
+        self, model: HandModel, theta: np.ndarray, depth_m: np.ndarray, hand_mask: np.ndarray,
+        held: Primitive | None = None,
+    ) -> FitCheck:  # fmt: skip
         """The verdict on the fit ``theta`` (26,) of ``model`` to the metric ``depth_m`` (H, W)
-        (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool."""
+        (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool; ``held``:
+        the object held in the hand (:attr:`handik.preprocess.segment.Segmentation.held_object`)."""
         cfg = self.config
+        inside = inside_held(model, theta, held) if held is not None and cfg.max_inside_m > 0 else 0.0
         self._render(model, theta)
         judged = _judged(model.segment_names)
         counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
@@ -150,8 +173,25 @@ class FitMonitor:
             reasons.append(f"{free:.0%} of the model in free space")
         if unexplained > cfg.max_unexplained:
             reasons.append(f"{unexplained:.0%} of the hand unexplained")
+        if cfg.max_inside_m > 0 and inside > cfg.max_inside_m:
+            reasons.append(f"the model {inside * 1e3:.0f} mm inside the held {held.kind}")
         doubtful = bool(reasons) or free > cfg.search_free_space
-        return FitCheck(free, unexplained, overlap, n_model, n_hand, not reasons, "; ".join(reasons), doubtful)
+        share = cfg.max_free_space * inside / cfg.max_inside_m if cfg.max_inside_m > 0 else 0.0
+        return FitCheck(free, unexplained, overlap, n_model, n_hand, not reasons, "; ".join(reasons), doubtful,
+                        inside, share)  # fmt: skip
+
+
+def inside_held(model: HandModel, theta: np.ndarray, held: Primitive, samples: int = 9) -> float:
+    """How deep (m) the hand at ``theta`` (26,) reaches into the solid of the ``held`` object
+    (flat-ended, :meth:`~handik.preprocess.held.Primitive.flat_distance`): the largest overlap of
+    a judged capsule (the forearm stub is not) with it, over ``samples`` spheres along each
+    capsule's axis; 0 where none overlaps."""
+    starts, ends, radii = capsules(model, np.asarray(theta, dtype=np.float64))
+    judged = _judged(model.segment_names)
+    t = np.linspace(0.0, 1.0, samples)[None, :, None]
+    centres = starts[judged, None, :] + t * (ends[judged, None, :] - starts[judged, None, :])
+    depth = radii[judged, None] - held.flat_distance(centres.reshape(-1, 3)).reshape(-1, samples)
+    return max(float(depth.max()), 0.0)
 
 
 @functools.cache

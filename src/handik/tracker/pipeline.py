@@ -687,10 +687,11 @@ class Tracker:
         return SilhouetteMap.around_hand(seg.depth_m, seg.mask, (c.fx, c.fy, c.cx, c.cy), max(c.width // 160, 1))
 
     def _view(self, seg: Segmentation | None):
-        """``(depth_m, hand mask)`` the monitor judges a fit by, or None (no monitor, no image)."""
+        """``(depth_m, hand mask, held object)`` the monitor judges a fit by, or None (no
+        monitor, no image)."""
         if self.monitor is None or seg is None or seg.depth_m is None:
             return None
-        return seg.depth_m, seg.mask
+        return seg.depth_m, seg.mask, seg.held_object
 
     def _hypothesis(self, fit, points: np.ndarray, normals: np.ndarray | None, view, full: bool = False):
         """A fit made a frame's result: refined (``pca-refine``, ``adaptive``) and judged by the
