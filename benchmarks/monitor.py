@@ -93,7 +93,8 @@ def main() -> None:
         base = flag_rates(worst, free, unexplained, chosen, args.max_unexplained).false_alarms
         for t in (0.0, *INSIDE):
             r = flag_rates(worst, free, unexplained, chosen, args.max_unexplained, grasps.inside_m, t)
-            print(f"{t * 1e3:>11.1f} mm{r.recall:>9.1%}{r.false_alarms:>14.1%}{r.precision:>11.1%}")
+            label = f"{t * 1e3:.1f} mm" if t else "off"
+            print(f"{label:>14}{r.recall:>9.1%}{r.false_alarms:>14.1%}{r.precision:>11.1%}")
             if t > 0 and not max_inside and r.false_alarms <= base + args.max_false:
                 max_inside = t
     held = examples(args.held_out, scales, args.step, config, not args.no_search)
