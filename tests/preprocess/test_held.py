@@ -115,6 +115,23 @@ def test_the_solid_with_flat_ends_is_measured_exactly():
     np.testing.assert_allclose(ball.flat_distance(q), ball.distance(q))
 
 
+def test_the_capsule_the_hand_is_kept_out_of_lies_within_the_flat_ends():
+    """:meth:`Primitive.capsule`: a 10 cm cylinder of radius 3 cm has its axis shortened 3 cm
+    at each end; one 2 cm long of radius 4 cm is a ball at its middle; a sphere is itself."""
+    z = np.array([0.0, 0.0, 1.0])
+    long = Primitive("cylinder", np.array([0.0, 0.0, 0.05]), 0.03, z, np.zeros(3), np.array([0.0, 0.0, 0.1]))
+    start, end, radius = long.capsule()
+    np.testing.assert_allclose([start, end], [[0, 0, 0.03], [0, 0, 0.07]], atol=1e-12)
+    assert radius == 0.03
+    short = Primitive("cylinder", np.array([0.0, 0.0, 0.01]), 0.04, z, np.zeros(3), np.array([0.0, 0.0, 0.02]))
+    start, end, radius = short.capsule()
+    np.testing.assert_allclose([start, end], [[0, 0, 0.01], [0, 0, 0.01]], atol=1e-12)
+    ball = Primitive("sphere", np.array([0.0, 0.0, 0.5]), 0.04)
+    start, end, radius = ball.capsule()
+    np.testing.assert_array_equal([start, end], [[0, 0, 0.5], [0, 0, 0.5]])
+    assert radius == 0.04
+
+
 def test_a_sphere_and_a_cylinder_are_fitted_with_their_radius():
     cam = camera("sr305-320")
     cfg = HeldConfig()

@@ -5,11 +5,17 @@ import pytest
 
 from handik.geometry.capsules import segment_distances
 from handik.hand.collision import self_penetration
-from handik.hand.kinematics import kinematics
+from handik.hand.kinematics import capsules, kinematics
 from handik.hand.layout import N_POSE, PARAM_NAMES
 from handik.sensor.camera import CameraIntrinsics
 from handik.solve import lm
-from handik.solve.collisions import _closest_parameters, collision_pairs, collision_targets
+from handik.solve.collisions import (
+    _closest_parameters,
+    checked_segments,
+    collision_pairs,
+    collision_targets,
+    object_targets,
+)
 from handik.solve.free_space import free_space_targets
 from handik.solve.ik import IKConfig, IKSolver, _prior_arrays
 from handik.solve.silhouette import SilhouetteMap, model_sample_radii, model_samples, silhouette_targets
@@ -187,6 +193,75 @@ def test_fingers_pushed_into_each_other_are_pushed_apart(model):
     assert self_penetration(model, data_only.theta) > 0.005
     assert self_penetration(model, pushed.theta) < 0.5e-3
     assert pushed.mean_distance_m < 1e-3
+
+
+# --- a held object ---
+
+
+def test_a_capsule_in_a_held_object_gets_a_target_the_whole_penetration_out():
+    """Two hand capsules of radius 0.01 along x, one in a held object (a capsule of radius 0.02
+    along x, 0.015 away in y: 15 mm of overlap), one far from it, and a third inside the object
+    but not checked (the forearm stub): one target, moved 15 mm away from the object's axis
+    (the object does not move)."""
+    starts = np.array([[0.0, 0.0, 0.5], [0.0, 0.5, 0.5], [0.0, 0.015, 0.5]])
+    ends = starts + [0.04, 0.0, 0.0]
+    frames = np.eye(4)[None].repeat(3, axis=0)
+    held = (np.array([[0.0, 0.015, 0.5]]), np.array([[0.04, 0.015, 0.5]]), np.array([0.02]))
+    joints, local, targets, weights = np.zeros(3, dtype=np.int64), np.zeros((3, 3)), np.zeros((3, 3)), np.ones(3)
+    deepest = object_targets(frames, np.arange(3), starts, ends, np.full(3, 0.01), np.array([True, True, False]),
+                             *held, 2.0, joints, local, targets, weights)  # fmt: skip
+    assert deepest == pytest.approx(0.015)
+    np.testing.assert_allclose(weights, [2.0, 0.0, 0.0])
+    np.testing.assert_array_equal(joints, [0, 1, 2])
+    np.testing.assert_allclose(targets[0] - local[0], [0.0, -0.015, 0.0], atol=1e-12)  # (identity frames)
+
+
+def _index_in_a_ball(model):
+    """The flat hand without the index finger's points, a start with its PIP bent 57 degrees,
+    and a ball (radius 12 mm) around the bent finger's tip that the straight finger is clear of."""
+    truth = _flat_hand(model)
+    points, _ = _without_index(model, truth)
+    start = truth.copy()
+    start[PARAM_NAMES.index("index_pip_flex")] = 1.0
+    tip = capsules(model, start)[1][model.segment_names.index("index_dp")]
+    ball = (tip[None], tip[None], np.array([0.012]))
+    return truth, points, start, ball
+
+
+def test_a_finger_curled_into_a_held_object_is_kept_out_of_it(model):
+    """:func:`_index_in_a_ball`: the data alone leave the hidden finger in the ball; with the
+    collision term and the ball as a held object it leaves it, the other points explained."""
+    from handik.synthetic.scenes import penetration
+
+    truth, points, start, ball = _index_in_a_ball(model)
+    assert penetration(model, truth, ball) < 0 and penetration(model, start, ball) > 0.015
+    data_only = IKSolver(model, IKConfig()).solve(points, start, objects=ball)  # (weight 0: the term is off)
+    pushed = IKSolver(model, IKConfig(collision_weight=1.0)).solve(points, start, objects=ball)
+    assert penetration(model, data_only.theta, ball) > 0.01
+    assert penetration(model, pushed.theta, ball) < 1e-3
+    assert pushed.mean_distance_m < 1e-3
+    assert checked_segments(model).sum() == len(model.segment_names) - 1  # (all but the forearm stub)
+
+
+def test_loops_agree_with_a_held_object(model):
+    """Compiled and interpreted loops, 8 rounds with the finger being pushed out of the ball.
+    (Run to convergence they part by 7e-6 rad: the finger ends on the ball's surface, where
+    its slot switches on and off from round to round with the last bits of the overlap.)"""
+    _, points, start, ball = _index_in_a_ball(model)
+    config = IKConfig(collision_weight=1.0, max_rounds=8)
+    fast = IKSolver(model, config, lm.COMPILED).solve(points, start, objects=ball)
+    reference = IKSolver(model, config, lm.INTERPRETED).solve(points, start, objects=ball)
+    np.testing.assert_allclose(fast.theta, reference.theta, rtol=0, atol=1e-9)
+    assert (fast.iterations, fast.rounds) == (reference.iterations, reference.rounds)
+
+
+def test_the_held_objects_are_checked():
+    from handik.solve.ik import _object_arrays
+
+    with pytest.raises(ValueError, match="objects must be finite"):
+        _object_arrays((np.zeros((1, 3)), np.zeros((2, 3)), np.ones(1)))
+    with pytest.raises(ValueError, match="objects must be finite"):
+        _object_arrays((np.full((1, 3), np.nan), np.zeros((1, 3)), np.ones(1)))
 
 
 # --- velocity prior ---

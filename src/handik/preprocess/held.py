@@ -141,6 +141,19 @@ class Primitive:
         outside = np.sqrt(np.maximum(across, 0.0) ** 2 + np.maximum(beyond, 0.0) ** 2)
         return np.where((across > 0) | (beyond > 0), outside, np.maximum(across, beyond))
 
+    def capsule(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(start (3,), end (3,), radius)``: the solid as a capsule the hand is kept out of
+        (the IK's collision term): a sphere's centre twice; a cylinder's axis shortened by up to
+        its radius at each end (not past its middle), so that the rounded ends stay within the
+        flat ones where the cylinder is longer than it is wide (a short wide one, such as a mug
+        seen only in part, is then a ball at its middle: it has been seen too little to say
+        where it ends)."""
+        if self.kind == "sphere" or self.start is None:
+            return self.centre.copy(), self.centre.copy(), float(self.radius)
+        half = 0.5 * float(np.linalg.norm(self.end - self.start))
+        inset = min(self.radius, half)
+        return self.start + self.axis * inset, self.end - self.axis * inset, float(self.radius)
+
     def surface(self, points: np.ndarray):
         """Signed distances (n,) of ``points`` (n, 3) to the surface (positive outside) and the
         outward unit normals (n, 3) there (an unbounded cylinder without ``start``)."""

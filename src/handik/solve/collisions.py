@@ -11,6 +11,10 @@ each attached to its capsule's joint, with targets half the penetration apart al
 between them, so that a step moves them apart. Each such point weighs ``weight`` (not a share:
 a penetration is wrong however many there are), so the energy is ``0.5 weight p^2 / 2`` per pair.
 
+The same term keeps the hand out of an object it holds (:func:`object_targets`): the object's
+capsules are fixed, so each overlapping hand capsule gets one point, its target the whole
+penetration away from the object.
+
 Units: metres; the camera frame of :mod:`handik.hand.kinematics`.
 """
 
@@ -23,6 +27,11 @@ from handik.hand.collision import non_adjacent_pairs
 from handik.hand.model import HandModel
 
 UNCHECKED_SEGMENTS = ("forearm",)  # a stub of the arm: the thumb's base rests on it
+
+
+def checked_segments(model: HandModel) -> np.ndarray:
+    """(S,) bool: the capsules kept out of held objects (all but :data:`UNCHECKED_SEGMENTS`)."""
+    return np.array([name not in UNCHECKED_SEGMENTS for name in model.segment_names])
 
 
 def collision_pairs(model: HandModel) -> np.ndarray:
@@ -107,6 +116,46 @@ def collision_targets(frames, segment_joints, starts, ends, radii, pairs, weight
     return deepest
 
 
+def object_targets(frames, segment_joints, starts, ends, radii, checked, o_starts, o_ends, o_radii, weight, joints,
+                   local, targets, weights):  # fmt: skip
+    """The correspondences keeping the hand's capsules ``starts``, ``ends`` (S, 3), ``radii``
+    (S,) (those ``checked`` (S,) bool) out of fixed objects' capsules ``o_starts``, ``o_ends``
+    (O, 3), ``o_radii`` (O,) (camera frame, m): for object ``o`` and capsule ``i`` that
+    overlap, slot ``o S + i`` of ``joints`` (O S,), ``local`` (O S, 3), ``targets`` and
+    ``weights`` gets the closest point of the hand capsule's axis, its target moved the whole
+    penetration away from the object's axis, weight ``weight``; the other slots weight 0.
+    Returns the deepest penetration (m, 0 where none). Plain Python that numba compiles."""
+    deepest = 0.0
+    n_seg = starts.shape[0]
+    d1 = np.empty(3)
+    d2 = np.empty(3)
+    for o in range(o_radii.shape[0]):
+        for a in range(3):
+            d2[a] = o_ends[o, a] - o_starts[o, a]
+        for i in range(n_seg):
+            slot = o * n_seg + i
+            weights[slot] = 0.0
+            joints[slot] = segment_joints[i]
+            if not checked[i]:
+                continue
+            for a in range(3):
+                d1[a] = ends[i, a] - starts[i, a]
+            s, t = _closest_parameters(starts[i], d1, o_starts[o], d2)
+            px, py, pz = starts[i, 0] + s * d1[0], starts[i, 1] + s * d1[1], starts[i, 2] + s * d1[2]
+            nx = px - (o_starts[o, 0] + t * d2[0])
+            ny = py - (o_starts[o, 1] + t * d2[1])
+            nz = pz - (o_starts[o, 2] + t * d2[2])
+            d = np.sqrt(nx * nx + ny * ny + nz * nz)
+            depth = radii[i] + o_radii[o] - d
+            if depth <= 0.0 or d < 1e-9:
+                continue  # (an axis through the object's: no direction to push along)
+            deepest = max(deepest, depth)
+            push = depth / d
+            _attach_point(frames, joints[slot], px, py, pz, push * nx, push * ny, push * nz, slot, local, targets)
+            weights[slot] = weight
+    return deepest
+
+
 @overload(_closest_parameters, jit_options={"cache": True})
 def _closest_parameters_compiled(p0, d1, q0, d2):
     return _closest_parameters
@@ -115,6 +164,12 @@ def _closest_parameters_compiled(p0, d1, q0, d2):
 @overload(_attach_point, jit_options={"cache": True})
 def _attach_point_compiled(frames, joint, x, y, z, dx, dy, dz, slot, local, targets):
     return _attach_point
+
+
+@overload(object_targets, jit_options={"cache": True})
+def _object_targets_compiled(frames, segment_joints, starts, ends, radii, checked, o_starts, o_ends, o_radii, weight,
+                             joints, local, targets, weights):  # fmt: skip
+    return object_targets
 
 
 @overload(collision_targets, jit_options={"cache": True})

@@ -18,7 +18,7 @@ import numpy as np
 from handik.hand.layout import N_JOINTS, N_PARAMS, N_POSE
 from handik.hand.model import HandModel
 from handik.solve import lm
-from handik.solve.collisions import collision_pairs
+from handik.solve.collisions import checked_segments, collision_pairs
 from handik.solve.silhouette import NO_DEPTH, NO_MAP, SilhouetteMap, model_sample_radii, model_samples
 from handik.solve.subspace import Subspace
 
@@ -80,7 +80,8 @@ class IKConfig:
     collision_weight : float
         Weight of the collision term (:mod:`handik.solve.collisions`): each of the two points
         of a pair of overlapping capsules weighs this much against the data term's total of
-        one (0: off).
+        one (0: off); so does each capsule that overlaps an object held in the hand, where a
+        solve is given one (``objects``).
     prior_weight : float
         Weight of the soft prior where a full-space solve is given one (``prior``): ``0.5 w d^2``
         for the posture's distance ``d`` (rad) from a subspace (m^2 per rad^2, as ``damping``).
@@ -200,6 +201,7 @@ class IKSolver:
         self._samples = model_samples(model)
         self._sample_radii = model_sample_radii(model)
         self._pairs = collision_pairs(model)
+        self._checked = checked_segments(model)
 
     def solve(
         self,
@@ -210,6 +212,7 @@ class IKSolver:
         silhouette: SilhouetteMap | None = None,
         prior: Subspace | None = None,
         previous: np.ndarray | None = None,
+        objects: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> IKResult:
         """Fit the hand to ``targets``.
 
@@ -237,6 +240,9 @@ class IKSolver:
         previous : ndarray, shape (26,), optional
             The previous frame's parameters, for the velocity prior (with
             ``config.velocity_weight > 0``), in the full space and in a subspace.
+        objects : tuple of ndarray, optional
+            Capsules the hand may not enter (with ``config.collision_weight > 0``; an object
+            held in the hand): ``(starts (O, 3), ends (O, 3), radii (O,))``, camera frame (m).
         """
         targets = np.ascontiguousarray(targets, dtype=np.float64)
         if targets.ndim != 2 or targets.shape[1] != 3:
@@ -277,6 +283,7 @@ class IKSolver:
             self._threads(), out, _NO_TIMINGS if self.profile is None else self.profile, sample_joints, sample_local,
             silhouette.arrays() if pulled else NO_MAP,
             *quadratic, self._sample_radii if pulled else _NO_RADII, free_depth, self._pairs,
+            _NO_OBJECTS if objects is None else _object_arrays(objects), self._checked,
         )  # fmt: skip
         return IKResult(
             theta=out,
@@ -309,6 +316,16 @@ _NO_TIMINGS = np.zeros(0)
 _NO_SAMPLES = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
 _NO_RADII = np.zeros(0)
 _NO_PRIOR = (np.zeros((N_PARAMS, N_PARAMS)), np.zeros(N_PARAMS))
+_NO_OBJECTS = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+
+
+def _object_arrays(objects) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``objects`` as the loop's contiguous float arrays, checked: (O, 3), (O, 3), (O,)."""
+    starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in objects)
+    starts, ends, radii = starts.reshape(-1, 3), ends.reshape(-1, 3), radii.reshape(-1)
+    if not (len(starts) == len(ends) == len(radii)) or not all(np.all(np.isfinite(x)) for x in (starts, ends, radii)):
+        raise ValueError("objects must be finite (O, 3) starts and ends and (O,) radii")
+    return starts, ends, radii
 
 
 def _prior_arrays(

@@ -36,7 +36,7 @@ from handik.geometry.rotations import compose_rotvec_into
 from handik.hand.jacobian import N_MOMENTS
 from handik.hand.kinematics import world_capsules_into
 from handik.hand.layout import N_POSE
-from handik.solve.collisions import collision_targets
+from handik.solve.collisions import collision_targets, object_targets
 from handik.solve.free_space import free_space_targets
 from handik.solve.silhouette import silhouette_targets
 from handik.solve.stages import closest_points, energy, joint_frames, normal_equations
@@ -258,7 +258,7 @@ def subspace_step(theta, H, g, energy, lam, damping, mode, M, lower, upper, limi
 
 def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subspace, distal_mask, n_threads,
                theta_out, timings, sample_joints, sample_local, silhouette, prior_Q, prior_mean, sample_radii,
-               free_depth, pairs):  # fmt: skip
+               free_depth, pairs, objects, checked):  # fmt: skip
     """Fit the hand to ``targets`` (k, 3) from ``theta0`` (26,), already clipped (full space) or
     projected onto the subspace of ``basis`` (26, m) (``use_subspace``).
 
@@ -270,10 +270,13 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     (n,)) that lie in front of the depth ``free_depth`` (the map's cells, m) are pushed behind
     it (:func:`handik.solve.free_space.free_space_targets`). With ``settings.collision_weight >
     0`` the capsule pairs ``pairs`` (M, 2) that overlap are pushed apart
-    (:func:`handik.solve.collisions.collision_targets`). With
-    ``settings.prior_weight > 0``, the quadratic prior :func:`prior_energy` of ``prior_Q``
-    (26, 26) and ``prior_mean`` (26,) is added to the energy (the soft prior of a full-space
-    fit and the velocity prior, see :func:`handik.solve.ik._prior_arrays`).
+    (:func:`handik.solve.collisions.collision_targets`), and the hand's capsules (those
+    ``checked`` (S,) bool) are kept out of the fixed capsules ``objects`` = ``(starts (O, 3),
+    ends (O, 3), radii (O,))`` (an object held in the hand; O = 0: none;
+    :func:`handik.solve.collisions.object_targets`). With ``settings.prior_weight > 0``, the
+    quadratic prior :func:`prior_energy` of ``prior_Q`` (26, 26) and ``prior_mean`` (26,) is
+    added to the energy (the soft prior of a full-space fit and the velocity prior, see
+    :func:`handik.solve.ik._prior_arrays`).
 
     ``model`` is the :class:`handik.hand.model.KinematicArrays` of the hand; ``target_normals``
     (k, 3) is read only when ``settings.min_normal_cos > -1``; ``distal_mask`` (26,) marks the
@@ -298,10 +301,12 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
     dist = np.empty(k)
     normals = np.empty((k, 3))
     # the attached points: the k data correspondences, the n model samples (silhouette, free
-    # space), then two points per capsule pair (collisions)
+    # space), two points per capsule pair (collisions), then one per capsule and held object
     n_samples = sample_joints.shape[0] if s.silhouette_weight > 0.0 or s.free_space_weight > 0.0 else 0
     n_pairs = pairs.shape[0] if s.collision_weight > 0.0 else 0
-    n_all = k + n_samples + 2 * n_pairs
+    o_starts, o_ends, o_radii = objects
+    n_objects = o_radii.shape[0] if s.collision_weight > 0.0 else 0
+    n_all = k + n_samples + 2 * n_pairs + n_objects * n_seg
     joints = np.zeros(n_all, dtype=np.int64)
     local = np.zeros((n_all, 3))  # (zero, not garbage: a slot of weight 0 must add 0, not 0 * nan)
     local_normals = np.zeros((n_all, 3))  # (the model terms' stay zero: point to point)
@@ -355,6 +360,11 @@ def solve_loop(model, settings, targets, target_normals, theta0, basis, use_subs
             c = k + n_samples
             collision_targets(frames, model.segment_joints, starts, ends, model.segment_radii, pairs,
                               s.collision_weight, joints[c:], local[c:], all_targets[c:], weights[c:])  # fmt: skip
+        if n_objects > 0:
+            c = k + n_samples + 2 * n_pairs
+            object_targets(frames, model.segment_joints, starts, ends, model.segment_radii, checked, o_starts,
+                           o_ends, o_radii, s.collision_weight, joints[c:], local[c:], all_targets[c:],
+                           weights[c:])  # fmt: skip
         start_energy = limit_energy(theta, model.lower, model.upper, s.limit_weight) + energy(
             frames, joints, local, all_targets, weights, local_normals, s.plane_weight
         )

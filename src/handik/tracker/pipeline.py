@@ -141,6 +141,7 @@ class Tracker:
         self.last_good_theta = None if self.theta is None else self.theta.copy()  # of the last frame not lost
         self.frames_without_hand = 0  # consecutive, up to now
         self._silhouette: SilhouetteMap | None = None  # the frame being tracked's hand mask (silhouette term)
+        self._objects = None  # the frame being tracked's held object, as the IK's capsules (collision term)
         self.frames_since_search = 0  # frames tracked since the search last ran
         self.frames_since_return = None  # frames tracked since the hand came back (None: not since)
         self.monitor = None if cfg.monitor is None else FitMonitor(camera, cfg.monitor)
@@ -429,7 +430,8 @@ class Tracker:
             return check
         refined = result.refined_theta
         if refined is None and self.config.method not in FULL_SPACE_METHODS:
-            refined = self.refiner.solve(points, result.theta, normals, silhouette=self._silhouette).theta
+            refined = self.refiner.solve(points, result.theta, normals, silhouette=self._silhouette,
+                                         objects=self._objects).theta  # fmt: skip
         if refined is None or np.array_equal(refined, result.theta):
             return check
         full = self.monitor.check(self.model, refined, *view)
@@ -510,7 +512,8 @@ class Tracker:
             score, seen,
         )  # fmt: skip
         if self._silhouette is not None:  # (the search's fits are of the data term alone)
-            polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette)
+            polished = self.refiner.solve(points, found.fit.theta, normals, silhouette=self._silhouette,
+                                          objects=self._objects)  # fmt: skip
             polished.iterations += found.fit.iterations
             found = replace(found, fit=polished)
         if self.config.method in FULL_SPACE_METHODS:
@@ -527,6 +530,7 @@ class Tracker:
             normals = None
         view = self._view(seg)
         self._silhouette = self._silhouette_of(seg)
+        self._objects = _held_capsules(seg)
         t0 = time.perf_counter()
         status, reason, searched = Status.OK, "", True
         if self.theta is None:
@@ -541,7 +545,7 @@ class Tracker:
             searched = False
             sil, prior = self._silhouette, self._prior()
             fits = [self.solver.solve(points, self.theta, normals, self.subspace(), silhouette=sil, prior=prior,
-                                      previous=self.theta)]  # fmt: skip
+                                      previous=self.theta, objects=self._objects)]  # fmt: skip
             why = self._lost(fits[0], points) if cfg.reinitialise and view is None else ""
             if (
                 why
@@ -617,7 +621,7 @@ class Tracker:
         monitor while far worse; the fit from the previous frame is refined once more): the
         subspace may not express the posture while the hand is not lost. ``(the hypothesis the
         monitor scores best, the reason where it is not best)``."""
-        refit = self.refiner.solve(points, self.theta, normals, silhouette=self._silhouette)
+        refit = self.refiner.solve(points, self.theta, normals, silhouette=self._silhouette, objects=self._objects)
         full = [self._hypothesis(refit, points, normals, None, True)]
         if best.refined is not None:
             full.insert(0, best.refined_hypothesis())
@@ -702,7 +706,7 @@ class Tracker:
         if self.config.method == "adaptive-soft":
             refined, refined_error_m = theta, error_m  # (a full-DoF fit: what the adaptive model learns from)
         elif self.config.method in ("pca-refine", "adaptive"):
-            refinement = self.refiner.solve(points, theta, normals, silhouette=self._silhouette)
+            refinement = self.refiner.solve(points, theta, normals, silhouette=self._silhouette, objects=self._objects)
             refined, refined_error_m = refinement.theta, refinement.mean_distance_m
             iterations += refinement.iterations
             if self.config.method == "pca-refine" or full:
@@ -825,3 +829,13 @@ def _one_numba_thread():
         yield
     finally:
         numba.set_num_threads(previous)
+
+
+def _held_capsules(seg: Segmentation | None):
+    """The object held in the hand in ``seg`` as the IK's fixed capsules (``objects`` of
+    :meth:`handik.solve.ik.IKSolver.solve`, :meth:`handik.preprocess.held.Primitive.capsule`);
+    None without one."""
+    if seg is None or seg.held_object is None:
+        return None
+    start, end, radius = seg.held_object.capsule()
+    return start[None], end[None], np.array([radius])
