@@ -140,13 +140,13 @@ class FitMonitor:
     def render(self, model: HandModel, theta: np.ndarray) -> np.ndarray:
         """The model's depth (h, w) on the grid (m; 0 where it is not); the capsule seen at each
         cell (-1 where none) stays in ``self._segment`` for :meth:`check`."""
-        self._render(model, theta)
+        self._render(_posed(model, theta))
         return self._depth.copy()
 
-    def _render(self, model: HandModel, theta: np.ndarray) -> None:
-        """:meth:`render` into ``self._depth`` and ``self._segment``, without the copy."""
-        starts, ends, radii = capsules(model, np.asarray(theta, dtype=np.float64))
-        starts, ends, radii = (np.ascontiguousarray(x, dtype=np.float64) for x in (starts, ends, radii))
+    def _render(self, posed) -> None:
+        """:meth:`render` of the posed capsules ``(starts, ends, radii)`` (:func:`_posed`) into
+        ``self._depth`` and ``self._segment``, without the copy."""
+        starts, ends, radii = posed
         g = self.grid
         render_depth_into(starts, ends, radii, capsule_boxes(g, starts, ends, radii), g.fx, g.fy, g.cx, g.cy,
                           self._depth, self._segment)  # fmt: skip
@@ -159,8 +159,9 @@ class FitMonitor:
         (0 where nothing was measured) whose hand pixels are ``hand_mask`` (H, W) bool; ``held``:
         the object held in the hand (:attr:`handik.preprocess.segment.Segmentation.held_object`)."""
         cfg = self.config
-        inside = inside_held(model, theta, held) if held is not None and cfg.max_inside_m > 0 else 0.0
-        self._render(model, theta)
+        posed = _posed(model, theta)  # (rendered, and measured against the held object)
+        inside = inside_held(model, theta, held, posed=posed) if held is not None and cfg.max_inside_m > 0 else 0.0
+        self._render(posed)
         judged = _judged(model.segment_names)
         counts = _judge(self._depth, self._segment, judged, self.on_grid(depth_m), self.on_grid(hand_mask),
                         cfg.edge_cells, cfg.free_space_m, cfg.behind_hand, cfg.seen_cells)  # fmt: skip
@@ -181,12 +182,20 @@ class FitMonitor:
                         inside, share)  # fmt: skip
 
 
-def inside_held(model: HandModel, theta: np.ndarray, held: Primitive, samples: int = 9) -> float:
+def _posed(model: HandModel, theta: np.ndarray):
+    """The capsules ``(starts (S, 3), ends (S, 3), radii (S,))`` of the hand at ``theta`` (26,),
+    contiguous float64 (camera frame, m)."""
+    posed = capsules(model, np.asarray(theta, dtype=np.float64))
+    return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in posed)
+
+
+def inside_held(model: HandModel, theta: np.ndarray, held: Primitive, samples: int = 9, posed=None) -> float:
     """How deep (m) the hand at ``theta`` (26,) reaches into the solid of the ``held`` object
     (flat-ended, :meth:`~handik.preprocess.held.Primitive.flat_distance`): the largest overlap of
     a judged capsule (the forearm stub is not) with it, over ``samples`` spheres along each
-    capsule's axis; 0 where none overlaps."""
-    starts, ends, radii = capsules(model, np.asarray(theta, dtype=np.float64))
+    capsule's axis; 0 where none overlaps. ``posed``: the hand's capsules at ``theta``
+    (:func:`_posed`), where the caller has them."""
+    starts, ends, radii = posed if posed is not None else _posed(model, theta)
     judged = _judged(model.segment_names)
     t = np.linspace(0.0, 1.0, samples)[None, :, None]
     centres = starts[judged, None, :] + t * (ends[judged, None, :] - starts[judged, None, :])
