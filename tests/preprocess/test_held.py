@@ -11,6 +11,7 @@ from handik.hand.model import HandModel
 from handik.preprocess.held import HeldConfig, Primitive, fit_held, seen_through
 from handik.preprocess.segment import SegmentConfig, segment_hand
 from handik.synthetic.scenes import (
+    OTHER,
     arm,
     camera,
     held_cylinder,
@@ -86,6 +87,46 @@ def test_no_held_object_in_a_hand_alone_or_a_fist_seen_from_the_back(hand_model,
     assert score(with_held, frame, sc.camera).outcome == "hand"
     assert (with_held.mask & ~without.mask).sum() <= 0.02 * without.mask.sum()
     assert (without.mask & ~with_held.mask).sum() <= 0.05 * without.mask.sum()
+
+
+@pytest.mark.parametrize(("name", "i"), [("grasp-mug", 0), ("grasp-mug", 60), ("grasp-mug", 156), ("scene-mug", 40),
+                                         ("scene-mug", 120)])  # fmt: skip
+def test_a_mug_handle_apart_from_the_hand_is_left_out(hand_model, name, i):
+    """The scenes' mug handle lies within the grip's reach of the mug, apart from the hand in
+    the image: in front of the mug with its surface all round it (grasp-mug 0, 156), or beside
+    it with nothing between (grasp-mug 60, scene-mug 40 and 120, where the fingertip rule took
+    it in). What is seen of a finger meets the hand, or the object that hides the rest of it,
+    so the handle is left out (it was 254-707 of these frames' mask pixels) and the hand kept."""
+    sc = scene(name, hand_model)
+    theta, objects = sc.theta[i], sc.objects(i, sc.theta[i])
+    frame = render_scene(sc.camera, hand_model, theta, objects, np.random.default_rng(0), None, sc.specks, sc.flying)
+    k = int(np.flatnonzero(np.isclose(objects.radii, 0.009))[0])  # (the handle's capsule)
+    v, u = np.nonzero(frame.labels == OTHER)
+    points = sc.camera.backproject_pixels(u, v, frame.depth_m[v, u])
+    a, b = objects.starts[k], objects.ends[k]
+    t = np.clip((points - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+    handle = np.zeros(frame.depth_m.shape, dtype=bool)
+    handle[v, u] = np.linalg.norm(points - (a + t[:, None] * (b - a)), axis=1) < 0.013
+    assert handle.sum() > 200
+    s = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=HeldConfig()))
+    assert s.held_object is not None
+    assert (s.mask & handle).sum() == 0
+    result = score(s, frame, sc.camera)
+    assert result.outcome == "hand" and result.recall > 0.85, result
+
+
+def test_fingertips_beyond_a_held_cylinder_and_behind_it_stay(hand_model):
+    """scene-cylinder 132: three fingertips seen beyond the cylinder, 6 cm behind it and apart
+    from the hand in the image (the cylinder hides their fingers), 5-6 pixels from its pixels
+    (the far sides of the depth jumps and the eroded rims between): they stay in the hand."""
+    sc = scene("scene-cylinder", hand_model)
+    theta = sc.theta[132]
+    frame = render_scene(sc.camera, hand_model, theta, sc.objects(132, theta), np.random.default_rng(0), None,
+                         sc.specks, sc.flying)  # fmt: skip
+    s = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=HeldConfig()))
+    assert s.held_object is not None
+    result = score(s, frame, sc.camera)
+    assert result.outcome == "hand" and result.recall > 0.9, result
 
 
 def _depth_of(primitive: Primitive, cam) -> np.ndarray:

@@ -17,7 +17,8 @@ end of a capsule-shaped object; for a flat end, the end's disc lies inside too) 
 
 The hand is then the rest of the candidate near the object (the hand grips it): an arm going
 on beyond it is the part more than ``grip_reach_m`` from the object on the arm's side (the
-side of the candidate's far pixels); fingers beyond the object, on the other side, stay. A
+side of the candidate's far pixels); fingers beyond the object, on the other side, stay where
+they meet the hand or the object that hides the rest of them (not a mug's handle beside it). A
 cylinder the hand goes on from beyond its end, along its axis, is no held object but the
 forearm (a cylinder too; a power grasp holds an object across the hand), and so is one that
 goes on where the candidate was cut from the rest of its object or by the image border
@@ -29,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage as ndi
 
 from handik.preprocess.morphology import dilate
 from handik.sensor.camera import CameraIntrinsics
@@ -83,6 +85,11 @@ class HeldConfig:
     above it, the thumb and the wrist beside). And :func:`grip` keeps the hand only where most
     of it lies within ``grip_reach_m`` of the object (a limb's round end has the arm within
     reach and the hand beyond, at the arm's other end).
+
+    A piece of the hand apart from its largest in the image (:func:`_joined`) meets the object
+    within ``meet_px`` pixels (the eroded rims and the far sides of depth jumps lie between
+    them), and not floating more than ``over_m`` in front of it all round: what is seen of a
+    finger ends where something hides the rest of it.
     """
 
     min_radius_m: float = 0.025
@@ -106,6 +113,7 @@ class HeldConfig:
     max_hand_offset: float = 0.5
     max_level_piece_m2: float = 5e-4
     over_m: float = 0.01
+    meet_px: int = 8
 
 
 @dataclass(frozen=True)
@@ -441,6 +449,7 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
             size = np.where(going, size, 0)  # (none: the candidate was cut before the arm)
         if size.any():
             rest = rest[piece != int(np.argmax(size))]
+    rest = rest[_joined(rest, rows, cols, points, inside, mask.shape, goes_on, cfg, label)]
     if len(rest) == 0:
         return None
     # the hand grips the object: most of what is kept lies within the grip's reach of it (a
@@ -453,6 +462,61 @@ def grip(mask, extra, depth, origin, camera: CameraIntrinsics, primitive: Primit
     obj[rows[inside], cols[inside]] = True
     nearest = rest[int(np.argmin(np.linalg.norm(points[rest] - centre, axis=1)))]
     return HeldObject(hand, obj, primitive, (int(rows[nearest]), int(cols[nearest])))
+
+
+def _joined(rest, rows, cols, points, inside, shape, goes_on, cfg: HeldConfig, label) -> np.ndarray:
+    """(len(rest),) bool: which of the hand's pixels ``rest`` (indices into ``rows, cols``
+    (n,), ``points`` (n, 3) m) are joined to the hand: its largest piece in the image, and
+    every other piece that meets a joined one or ends where something hides the rest of it.
+
+    What is seen of a finger is joined to the hand in the image, or ends where something hides
+    the rest of it: the object in front of it (a fingertip beyond the object, the finger
+    behind it), the object's rim where it curls behind, the image border (``goes_on``, (h, w)
+    bool, optional). A piece that does not meet the hand or the object's pixels (``inside``
+    (n,) bool) in the image, or meets the object only floating more than ``over_m`` in front
+    of it all round, is something else near the object (a mug's handle, a thing lying on it).
+    "Meets" is within ``meet_px`` pixels."""
+    hand = np.zeros(shape, dtype=bool)
+    hand[rows[rest], cols[rest]] = True
+    pieces, n = label(hand)
+    if n < 2:
+        return np.ones(len(rest), dtype=bool)
+    piece = pieces[rows[rest], cols[rest]]
+    size = np.bincount(piece, weights=points[rest, 2] ** 2, minlength=n + 1)
+    size[0] = 0.0
+    z_hand = np.full(shape, np.inf)
+    z_hand[rows[rest], cols[rest]] = points[rest, 2]
+    z_object = np.full(shape, np.nan)
+    z_object[rows[inside], cols[inside]] = points[inside, 2]
+    reach = cfg.meet_px
+    joined = np.zeros(n + 1, dtype=bool)
+    joined[int(np.argmax(size))] = True
+    rings = {}
+    for k, box in enumerate(ndi.find_objects(pieces), start=1):
+        box = tuple(slice(max(b.start - reach, 0), b.stop + reach) for b in box)  # (the piece and its ring)
+        own = pieces[box] == k
+        ring = dilate(own, reach) & ~own
+        rings[k] = box, ring
+        if joined[k] or (goes_on is not None and (ring & goes_on[box]).any()):
+            joined[k] = True  # (the largest; or it goes on out of the view)
+            continue
+        at = ring & np.isfinite(z_object[box])
+        if at.any():
+            # the nearest of the piece's depths within reach of each of those object pixels:
+            # the object hides the rest of it, or it meets the object's surface
+            near = ndi.minimum_filter(np.where(own, z_hand[box], np.inf), size=2 * reach + 1, mode="constant",
+                                      cval=np.inf)[at]  # fmt: skip
+            joined[k] = bool(np.any(near >= z_object[box][at] - cfg.over_m))
+    # and what meets a joined piece (a dropout or a finger's eroded rim between them)
+    grown = True
+    while grown:
+        grown = False
+        at = joined[pieces]
+        for k in np.flatnonzero(~joined[1:]) + 1:
+            box, ring = rings[k]
+            if (ring & at[box]).any():
+                joined[k] = grown = True
+    return joined[piece]
 
 
 def limb_or_hand(primitive: Primitive, mask, rows, cols, points, own, gap, camera: CameraIntrinsics, cfg: HeldConfig,

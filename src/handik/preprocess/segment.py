@@ -30,7 +30,8 @@ Steps, each of which can end the frame with a reason:
    on is narrower than the forearm), and the forearm a piece on the wrist's side of it. The
    hand model has a forearm stub, so a little forearm is kept on purpose. Then finger-sized
    pieces of other objects in the hand's depth range within ``finger_reach_m`` of the palm
-   centre are added: a fingertip cut off by a depth gap.
+   centre are added: a fingertip cut off by a depth gap (beside a held object, only where it
+   meets the hand or the object in the image: not the mug's handle).
 5. **Uniform subsampling** to ``n_points`` pixels (seeded), with a normal per point estimated
    from the depth image's neighbours.
 """
@@ -331,6 +332,8 @@ def segment_hand(
         cv, cu = centre
         palm = camera.backproject_pixels(np.array([cu]), np.array([cv]), np.array([full_depth[cv, cu]]))[0]
         tips = nearby_pieces(region, full_depth, camera, palm, cfg.finger_reach_m, cfg)
+        if tips.any() and region.held is not None:
+            tips = _meeting(tips, uncrop(blob, full_shape, origin) | region.held, 2 * cfg.join_px, morphology)
         if tips.any():  # (they may lie outside the hand's window: added in the whole image)
             blob = uncrop(blob, full_shape, origin)
             v0, v1, u0, u1 = morphology.window(tips)
@@ -349,6 +352,20 @@ def segment_hand(
         depth, camera, blob, cfg.n_points, cfg.seed, origin, with_normals=cfg.normals
     )
     return result
+
+
+def _meeting(tips: np.ndarray, around: np.ndarray, px: int, morphology) -> np.ndarray:
+    """The pieces of ``tips`` (H, W) bool that meet ``around`` (H, W) bool within ``px``
+    pixels in the image. Beside a held object a fingertip across a depth gap still meets the
+    hand or the object that hides the rest of its finger; a piece apart from both (a mug's
+    handle) is something else within the finger's reach."""
+    v0, v1, u0, u1 = morphology.window(tips)
+    v0, v1, u0, u1 = max(v0 - px, 0), min(v1 + px, tips.shape[0]), max(u0 - px, 0), min(u1 + px, tips.shape[1])
+    pieces, _ = morphology.label(tips[v0:v1, u0:u1])
+    near = morphology.dilate(around[v0:v1, u0:u1], iterations=px)
+    out = np.zeros_like(tips)
+    out[v0:v1, u0:u1] = np.isin(pieces, np.unique(pieces[near & (pieces > 0)]))
+    return out
 
 
 @functools.lru_cache(maxsize=8)
