@@ -70,8 +70,10 @@ class MonitorConfig:
     ``max_inside_m``: a fit whose capsules reach more than this into the held object fails (0:
     not judged). A right fit's fingers lie on the object's surface, but the fitted primitive
     is only near the real one (a mug, a short fat cylinder, fitted as a ball 1.2 cm too large
-    puts a right fit 10-15 mm inside it). 15 mm is the smallest of 5-30 mm that adds at most
-    2 % false alarms on the grasp scenes (``python benchmarks/monitor.py``, docs/recovery.md).
+    puts a right fit 10-20 mm inside it). 20 mm is the smallest of 5-30 mm that adds at most
+    2 % false alarms on the grasp scenes (``python benchmarks/monitor.py``, docs/recovery.md;
+    15 mm until the mug's handle was left out of the hand: the handle's false alarms from free
+    space hid most of the ones from inside the object).
     """
 
     max_free_space: float = 0.12
@@ -82,7 +84,7 @@ class MonitorConfig:
     edge_cells: int = 1
     behind_hand: bool = True
     seen_cells: int = 0
-    max_inside_m: float = 0.015
+    max_inside_m: float = 0.02
 
     @classmethod
     def nearest_measured_defaults(cls) -> MonitorConfig:
