@@ -57,6 +57,9 @@ def held_out(model: HandModel) -> list[Scene]:
         grasp("held-front-4cm", "d405-640", _grasp_motion(model, "front", 16), lambda t: held_cylinder(t, 0.04, 0.15)),
         grasp("held-ulnar-3.5cm", "sr305-320", _grasp_motion(model, "ulnar", 17),
               lambda t: held_cylinder(t, 0.035, 0.14), body=True),
+        # a real mug's handle, attached to its side (the named scenes' floats off it)
+        grasp("held-mug-handle", "d405-640", _grasp_turn(model, 18),
+              lambda t: held_cylinder(t, 0.04, 0.1, mug=True, attached=True)),
     ]  # fmt: skip
 
 
@@ -78,7 +81,7 @@ def main() -> None:
     config = SegmentConfig(n_points=args.points, working_width=args.working_width,
                            held=SegmentConfig().held if args.held else None)  # fmt: skip
     all_scores, failures = [], Counter()
-    print(f"{'scene':<18}{'camera':>10}{'frames':>7}{'hand %':>8}  {'ms':>5}  outcomes")
+    print(f"{'scene':<18}{'camera':>10}{'frames':>7}{'hand %':>8}  {'ms':>5}{'other %':>8}  outcomes")
     chosen = held_out(model) if args.held_out else [scene(name, model) for name in args.scenes.split(",")]
     for sc in chosen:
         name = sc.name
@@ -96,7 +99,10 @@ def main() -> None:
         rate = hand_rate(scores)
         rate_text = "-" if np.isnan(rate) else f"{100 * rate:.1f}"
         cam = f"{sc.camera.width}x{sc.camera.height}"
-        print(f"{name:<18}{cam:>10}{len(scores):>7}{rate_text:>8}  {np.median(ms):5.1f}  {outcome_counts(scores)}")
+        hands = [s.other_share for s in scores if s.outcome == "hand"]
+        other = f"{100 * np.mean(hands):.1f}" if hands else "-"
+        print(f"{name:<18}{cam:>10}{len(scores):>7}{rate_text:>8}  {np.median(ms):5.1f}{other:>8}  "
+              f"{outcome_counts(scores)}")  # fmt: skip
         all_scores += scores
     scored = sum(s.outcome in OUTCOMES[:5] for s in all_scores)
     empty = sum(s.outcome in ("none", "false hand") for s in all_scores)

@@ -115,6 +115,35 @@ def test_a_mug_handle_apart_from_the_hand_is_left_out(hand_model, name, i):
     assert result.outcome == "hand" and result.recall > 0.85, result
 
 
+@pytest.mark.xfail(strict=True, reason="a handle attached to the mug meets it level, as a finger lying on it does")
+def test_a_mug_handle_attached_to_the_mug_is_left_out(hand_model):
+    """A real mug's handle (``held_cylinder(..., attached=True)``: a loop on the mug's side,
+    its struts in the wall), frame 40 of the grasp turn of benchmarks/segmentation.py's
+    ``held-mug-handle``: beside the mug and apart from the hand in the image, but it meets the
+    mug level with its surface where it is attached, as a finger lying on the mug or curling
+    behind its rim does; 1407 of its 1720 pixels stay in the mask."""
+    from handik.synthetic.scenes import _grasp_turn
+
+    theta, objects = holding(hand_model, _grasp_turn(hand_model, 18),
+                             lambda t: held_cylinder(t, 0.04, 0.1, mug=True, attached=True))  # fmt: skip
+    cam, t = camera("d405-640"), theta[40]
+    held = objects(40, t)
+    frame = render_scene(cam, hand_model, t, arm(t, 0.4).plus(held), np.random.default_rng(1))
+    v, u = np.nonzero(frame.labels == OTHER)
+    points = cam.backproject_pixels(u, v, frame.depth_m[v, u])
+    gaps = []
+    for k in np.flatnonzero(np.isclose(held.radii, 0.007)):  # (the handle's three capsules)
+        a, b = held.starts[k], held.ends[k]
+        t_ = np.clip((points - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+        gaps.append(np.linalg.norm(points - (a + t_[:, None] * (b - a)), axis=1))
+    handle = np.zeros(frame.depth_m.shape, dtype=bool)
+    handle[v, u] = np.min(gaps, axis=0) < 0.011
+    assert handle.sum() > 1000
+    s = segment_hand(frame.depth_m, cam, SegmentConfig(n_points=256, held=HeldConfig()))
+    assert s.held_object is not None
+    assert (s.mask & handle).sum() <= 0.05 * handle.sum()
+
+
 def test_fingertips_beyond_a_held_cylinder_and_behind_it_stay(hand_model):
     """scene-cylinder 132: three fingertips seen beyond the cylinder, 6 cm behind it and apart
     from the hand in the image (the cylinder hides their fingers), 5-6 pixels from its pixels

@@ -237,14 +237,23 @@ def table(y: float, near_z: float, far_z: float = 1.4, half_width: float = 0.8) 
     )
 
 
-def held_cylinder(theta: np.ndarray, radius_m: float = 0.035, length_m: float = 0.14, mug: bool = False):
+def held_cylinder(theta: np.ndarray, radius_m: float = 0.035, length_m: float = 0.14, mug: bool = False,
+                  attached: bool = False):  # fmt: skip
     """A cylinder in the hand's grip (along its radial axis, in front of the palm), and for a
-    mug a handle beside it."""
+    mug a handle beside it: by default a short bar (9 mm radius) floating 11 mm off the mug's
+    side, as the named scenes have it; ``attached``, a real mug's handle instead, a loop on the
+    side away from the palm: a bar 5 cm long along the axis, 2.5 cm out, and two struts from
+    inside the mug's wall to its ends (7 mm radius)."""
     R, wrist = rotvec_to_matrix(theta[3:6]), theta[0:3]
     centre = wrist + R @ np.array([0.075, -0.005, -(radius_m + 0.018)])
     axis = R @ np.array([0.0, 1.0, 0.0]) * (0.5 * length_m - radius_m)
     items = [(centre - axis, centre + axis, radius_m)]
-    if mug:
+    if mug and attached:
+        out, along = R @ np.array([0.0, 0.0, -1.0]), R @ np.array([0.0, 1.0, 0.0]) * 0.025
+        bar, wall = centre + out * (radius_m + 0.025), centre + out * (radius_m - 0.005)
+        items += [(bar - along, bar + along, 0.007)]  # (the bar, then the struts)
+        items += [(wall - along, bar - along, 0.007), (wall + along, bar + along, 0.007)]
+    elif mug:
         side = R @ np.array([0.0, 0.0, -1.0]) * (radius_m + 0.02)
         items.append((centre - 0.5 * axis + side, centre + 0.5 * axis + side, 0.009))
     return capsule_objects(*items)
