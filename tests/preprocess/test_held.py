@@ -121,7 +121,9 @@ def test_a_mug_handle_attached_to_the_mug_is_left_out(hand_model):
     its struts in the wall), frame 40 of the grasp turn of benchmarks/segmentation.py's
     ``held-mug-handle``: beside the mug and apart from the hand in the image, but it meets the
     mug level with its surface where it is attached, as a finger lying on the mug or curling
-    behind its rim does; 1407 of its 1720 pixels stay in the mask."""
+    behind its rim does; 1407 of its 1720 pixels stay in the mask. (How far a piece reaches out
+    from the object does not tell them apart either: fingers beyond a mug reach 24-36 mm off
+    it, a tenth of their pixels, the handle 27-32 mm; docs/recovery.md.)"""
     from handik.synthetic.scenes import _grasp_turn
 
     theta, objects = holding(hand_model, _grasp_turn(hand_model, 18),
