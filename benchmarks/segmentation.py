@@ -3,10 +3,11 @@
 Run: ``python benchmarks/segmentation.py [--scenes scene-body,...] [--step 1] [--colour]
 [--no-held] [--held-out]`` (prints; no asserts; a few minutes for every scene). Each scene of
 :mod:`handik.synthetic.scenes` is rendered with sensor noise and segmented frame by frame on
-its own (no previous frame); the outcomes are those of :mod:`handik.evaluate.segmentation`.
+its own (no previous frame); the outcomes are those of :mod:`handik.evaluate.segmentation`;
+``other %``, the mean share of the mask that is not hand over the frames scored "hand".
 ``--held-out``: instead, held objects the named scenes do not have (other sizes, grasp motions
-of other seeds, other cameras, another noise seed), to check the held-object test
-(:mod:`handik.preprocess.held`) on what it was not developed on.
+of other seeds, other cameras, a real mug's handle, another noise seed), to check the
+held-object test (:mod:`handik.preprocess.held`) on what it was not developed on.
 """
 
 from __future__ import annotations
