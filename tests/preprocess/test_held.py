@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from handik.evaluate.segmentation import score
+from handik.geometry.capsules import signed_distances
 from handik.geometry.rotations import rotvec_to_matrix
 from handik.hand.model import HandModel
 from handik.preprocess.held import HeldConfig, Primitive, fit_held, seen_through
@@ -89,6 +90,17 @@ def test_no_held_object_in_a_hand_alone_or_a_fist_seen_from_the_back(hand_model,
     assert (without.mask & ~with_held.mask).sum() <= 0.05 * without.mask.sum()
 
 
+def _handle_pixels(frame, cam, objects, radius):
+    """(H, W) bool: the frame's pixels of other objects within 4 mm of the mug handle's
+    capsules in ``objects`` (those of ``radius`` m: the scenes' other capsules are wider)."""
+    k = np.isclose(objects.radii, radius)
+    v, u = np.nonzero(frame.labels == OTHER)
+    points = cam.backproject_pixels(u, v, frame.depth_m[v, u])
+    out = np.zeros(frame.depth_m.shape, dtype=bool)
+    out[v, u] = signed_distances(points, objects.starts[k], objects.ends[k], objects.radii[k]) < 0.004
+    return out
+
+
 @pytest.mark.parametrize(("name", "i"), [("grasp-mug", 0), ("grasp-mug", 60), ("grasp-mug", 156), ("scene-mug", 40),
                                          ("scene-mug", 120)])  # fmt: skip
 def test_a_mug_handle_apart_from_the_hand_is_left_out(hand_model, name, i):
@@ -100,13 +112,7 @@ def test_a_mug_handle_apart_from_the_hand_is_left_out(hand_model, name, i):
     sc = scene(name, hand_model)
     theta, objects = sc.theta[i], sc.objects(i, sc.theta[i])
     frame = render_scene(sc.camera, hand_model, theta, objects, np.random.default_rng(0), None, sc.specks, sc.flying)
-    k = int(np.flatnonzero(np.isclose(objects.radii, 0.009))[0])  # (the handle's capsule)
-    v, u = np.nonzero(frame.labels == OTHER)
-    points = sc.camera.backproject_pixels(u, v, frame.depth_m[v, u])
-    a, b = objects.starts[k], objects.ends[k]
-    t = np.clip((points - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
-    handle = np.zeros(frame.depth_m.shape, dtype=bool)
-    handle[v, u] = np.linalg.norm(points - (a + t[:, None] * (b - a)), axis=1) < 0.013
+    handle = _handle_pixels(frame, sc.camera, objects, 0.009)
     assert handle.sum() > 200
     s = segment_hand(frame.depth_m, sc.camera, SegmentConfig(n_points=256, held=HeldConfig()))
     assert s.held_object is not None
@@ -131,15 +137,7 @@ def test_a_mug_handle_attached_to_the_mug_is_left_out(hand_model):
     cam, t = camera("d405-640"), theta[40]
     held = objects(40, t)
     frame = render_scene(cam, hand_model, t, arm(t, 0.4).plus(held), np.random.default_rng(1))
-    v, u = np.nonzero(frame.labels == OTHER)
-    points = cam.backproject_pixels(u, v, frame.depth_m[v, u])
-    gaps = []
-    for k in np.flatnonzero(np.isclose(held.radii, 0.007)):  # (the handle's three capsules)
-        a, b = held.starts[k], held.ends[k]
-        t_ = np.clip((points - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
-        gaps.append(np.linalg.norm(points - (a + t_[:, None] * (b - a)), axis=1))
-    handle = np.zeros(frame.depth_m.shape, dtype=bool)
-    handle[v, u] = np.min(gaps, axis=0) < 0.011
+    handle = _handle_pixels(frame, cam, held, 0.007)  # (its three capsules)
     assert handle.sum() > 1000
     s = segment_hand(frame.depth_m, cam, SegmentConfig(n_points=256, held=HeldConfig()))
     assert s.held_object is not None
