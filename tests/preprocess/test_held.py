@@ -101,14 +101,17 @@ def _handle_pixels(frame, cam, objects, radius):
     return out
 
 
-@pytest.mark.parametrize(("name", "i"), [("grasp-mug", 0), ("grasp-mug", 60), ("grasp-mug", 156), ("scene-mug", 40),
-                                         ("scene-mug", 120)])  # fmt: skip
+@pytest.mark.parametrize(("name", "i"), [("grasp-mug", 0), ("grasp-mug", 42), ("grasp-mug", 60), ("grasp-mug", 136),
+                                         ("grasp-mug", 156), ("scene-mug", 40), ("scene-mug", 120)])  # fmt: skip
 def test_a_mug_handle_apart_from_the_hand_is_left_out(hand_model, name, i):
     """The scenes' mug handle lies within the grip's reach of the mug, apart from the hand in
     the image: in front of the mug with its surface all round it (grasp-mug 0, 156), or beside
     it with nothing between (grasp-mug 60, scene-mug 40 and 120, where the fingertip rule took
     it in). What is seen of a finger meets the hand, or the object that hides the rest of it,
-    so the handle is left out (it was 254-707 of these frames' mask pixels) and the hand kept."""
+    so the handle is left out (it was 254-707 of these frames' mask pixels) and the hand kept.
+    In grasp-mug 42 and 136 it meets a finger lying on the mug in the image, 35-43 mm in front
+    of it: a piece meets another only within ``HeldConfig.meet_m`` in depth too (474-519
+    pixels of the handle were in the mask)."""
     sc = scene(name, hand_model)
     theta, objects = sc.theta[i], sc.objects(i, sc.theta[i])
     frame = render_scene(sc.camera, hand_model, theta, objects, np.random.default_rng(0), None, sc.specks, sc.flying)
@@ -118,6 +121,29 @@ def test_a_mug_handle_apart_from_the_hand_is_left_out(hand_model, name, i):
     assert s.held_object is not None
     assert (s.mask & handle).sum() == 0
     result = score(s, frame, sc.camera)
+    assert result.outcome == "hand" and result.recall > 0.85, result
+
+
+@pytest.mark.parametrize("i", [4, 12])
+def test_a_mug_handle_towards_the_camera_is_left_out(hand_model, i):
+    """A real mug's handle (attached by its struts) turned towards the camera, frames 4 and 12
+    of the grasp turn of ``held-mug-handle``: a bar 3-5 cm in front of the mug, apart from the
+    hand in the image but within ``meet_px`` of a finger lying on the mug. Pieces that meet in
+    the image but lie more than ``HeldConfig.meet_m`` apart in depth are not one hand (1350
+    and 1355 of the handle's pixels were in the mask)."""
+    from handik.synthetic.scenes import _grasp_turn
+
+    theta, objects = holding(hand_model, _grasp_turn(hand_model, 18),
+                             lambda t: held_cylinder(t, 0.04, 0.1, mug=True, attached=True))  # fmt: skip
+    cam, t = camera("d405-640"), theta[i]
+    held = objects(i, t)
+    frame = render_scene(cam, hand_model, t, arm(t, 0.4).plus(held), np.random.default_rng(1))
+    handle = _handle_pixels(frame, cam, held, 0.007)
+    assert handle.sum() > 1000
+    s = segment_hand(frame.depth_m, cam, SegmentConfig(n_points=256, held=HeldConfig()))
+    assert s.held_object is not None
+    assert (s.mask & handle).sum() <= 0.05 * handle.sum()
+    result = score(s, frame, cam)
     assert result.outcome == "hand" and result.recall > 0.85, result
 
 

@@ -89,7 +89,10 @@ class HeldConfig:
     A piece of the hand apart from its largest in the image (:func:`_joined`) meets the object
     within ``meet_px`` pixels (the eroded rims and the far sides of depth jumps lie between
     them), and not floating more than ``over_m`` in front of it all round: what is seen of a
-    finger ends where something hides the rest of it.
+    finger ends where something hides the rest of it. Or it meets a piece already kept, within
+    ``meet_px`` in the image and ``meet_m`` in depth: a finger lies on the hand at most its
+    thickness (about 2 cm) in front of it, a mug's handle stands 3-5 cm off the fingers that
+    lie on the mug (docs/recovery.md).
     """
 
     min_radius_m: float = 0.025
@@ -114,6 +117,7 @@ class HeldConfig:
     max_level_piece_m2: float = 5e-4
     over_m: float = 0.01
     meet_px: int = 8
+    meet_m: float = 0.03
 
 
 @dataclass(frozen=True)
@@ -475,7 +479,8 @@ def _joined(rest, rows, cols, points, inside, shape, goes_on, cfg: HeldConfig, l
     bool, optional). A piece that does not meet the hand or the object's pixels (``inside``
     (n,) bool) in the image, or meets the object only floating more than ``over_m`` in front
     of it all round, is something else near the object (a mug's handle, a thing lying on it).
-    "Meets" is within ``meet_px`` pixels."""
+    "Meets" is within ``meet_px`` pixels, and for two pieces of the hand within ``meet_m`` in
+    depth too (a handle turned towards the camera meets a finger on the mug in the image)."""
     hand = np.zeros(shape, dtype=bool)
     hand[rows[rest], cols[rest]] = True
     pieces, n = label(hand)
@@ -507,16 +512,31 @@ def _joined(rest, rows, cols, points, inside, shape, goes_on, cfg: HeldConfig, l
             near = ndi.minimum_filter(np.where(own, z_hand[box], np.inf), size=2 * reach + 1, mode="constant",
                                       cval=np.inf)[at]  # fmt: skip
             joined[k] = bool(np.any(near >= z_object[box][at] - cfg.over_m))
-    # and what meets a joined piece (a dropout or a finger's eroded rim between them)
+    # and what meets a joined piece (a dropout or a finger's eroded rim between them, or a
+    # finger lying on it: at most a finger's thickness in front) within meet_m in depth too;
+    # a mug's handle stands off the fingers on the mug by its span
     grown = True
     while grown:
         grown = False
         at = joined[pieces]
         for k in np.flatnonzero(~joined[1:]) + 1:
             box, ring = rings[k]
-            if (ring & at[box]).any():
+            meet = ring & at[box]
+            if meet.any() and _meets_in_depth(pieces[box] == k, z_hand[box], meet, reach, cfg.meet_m):
                 joined[k] = grown = True
     return joined[piece]
+
+
+def _meets_in_depth(own, z, meet, reach: int, within_m: float) -> bool:
+    """Whether a pixel of ``meet`` (h, w) bool has the piece ``own`` (h, w) bool within
+    ``reach`` pixels in the image and within ``within_m`` in depth: its depth ``z`` (h, w) m
+    (the piece's own depths inf-padded) lies within ``within_m`` of the range of the piece's
+    depths within reach of it."""
+    size = 2 * reach + 1
+    nearest = ndi.minimum_filter(np.where(own, z, np.inf), size=size, mode="constant", cval=np.inf)[meet]
+    farthest = ndi.maximum_filter(np.where(own, z, -np.inf), size=size, mode="constant", cval=-np.inf)[meet]
+    there = z[meet]
+    return bool(np.any((there >= nearest - within_m) & (there <= farthest + within_m)))
 
 
 def limb_or_hand(primitive: Primitive, mask, rows, cols, points, own, gap, camera: CameraIntrinsics, cfg: HeldConfig,
