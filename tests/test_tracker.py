@@ -372,6 +372,41 @@ def test_a_held_object_is_looked_for_in_every_frame_while_one_is_held(model, mon
     assert looks == [True] * 6
 
 
+@pytest.mark.parametrize("memory", [0, 3])
+def test_a_held_object_is_looked_for_a_while_after_the_last_frame_it_was_found(model, monkeypatch, memory):
+    """Where the test last found an object in frame j, frames up to j + 2 +
+    ``held_memory_frames`` are searched for one, however well the hand was fitted (a held
+    object missed in one frame is still held); after that, only where the fit two frames
+    before failed. Here it is found in frames 0 and 1 only (the count of its pixels is
+    cleared in the frames after)."""
+    import handik.tracker.pipeline as pipeline
+
+    sc = scene("scene-cylinder", model)
+    frames = [frame.depth_m for frame in itertools.islice(sc.render(model, seed=0), 10)]
+    looks = []
+    segment = pipeline.segment_hand
+
+    def recording(*args):
+        looks.append(args[7])
+        out = segment(*args)
+        if len(looks) > 2:
+            out.held_pixels = 0
+        return out
+
+    monkeypatch.setattr(pipeline, "segment_hand", recording)
+    tracker = Tracker(model, sc.camera, config=TrackerConfig(n_points=128, held_memory_frames=memory))
+    results = list(tracker.track(frames))
+    looked_for = 4 + memory  # (frames 0 and 1: no fit before; 2, 3: after a frame with the object)
+    assert looks[:looked_for] == [True] * looked_for
+    assert looks[looked_for:] == [not r.check.passed for r in results[looked_for - 2 : -2]]
+    assert not all(looks[looked_for:])  # (the test stops where the fits pass)
+
+
+def test_the_held_object_memory_is_checked():
+    with pytest.raises(ValueError, match="held_memory_frames"):
+        TrackerConfig(held_memory_frames=-1)
+
+
 @pytest.fixture(scope="module")
 def two_hand_sizes(model):
     """40 frames of the thumb-touch scenario rendered with the default hand and one 15% larger

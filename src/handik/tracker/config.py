@@ -149,6 +149,12 @@ class TrackerConfig:
           (:mod:`handik.solve.collisions`).
     segment : SegmentConfig
         Segmentation (its ``n_points`` and ``normals`` are set from ``n_points`` and ``use_normals``).
+    held_memory_frames : int
+        The tracker looks for an object held in the hand (``segment.held``) in every frame
+        while one was found in one of the last this many frames, besides where its fit of two
+        frames before did not explain the hand: a held object the test missed in one frame
+        (the fit then explains the object as hand) is still held in the next. 0: only after a
+        frame with one.
     visibility : bool
         Give every frame with a hand and an image its :class:`handik.tracker.visibility.Visibility`
         (per part of the hand: the share of the points it explains, how much of it the camera
@@ -210,6 +216,7 @@ class TrackerConfig:
     free_space_weight: float | None = None
     collision_weight: float | None = None
     segment: SegmentConfig = field(default_factory=SegmentConfig)
+    held_memory_frames: int = 30
     visibility: bool = True
     hand: str | None = None
     hand_evidence_frames: int = 3
@@ -221,6 +228,8 @@ class TrackerConfig:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.hand is not None and self.hand not in HAND_CHOICES:
             raise ValueError(f"hand must be one of {', '.join(HAND_CHOICES)} or None, got {self.hand!r}")
+        if self.held_memory_frames < 0:
+            raise ValueError(f"held_memory_frames must be 0 or more, got {self.held_memory_frames}")
         if self.hand_evidence_frames < 0 or self.hand_window_frames < self.hand_evidence_frames:
             raise ValueError(f"hand_evidence_frames must be 0 (no check) or more and hand_window_frames at least as "
                              f"many, got {self.hand_evidence_frames} and {self.hand_window_frames}")  # fmt: skip

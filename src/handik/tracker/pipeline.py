@@ -140,6 +140,7 @@ class Tracker:
         self.theta = None if initial_theta is None else check_theta(initial_theta, "initial_theta").copy()
         self.last_good_theta = None if self.theta is None else self.theta.copy()  # of the last frame not lost
         self.frames_without_hand = 0  # consecutive, up to now
+        self._frames_since_held: int | None = None  # segmented since one with a held object (None: none yet)
         self._silhouette: SilhouetteMap | None = None  # the frame being tracked's hand mask (silhouette term)
         self._objects = None  # the frame being tracked's held object, as the IK's capsules (collision term)
         self.frames_since_search = 0  # frames tracked since the search last ran
@@ -255,13 +256,19 @@ class Tracker:
         """What the segmentation of the frame two after ``result``'s is told: :meth:`preprocess`'s
         ``hand_hint`` (where a fit the monitor passed put the hand; None without one) and
         ``look_for_held`` (False where the fit explained the hand, passed by the monitor, or
-        without it not lost, and its frame held no object)."""
+        without it not lost, and no object was held in its frame or in the
+        ``TrackerConfig.held_memory_frames`` frames before)."""
         ok = result.status == Status.OK
         hint = None
         if ok and result.check is not None and self._segment_config.palm_hint_radius_m > 0:  # (ok: it passed)
             hint = hand_hint(self.model, result.theta)
         explained = result.check.passed if result.check is not None else ok
-        return hint, not explained or (segmentation is not None and segmentation.held_pixels > 0)
+        if segmentation is not None and segmentation.held_pixels > 0:
+            self._frames_since_held = 0
+        elif self._frames_since_held is not None:
+            self._frames_since_held += 1
+        held = self._frames_since_held is not None and self._frames_since_held <= self.config.held_memory_frames
+        return hint, not explained or held
 
     def _segmented(self, index: int, item, hint=_NO_HINT) -> tuple[tuple[int, int], Segmentation | None, float, str]:
         """``((frame index, source frame), segmentation or None if unreadable, milliseconds, why
