@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,8 @@ def main() -> None:
         default=None,
         help="The proportions' free-space weight (default: ProportionConfig's).",
     )
+    parser.add_argument("--huber", type=float, default=None,
+                        help="The proportions' Huber knee, m (default: ProportionConfig's).")  # fmt: skip
     args = parser.parse_args()
     model = HandModel.default()
     noise = SensorNoise(axial_sigma_m_at_1m=0.006, dropout=0.05) if args.noisy else SensorNoise()
@@ -60,8 +63,13 @@ def main() -> None:
         else ScaleConfig(silhouette_weight=args.scale_terms[0], free_space_weight=args.scale_terms[1])
     )
     proportion_config = None
-    if args.free_space is not None:
-        proportion_config = ProportionConfig(chain_weight=CHAIN_WEIGHT, free_space_weight=args.free_space)
+    if args.free_space is not None or args.huber is not None:
+        base = ProportionConfig(chain_weight=CHAIN_WEIGHT)
+        proportion_config = replace(
+            base,
+            free_space_weight=base.free_space_weight if args.free_space is None else args.free_space,
+            huber_m=base.huber_m if args.huber is None else args.huber,
+        )
     print(f"{'seed':<6}{'default: mean, max mm':>24}{'calibrated: mean, max mm':>28}{'within 3 mm':>13}  worst after")
     for seed in (int(s) for s in args.seeds.split(",")):
         rng = np.random.default_rng(seed)

@@ -20,10 +20,10 @@ _PROPORTIONS = pytest.mark.xfail(strict=True, reason="the default hand's thumb i
 
 
 # the hand calibrated on the sequence itself (handik calibrate: the scale with the model-to-data
-# terms, then the 17 proportions): worse than the default hand on both. The scale is right now
-# (spread-fingers 1.000, not 1.064), but the proportions' fit lengthens the fingers to the 1.3
-# bound on these frames (the data term prefers longer fingertips on the sensor's blurred tips,
-# and the silhouette term does not stop them): docs/model_to_data.md.
+# terms, then the 17 proportions, the points' distances by the Huber loss): open-hand 95.2 %
+# (the default hand 96.4 %), spread-fingers 90.0 % (89.2 %). The scale is right (spread-fingers
+# 1.000), but there the proportions' fit still lengthens the fingers to the 1.3 bound
+# (docs/model_to_data.md).
 _CALIBRATED = pytest.mark.xfail(strict=True, reason="the proportions' fit lengthens the fingers on real frames")
 
 
@@ -56,8 +56,7 @@ def test_sr305_sequences_are_tracked_as_well_as_fitted_from_scratch(model, share
 
 
 @pytest.mark.slow
-@_CALIBRATED
-@pytest.mark.parametrize("name", ["sr305-open-hand", "sr305-spread-fingers"])
+@pytest.mark.parametrize("name", ["sr305-open-hand", pytest.param("sr305-spread-fingers", marks=_CALIBRATED)])
 def test_sr305_sequences_tracked_with_the_hand_calibrated_on_them(shared_data, name):
     """The same checks with the hand ``handik calibrate`` fits to the sequence (10 frames)."""
     from handik.run.calibrate import calibrate_hand

@@ -97,6 +97,8 @@ def test_proportion_config_checks():
         ProportionConfig(pose_step=0.0)
     with pytest.raises(ValueError, match="0 < low < 1 < high"):
         ProportionConfig(low=1.1)
+    with pytest.raises(ValueError, match="huber_m"):
+        ProportionConfig(huber_m=-0.001)
 
 
 def test_handik_calibrate_writes_a_hand_model_to_track_with(tmp_path, capsys):

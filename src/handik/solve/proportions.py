@@ -100,6 +100,14 @@ class ProportionConfig:
         The forward differences' step of a pose parameter (rad; m for the translation).
     tolerance : float
         Stop once a round changes no factor by this much or more.
+    huber_m : float
+        The points' distances count by the Huber loss with this knee (m; squared within it,
+        linearly beyond: ``2 k |d| - k^2``), the step by iteratively reweighted least squares;
+        0: squared. A real sensor's blurred, flaring fingertips and edges lie a few
+        millimetres off the finger, and squared they pull it longer. 3 mm, about three times
+        the sensor noise at arm's length: on the synthetic hands it changes the lengths by
+        0.01-0.05 mm (1.5 mm made the Kinect-like ones worse), on the real SR305 frames it
+        keeps the fingers shorter (``docs/model_to_data.md``).
     chain_weight : float
         Weight of ``(f_a - f_b)^2`` per pair of neighbouring phalanges of a digit, against the
         mean squared distance (m^2): 3e-8 (``handik calibrate``'s, :data:`handik.run.calibrate.CHAIN_WEIGHT`)
@@ -123,6 +131,7 @@ class ProportionConfig:
     pose_step: float = 1e-4
     tolerance: float = 1e-4
     chain_weight: float = 0.0
+    huber_m: float = 0.003
 
     def __post_init__(self) -> None:
         if not 0 < self.low < 1 < self.high:
@@ -131,6 +140,8 @@ class ProportionConfig:
             raise ValueError(f"rounds must be at least 1, got {self.rounds}")
         if self.pose_step <= 0 or self.step <= 0:
             raise ValueError(f"the difference steps must be positive, got {self.step} and {self.pose_step}")
+        if self.huber_m < 0:
+            raise ValueError(f"huber_m must be 0 (squared distances) or more, got {self.huber_m}")
 
 
 @dataclass
@@ -212,9 +223,18 @@ def calibrate_proportions(
 
     D = _chain_differences()
 
+    def loss(d, used):
+        """The residuals' squares, the points' Huber losses with ``huber_m`` (the samples'
+        terms squared)."""
+        out = d**2
+        if config.huber_m > 0:
+            k, a = config.huber_m, np.abs(d)
+            out = np.where(is_point & (a > k), 2.0 * k * a - k * k, out)
+        return out[used]
+
     def objective(d, used, f):
         prior = config.prior_weight * np.sum((f - 1.0) ** 2) + config.chain_weight * np.sum((D @ f) ** 2)
-        return float(np.mean(d[used] ** 2) + prior)
+        return float(np.mean(loss(d, used)) + prior)
 
     def point_distances(f, poses):
         return np.concatenate([r[: len(p)] for r, p in zip(residuals(f, poses), points, strict=True)])
@@ -232,6 +252,7 @@ def calibrate_proportions(
         if not used.any():
             break
         d = np.concatenate(rows)
+        is_point = np.concatenate([np.arange(len(r)) < len(p) for r, p in zip(rows, points, strict=True)])
         n = int(used.sum())
         J = np.empty((n, N_PROPORTIONS))
         for k in range(N_PROPORTIONS):
@@ -247,6 +268,10 @@ def calibrate_proportions(
         if config.coupled:
             J, follow = _pose_projected(model, factors, thetas, residuals, rows, gates, J, config)
         d_used = d[used]  # (its projection would give the same step: J^T d = J^T (I - A A^+) d there)
+        if config.huber_m > 0:  # (the Huber loss's Gauss-Newton step: rows weighted by min(1, k / |d|))
+            knee = np.minimum(1.0, config.huber_m / np.maximum(np.abs(d_used), 1e-12))
+            w = np.sqrt(np.where(is_point[used], knee, 1.0))
+            J, d_used = J * w[:, None], d_used * w
         # the mean of d^2 and the prior: (J^T J / n + w I + mu diag) delta = -(J^T d / n + w (f - 1))
         H = J.T @ J / n + config.prior_weight * np.eye(N_PROPORTIONS) + config.chain_weight * D.T @ D
         g = J.T @ d_used / n + config.prior_weight * (factors - 1.0) + config.chain_weight * D.T @ (D @ factors)
