@@ -4,7 +4,20 @@ import numpy as np
 import pytest
 import scipy.ndimage as ndi
 
-from handik.preprocess.regions import AREA, COUNT, FAR, NEAR, U0, U1, V0, V1, distance_beyond, groups, regions
+from handik.preprocess.regions import (
+    AREA,
+    COUNT,
+    FAR,
+    NEAR,
+    U0,
+    U1,
+    V0,
+    V1,
+    distance_beyond,
+    distance_beyond_reference,
+    groups,
+    regions,
+)
 
 
 @pytest.fixture
@@ -79,3 +92,17 @@ def test_distance_beyond_balls_matches_numpy():
     expected = np.min(np.linalg.norm(points[:, None] - centres[None], axis=-1) - radii, axis=1)
     np.testing.assert_allclose(distance_beyond(points, centres, radii), expected, rtol=1e-12)
     assert distance_beyond(points, np.zeros((0, 3)), np.zeros(0))[0] == np.inf
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_distance_beyond_skips_balls_without_changing_a_value(seed):
+    """The kernel stops looking at balls whose centre's x is too far to be nearer; the values
+    are the same, bit for bit, as every point against every ball (centres on a grid and
+    repeated too: ties; radii 0 to 20 cm, as the segmentation's wide discs and border points)."""
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-0.3, 0.3, (2000, 3)) + [0, 0, 0.6]
+    centres = np.round(rng.uniform(-0.3, 0.3, (300, 3)), 2) + [0, 0, 0.6]
+    centres = np.concatenate([centres, centres[:20]])
+    radii = np.where(rng.random(320) < 0.5, 0.0, rng.uniform(0, 0.2, 320))
+    np.testing.assert_array_equal(distance_beyond(points, centres, radii),
+                                  distance_beyond_reference(points, centres, radii))  # fmt: skip

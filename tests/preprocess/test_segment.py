@@ -5,6 +5,7 @@ from handik.hand.kinematics import capsules
 from handik.preprocess.morphology import NUMBA, SCIPY
 from handik.preprocess.segment import (
     SegmentConfig,
+    _touching,
     estimate_normals,
     estimate_normals_reference,
     segment_hand,
@@ -253,3 +254,23 @@ def test_where_the_hand_was_decides_which_end_is_the_palm(model, camera, frame):
     assert np.array_equal(segment_hand(depth, camera, config, hand_hint_m=far).mask, alone)
     off = SegmentConfig(n_points=256, palm_hint_radius_m=0.0)
     assert np.array_equal(segment_hand(depth, camera, off, hand_hint_m=hand_hint(model, poses[frame - 2])).mask, alone)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_touching_equals_its_numpy_specification(seed):
+    """:func:`_touching` (a compiled kernel) against its definition by shifted images: the
+    pixels of a mask with a pixel of the other mask within ``radius`` in both directions whose
+    depth is within ``within_m``; random masks and depths, the image border included."""
+    rng = np.random.default_rng(seed)
+    mask, other = rng.random((40, 50)) < 0.3, rng.random((40, 50)) < 0.1
+    depth = rng.uniform(0.3, 0.5, (40, 50))
+    radius, within = 3, 0.04
+    expected = np.zeros_like(mask)
+    H, W = mask.shape
+    for dv in range(-radius, radius + 1):
+        for du in range(-radius, radius + 1):
+            a = np.s_[max(dv, 0) : H + min(dv, 0), max(du, 0) : W + min(du, 0)]
+            b = np.s_[max(-dv, 0) : H + min(-dv, 0), max(-du, 0) : W + min(-du, 0)]
+            expected[a] |= mask[a] & other[b] & (np.abs(depth[a] - depth[b]) < within)
+    assert expected.any() and not expected.all()
+    np.testing.assert_array_equal(_touching(mask, other, depth, radius, within), expected)

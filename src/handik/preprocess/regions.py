@@ -102,7 +102,8 @@ def groups(labels: np.ndarray, n: int, depth: np.ndarray, eligible: np.ndarray, 
 
 
 @numba.njit(cache=True)
-def _beyond(points, centres, radii, out):
+def _beyond_all(points, centres, radii, out):
+    """Every point against every ball (the specification of :func:`_beyond`)."""
     for i in range(points.shape[0]):
         best = np.inf
         for j in range(centres.shape[0]):
@@ -115,10 +116,41 @@ def _beyond(points, centres, radii, out):
         out[i] = best
 
 
+@numba.njit(cache=True)
+def _beyond(points, centres, radii, out):
+    """:func:`_beyond_all` with a square root only where a ball can be the nearest so far:
+    one whose squared distance is more than ``(best + r + 1e-9)^2`` is farther than the best
+    by more than any rounding, so it cannot change it. The values are the same, bit for bit."""
+    for i in range(points.shape[0]):
+        best = np.inf
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        for j in range(centres.shape[0]):
+            dx = px - centres[j, 0]
+            dy = py - centres[j, 1]
+            dz = pz - centres[j, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            reach = best + radii[j] + 1e-9
+            if reach >= 0.0 and d2 > reach * reach:
+                continue
+            d = np.sqrt(d2) - radii[j]
+            if d < best:
+                best = d
+        out[i] = best
+
+
 def distance_beyond(points: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """How far (m) each of ``points`` (n, 3) lies beyond the nearest of the balls ``centres``
-    (m, 3) with ``radii`` (m,) (negative inside one; +inf without balls)."""
+    (m, 3) with ``radii`` (m,) (negative inside one; +inf without balls). Fastest with nearby
+    points in sequence (pixels in raster order)."""
     out = np.empty(len(points))
     _beyond(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(centres, dtype=np.float64),
             np.ascontiguousarray(radii, dtype=np.float64), out)  # fmt: skip
+    return out
+
+
+def distance_beyond_reference(points: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """:func:`distance_beyond` by every point against every ball."""
+    out = np.empty(len(points))
+    _beyond_all(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(centres, dtype=np.float64),
+                np.ascontiguousarray(radii, dtype=np.float64), out)  # fmt: skip
     return out

@@ -422,14 +422,29 @@ def _label_sums(values: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
 def _touching(mask: np.ndarray, other: np.ndarray, depth: np.ndarray, radius: int, within_m: float) -> np.ndarray:
     """Pixels of ``mask`` with a pixel of ``other`` at most ``radius`` pixels away (in both
     directions) whose depth differs by less than ``within_m``: where a surface goes on."""
-    out = np.zeros_like(mask)
-    H, W = mask.shape
-    for dv in range(-radius, radius + 1):
-        for du in range(-radius, radius + 1):
-            a = np.s_[max(dv, 0) : H + min(dv, 0), max(du, 0) : W + min(du, 0)]  # pixels p
-            b = np.s_[max(-dv, 0) : H + min(-dv, 0), max(-du, 0) : W + min(-du, 0)]  # their p - (dv, du)
-            out[a] |= mask[a] & other[b] & (np.abs(depth[a] - depth[b]) < within_m)
+    out = np.zeros(mask.shape, dtype=np.bool_)
+    _touching_kernel(np.ascontiguousarray(mask, dtype=np.bool_), np.ascontiguousarray(other, dtype=np.bool_),
+                     np.ascontiguousarray(depth), int(radius), float(within_m), out)  # fmt: skip
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _touching_kernel(mask, other, depth, radius, within_m, out):
+    H, W = mask.shape
+    for v in range(H):
+        for u in range(W):
+            if not mask[v, u]:
+                continue
+            z = depth[v, u]
+            found = False
+            for q in range(max(v - radius, 0), min(v + radius + 1, H)):
+                for p in range(max(u - radius, 0), min(u + radius + 1, W)):
+                    if other[q, p] and abs(z - depth[q, p]) < within_m:
+                        found = True
+                        break
+                if found:
+                    break
+            out[v, u] = found
 
 
 def _remove_forearm(
