@@ -95,14 +95,16 @@ def test_distance_beyond_balls_matches_numpy():
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_distance_beyond_skips_balls_without_changing_a_value(seed):
-    """The kernel stops looking at balls whose centre's x is too far to be nearer; the values
-    are the same, bit for bit, as every point against every ball (centres on a grid and
-    repeated too: ties; radii 0 to 20 cm, as the segmentation's wide discs and border points)."""
+def test_distance_beyond_equals_every_point_against_every_ball(seed):
+    """The kernels (points by their least squared distance, balls skipping the square root
+    where one cannot be nearer) give the same values, bit for bit, as every point against
+    every ball: centres on a grid and repeated too (ties), half of them of radius 0 (the
+    segmentation's border points), the rest up to 20 cm (its wide discs); and each kind alone."""
     rng = np.random.default_rng(seed)
     points = rng.uniform(-0.3, 0.3, (2000, 3)) + [0, 0, 0.6]
     centres = np.round(rng.uniform(-0.3, 0.3, (300, 3)), 2) + [0, 0, 0.6]
     centres = np.concatenate([centres, centres[:20]])
     radii = np.where(rng.random(320) < 0.5, 0.0, rng.uniform(0, 0.2, 320))
-    np.testing.assert_array_equal(distance_beyond(points, centres, radii),
-                                  distance_beyond_reference(points, centres, radii))  # fmt: skip
+    for keep in (slice(None), radii == 0, radii > 0):
+        c, r = centres[keep], radii[keep]
+        np.testing.assert_array_equal(distance_beyond(points, c, r), distance_beyond_reference(points, c, r))

@@ -138,13 +138,42 @@ def _beyond(points, centres, radii, out):
         out[i] = best
 
 
+# (no NaN and no sign of zero to keep: the loop's minimum may then be vectorised; no
+# reassociation and no fused multiply-add, so each squared distance is rounded as written)
+@numba.njit(cache=True, fastmath={"nnan", "nsz"})
+def _nearest(points, cx, cy, cz, out):
+    """The distance (m) of each of ``points`` (n, 3), finite, to the nearest of the centres
+    ``cx, cy, cz`` (m,): the square root of the least squared distance (the same value as the
+    least distance: the root is monotonic and correctly rounded)."""
+    for i in range(points.shape[0]):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        best = np.inf
+        for j in range(cx.shape[0]):
+            dx = px - cx[j]
+            dy = py - cy[j]
+            dz = pz - cz[j]
+            best = min(best, dx * dx + dy * dy + dz * dz)
+        out[i] = np.sqrt(best)
+
+
 def distance_beyond(points: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """How far (m) each of ``points`` (n, 3) lies beyond the nearest of the balls ``centres``
-    (m, 3) with ``radii`` (m,) (negative inside one; +inf without balls). Fastest with nearby
-    points in sequence (pixels in raster order)."""
-    out = np.empty(len(points))
-    _beyond(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(centres, dtype=np.float64),
-            np.ascontiguousarray(radii, dtype=np.float64), out)  # fmt: skip
+    """How far (m) each of ``points`` (n, 3), finite, lies beyond the nearest of the balls
+    ``centres`` (m, 3) with ``radii`` (m,) (negative inside one; +inf without balls). The
+    balls of radius 0 (points) by their least squared distance, the others by
+    :func:`_beyond`: the same values as :func:`distance_beyond_reference`, bit for bit."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    centres = np.asarray(centres, dtype=np.float64)
+    radii = np.asarray(radii, dtype=np.float64)
+    out = np.full(len(points), np.inf)
+    at_points = radii == 0.0
+    if at_points.any():
+        c = centres[at_points]
+        _nearest(points, np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), np.ascontiguousarray(c[:, 2]),
+                 out)  # fmt: skip
+    if not at_points.all():
+        balls = np.empty(len(points))
+        _beyond(points, np.ascontiguousarray(centres[~at_points]), np.ascontiguousarray(radii[~at_points]), balls)
+        np.minimum(out, balls, out=out)
     return out
 
 
