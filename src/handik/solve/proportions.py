@@ -105,9 +105,9 @@ class ProportionConfig:
         linearly beyond: ``2 k |d| - k^2``), the step by iteratively reweighted least squares;
         0: squared. A real sensor's blurred, flaring fingertips and edges lie a few
         millimetres off the finger, and squared they pull it longer. 3 mm, about three times
-        the sensor noise at arm's length: on the synthetic hands it changes the lengths by
-        0.01-0.05 mm (1.5 mm made the Kinect-like ones worse), on the real SR305 frames it
-        keeps the fingers shorter (``docs/model_to_data.md``).
+        the sensor noise at arm's length, chosen on the synthetic hands (no worse there than
+        squared, with either noise; a smaller knee was worse with Kinect-like noise); measured
+        in ``docs/model_to_data.md``.
     chain_weight : float
         Weight of ``(f_a - f_b)^2`` per pair of neighbouring phalanges of a digit, against the
         mean squared distance (m^2): 3e-8 (``handik calibrate``'s, :data:`handik.run.calibrate.CHAIN_WEIGHT`)
