@@ -496,7 +496,16 @@ def _joined(rest, rows, cols, points, inside, shape, goes_on, cfg: HeldConfig, l
     reach = cfg.meet_px
     joined = np.zeros(n + 1, dtype=bool)
     joined[int(np.argmax(size))] = True
-    rings = {}
+    rings, ranges = {}, {}
+
+    def depth_range(k):
+        """The nearest and farthest of piece ``k``'s depths within reach of each pixel of its
+        box (inf and -inf where none), computed once."""
+        if k not in ranges:
+            box, _ = rings[k]
+            ranges[k] = _depth_range(pieces[box] == k, z_hand[box], reach)
+        return ranges[k]
+
     for k, box in enumerate(ndi.find_objects(pieces), start=1):
         box = tuple(slice(max(b.start - reach, 0), b.stop + reach) for b in box)  # (the piece and its ring)
         own = pieces[box] == k
@@ -509,8 +518,7 @@ def _joined(rest, rows, cols, points, inside, shape, goes_on, cfg: HeldConfig, l
         if at.any():
             # the nearest of the piece's depths within reach of each of those object pixels:
             # the object hides the rest of it, or it meets the object's surface
-            near = ndi.minimum_filter(np.where(own, z_hand[box], np.inf), size=2 * reach + 1, mode="constant",
-                                      cval=np.inf)[at]  # fmt: skip
+            near = depth_range(k)[0][at]
             joined[k] = bool(np.any(near >= z_object[box][at] - cfg.over_m))
     # and what meets a joined piece (a dropout or a finger's eroded rim between them, or a
     # finger lying on it: at most a finger's thickness in front) within meet_m in depth too;
@@ -522,21 +530,24 @@ def _joined(rest, rows, cols, points, inside, shape, goes_on, cfg: HeldConfig, l
         for k in np.flatnonzero(~joined[1:]) + 1:
             box, ring = rings[k]
             meet = ring & at[box]
-            if meet.any() and _meets_in_depth(pieces[box] == k, z_hand[box], meet, reach, cfg.meet_m):
+            if not meet.any():
+                continue
+            # (a joined pixel there within meet_m of the range of the piece's depths near it)
+            nearest, farthest = (x[meet] for x in depth_range(k))
+            there = z_hand[box][meet]
+            if np.any((there >= nearest - cfg.meet_m) & (there <= farthest + cfg.meet_m)):
                 joined[k] = grown = True
     return joined[piece]
 
 
-def _meets_in_depth(own, z, meet, reach: int, within_m: float) -> bool:
-    """Whether a pixel of ``meet`` (h, w) bool has the piece ``own`` (h, w) bool within
-    ``reach`` pixels in the image and within ``within_m`` in depth: its depth ``z`` (h, w) m
-    (the piece's own depths inf-padded) lies within ``within_m`` of the range of the piece's
-    depths within reach of it."""
+def _depth_range(own: np.ndarray, z: np.ndarray, reach: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(nearest, farthest)`` (h, w) m: the least and the greatest depth ``z`` (h, w) m of the
+    piece ``own`` (h, w) bool within ``reach`` pixels (both directions) of each pixel; inf and
+    -inf where the piece is not within reach."""
     size = 2 * reach + 1
-    nearest = ndi.minimum_filter(np.where(own, z, np.inf), size=size, mode="constant", cval=np.inf)[meet]
-    farthest = ndi.maximum_filter(np.where(own, z, -np.inf), size=size, mode="constant", cval=-np.inf)[meet]
-    there = z[meet]
-    return bool(np.any((there >= nearest - within_m) & (there <= farthest + within_m)))
+    nearest = ndi.minimum_filter(np.where(own, z, np.inf), size=size, mode="constant", cval=np.inf)
+    farthest = ndi.maximum_filter(np.where(own, z, -np.inf), size=size, mode="constant", cval=-np.inf)
+    return nearest, farthest
 
 
 def limb_or_hand(primitive: Primitive, mask, rows, cols, points, own, gap, camera: CameraIntrinsics, cfg: HeldConfig,
